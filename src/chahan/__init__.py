@@ -1,0 +1,1 @@
+"""chahan: fried rice in a frying pan."""

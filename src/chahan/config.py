@@ -1,0 +1,341 @@
+"""Every constant of the model, with units, defaults and the values allowed.
+
+This is the one place that knows the thesis's constants (SPEC.md). A config is built from
+the defaults below, then a TOML file, then ``key=value`` overrides with dotted keys::
+
+    cfg = load_config("my.toml", {"grid.rings": 20, "conventional.collapse": False})
+    cfg.grid.rings, cfg.pan.radius          # attribute access by section
+    cfg["pan.radius"]                       # or by dotted key
+    print(cfg.to_toml())                    # the effective config, readable by load_config
+
+Anything not allowed raises :class:`chahan.errors.ConfigError` with one line naming the
+key, the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import tomli_w
+
+from chahan.errors import ConfigError
+
+__all__ = ["Config", "FIELDS", "load_config", "default_config", "parse_override"]
+
+
+@dataclass(frozen=True)
+class Field:
+    """One config key: its default, type, unit, meaning and the range it must lie in."""
+
+    key: str
+    default: Any
+    kind: type
+    unit: str
+    doc: str
+    low: float | None = None  # inclusive unless low_open
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] | None = None
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        kind = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[self.kind]
+        if self.low is None and self.high is None:
+            return kind
+        lo = "" if self.low is None else f"{'>' if self.low_open else '>='} {self.low:g}"
+        hi = "" if self.high is None else f"<= {self.high:g}"
+        return f"{kind} " + " and ".join(p for p in (lo, hi) if p)
+
+    def coerce(self, value: Any) -> Any:
+        """The value as this field's type, or ConfigError."""
+        bad = ConfigError(f"config key '{self.key}': {value!r} is not allowed; it must be {self.allowed()}")
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise bad
+            return value
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise bad
+        elif self.kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise bad
+            value = float(value)
+            if not math.isfinite(value):
+                raise bad
+        elif self.kind is str:
+            if not isinstance(value, str):
+                raise bad
+            if self.choices is not None and value not in self.choices:
+                raise bad
+            return value
+        if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+            raise bad
+        if self.high is not None and value > self.high:
+            raise bad
+        return value
+
+
+def _f(key, default, unit, doc, low=None, high=None, low_open=False, kind=None, choices=None) -> Field:
+    if kind is None:
+        kind = type(default)
+    return Field(key, default, kind, unit, doc, low, high, low_open, choices)
+
+
+# The thesis's constants and ours, grouped by what uses them. Defaults follow SPEC.md's
+# calibration (R = 0.12 m, 300 cm^3 of rice, n = 10, dt = 1/60 s) and are explained there.
+FIELDS: tuple[Field, ...] = (
+    # --- the pan ----------------------------------------------------------------------
+    _f("pan.radius", 0.12, "m", "R: radius of the pan bottom", 0.0, 2.0, low_open=True),
+    _f("pan.wall_height", 0.05, "m", "Y_S: height of the pan wall above the bottom", 0.0, 1.0, low_open=True),
+    _f("pan.height_above_counter", 0.15, "m",
+       "height of the pan bottom above the stove/counter plane that spilled rice lands on", 0.0, 10.0, low_open=True),
+    # --- the grid (SPEC 1) ------------------------------------------------------------
+    _f("grid.rings", 10, "", "n: concentric rings of the disc mesh; 3n(n+1)+1 vertices", 1, None),
+    # --- time and gravity -------------------------------------------------------------
+    _f("sim.dt", 1.0 / 60.0, "s", "the model's fixed step; never the render rate", 0.0, 0.1, low_open=True),
+    _f("sim.gravity", 9.81, "m/s^2", "g: gravitational acceleration (world -y)", 0.0, 100.0, low_open=True),
+    # --- the rice ---------------------------------------------------------------------
+    _f("rice.volume", 3.0e-4, "m^3", "initial volume of rice in the pan", 0.0, 1.0, low_open=True),
+    _f("rice.density", 800.0, "kg/m^3", "bulk density of fried rice (m = density * V in eq. 7)",
+       0.0, 1.0e4, low_open=True),
+    _f("rice.mound_radius_fraction", 0.75, "",
+       "the rice starts as a paraboloid mound of this radius (fraction of R), settled", 0.05, 1.0),
+    _f("rice.mu_static", 0.3, "", "mu: static friction of rice on the pan (eq. 7 threshold tan(beta) >= mu)",
+       0.0, 5.0),
+    _f("rice.mu_kinetic", 0.25, "", "mu': kinetic friction of rice on the pan (eq. 7); must be <= mu", 0.0, 5.0),
+    # --- conventional model (SPEC 2, thesis 2.1) -------------------------------------
+    _f("conventional.travel", 0.03, "m", "T_a of eq. (6): travel a of the deformation surface with nothing on the rim",
+       0.0, 10.0),
+    _f("conventional.travel_stop_fraction", 1.0 / 3.0, "",
+       "fraction of the initial volume on the downhill rim band that stops the travel (sets k_a = T_a / (f V0))",
+       0.0, 1.0, low_open=True),
+    _f("conventional.rim_band_width", 0.012, "m",
+       "width of the band along the wall counted as 'the rim' in eq. (6), so eq. (6) means the same at every n",
+       0.0, 10.0, low_open=True),
+    _f("conventional.downhill_cos", 0.5, "",
+       "rim vertices with (P/|P|).S >= this are the downhill rim of eq. (6) (cos(pi/3))", -1.0, 1.0),
+    _f("conventional.bump_rate", 40.0, "1/(N m^1.5 s) -> m",
+       "T_b of eq. (7) as a rate: b = m g (sin b - mu' cos b) sqrt(V) T_b dt", 0.0, 1.0e6),
+    _f("conventional.max_tilt_deg", 80.0, "deg",
+       "the apparent-gravity tilt beta is clamped to this: a heightfield cannot hold rice upside down", 0.0, 89.0),
+    _f("conventional.collapse", True, "", "slope collapse (SPEC 2 stage 8); false runs the model as printed"),
+    _f("conventional.repose_angle_deg", 35.0, "deg", "theta_r: angle of repose of the slope collapse",
+       0.0, 89.0, low_open=True),
+    _f("conventional.collapse_passes", 1, "",
+       "Gauss-Seidel passes of the slope collapse per step (alternating direction step to step)", 1, 100),
+    _f("conventional.min_height", 0.0005, "m",
+       "h_min of 2.1.4: a vertex lower than this gives its height to its highest neighbour", 0.0, 1.0),
+    # --- noise interpolation (2.1.4) -------------------------------------------------
+    _f("noise.enabled", True, "",
+       "noise of 2.1.4 in the conventional model (the proposed models set it themselves)"),
+    _f("noise.threshold", 0.04, "",
+       "noise condition: fraction of the volume on the uphill half of the scan line", 0.0, 1.0),
+    _f("noise.band_width", 0.012, "m", "width of the scan line's band (h at n = 10)", 0.0, 10.0, low_open=True),
+    _f("noise.amplitude", 0.0003, "m", "largest random height added to each vertex", 0.0, 1.0),
+    _f("noise.seed", 0, "", "seed of the noise generator (reproducible runs)", 0, 2**63 - 1),
+)
+
+_BY_KEY: dict[str, Field] = {f.key: f for f in FIELDS}
+SECTIONS: tuple[str, ...] = tuple(dict.fromkeys(f.key.split(".")[0] for f in FIELDS))
+
+# Rough bytes of memory one grid vertex costs across grid, model, surface particles and
+# the renderer's buffers; used only to refuse sizes the machine cannot hold.
+_BYTES_PER_VERTEX = 4096
+
+
+class _Section:
+    """Read-only attribute view of one config section."""
+
+    __slots__ = ("_name", "_values")
+
+    def __init__(self, name: str, values: dict[str, Any]):
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", values)
+
+    def __getattr__(self, item: str) -> Any:
+        try:
+            return self._values[item]
+        except KeyError:
+            raise AttributeError(f"config section '{self._name}' has no key '{item}'") from None
+
+    def __setattr__(self, key, value):
+        raise AttributeError("a Config is read-only; use Config.replace()")
+
+    def __repr__(self) -> str:
+        return f"<{self._name} {self._values}>"
+
+
+class Config:
+    """An effective, validated configuration (read-only). Build it with :func:`load_config`."""
+
+    def __init__(self, values: Mapping[str, Any]):
+        self._values = dict(values)
+        self._sections = {
+            s: _Section(s, {k.split(".", 1)[1]: v for k, v in self._values.items() if k.split(".")[0] == s})
+            for s in SECTIONS
+        }
+
+    def __getattr__(self, item: str) -> _Section:
+        sections = self.__dict__.get("_sections", {})
+        if item in sections:
+            return sections[item]
+        raise AttributeError(f"config has no section '{item}'")
+
+    def __getitem__(self, key: str) -> Any:
+        return self._values[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Config) and other._values == self._values
+
+    def flat(self) -> dict[str, Any]:
+        """All keys, dotted, with their values."""
+        return dict(self._values)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Nested {section: {key: value}} (what the JSON report and TOML hold)."""
+        out: dict[str, dict[str, Any]] = {}
+        for key, value in self._values.items():
+            section, name = key.split(".", 1)
+            out.setdefault(section, {})[name] = value
+        return out
+
+    def to_toml(self) -> str:
+        """The effective config as TOML, with each key's unit and meaning as a comment."""
+        lines = ["# chahan effective configuration; read it back with --config FILE"]
+        for section, values in self.to_dict().items():
+            lines.append("")
+            lines.append(f"[{section}]")
+            for name, value in values.items():
+                field = _BY_KEY[f"{section}.{name}"]
+                unit = f" [{field.unit}]" if field.unit else ""
+                lines.append(f"# {field.doc}{unit}")
+                lines.append(tomli_w.dumps({name: value}).strip())
+        return "\n".join(lines) + "\n"
+
+    def replace(self, overrides: Mapping[str, Any]) -> "Config":
+        """A new config with these dotted keys changed (validated like any other source)."""
+        return _build(self._values, [("override", overrides)])
+
+    @property
+    def vertex_count(self) -> int:
+        n = self._values["grid.rings"]
+        return 3 * n * (n + 1) + 1
+
+
+def default_config() -> Config:
+    return Config({f.key: f.default for f in FIELDS})
+
+
+def _flatten(table: Mapping[str, Any], where: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for section, body in table.items():
+        if section not in SECTIONS:
+            raise ConfigError(f"{where}: unknown config section '[{section}]'; sections are: {', '.join(SECTIONS)}")
+        if not isinstance(body, dict):
+            raise ConfigError(f"{where}: '{section}' must be a table [{section}], not {body!r}")
+        for name, value in body.items():
+            out[f"{section}.{name}"] = value
+    return out
+
+
+def _machine_memory_bytes() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
+
+
+def max_rings_for_memory() -> int:
+    """The most rings whose grid fits in half of this machine's memory."""
+    budget = _machine_memory_bytes() // 2
+    vertices = budget // _BYTES_PER_VERTEX
+    return max(1, int((math.sqrt(9 + 12 * (vertices - 1)) - 3) / 6))
+
+
+def _build(base: Mapping[str, Any], sources: list[tuple[str, Mapping[str, Any]]]) -> Config:
+    values = dict(base)
+    for where, mapping in sources:
+        for key, value in mapping.items():
+            field = _BY_KEY.get(key)
+            if field is None:
+                section = key.split(".")[0]
+                known = [f.key for f in FIELDS if f.key.startswith(section + ".")] or list(_BY_KEY)
+                raise ConfigError(f"{where}: unknown config key '{key}'; known keys here: {', '.join(known)}")
+            try:
+                values[key] = field.coerce(value)
+            except ConfigError as err:
+                raise ConfigError(f"{where}: {err}") from None
+    _check_together(values)
+    return Config(values)
+
+
+def _check_together(values: Mapping[str, Any]) -> None:
+    """Constraints that tie keys together, and the machine's memory."""
+    if values["rice.mu_kinetic"] > values["rice.mu_static"]:
+        raise ConfigError(
+            f"config key 'rice.mu_kinetic': {values['rice.mu_kinetic']!r} is not allowed; "
+            f"kinetic friction must be <= rice.mu_static ({values['rice.mu_static']!r})"
+        )
+    limit = max_rings_for_memory()
+    if values["grid.rings"] > limit:
+        raise ConfigError(
+            f"config key 'grid.rings': {values['grid.rings']!r} would need more memory than this machine has; "
+            f"it must be an integer from 1 to {limit}"
+        )
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``'grid.rings=20'`` -> ``('grid.rings', 20)``; the value is read as TOML, else as a string."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE with a dotted key, e.g. grid.rings=20")
+    key, raw = text.split("=", 1)
+    key, raw = key.strip(), raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Defaults, then the TOML file at ``path``, then ``overrides`` (dotted keys).
+
+    Raises ConfigError (one line naming the file or key) for anything not allowed.
+    """
+    sources: list[tuple[str, Mapping[str, Any]]] = []
+    if path is not None:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ConfigError(f"config file '{p}' does not exist") from None
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError(f"config file '{p}' cannot be read: {err}") from None
+        try:
+            table = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"config file '{p}' is not valid TOML: {err}") from None
+        sources.append((f"config file '{p}'", _flatten(table, f"config file '{p}'")))
+    if overrides:
+        sources.append(("--set", dict(overrides)))
+    return _build(default_config().flat(), sources)
+
+
+def field(key: str) -> Field:
+    """The definition of one dotted key."""
+    return _BY_KEY[key]
+
+
+def describe() -> list[tuple[str, Any, str, str, str]]:
+    """(key, default, unit, allowed, meaning) for every key: the config reference table."""
+    return [(f.key, f.default, f.unit, f.allowed(), f.doc) for f in FIELDS]
+

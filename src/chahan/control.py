@@ -1,0 +1,161 @@
+"""This step's input: the pan's orientation and acceleration (SPEC 1 and 5).
+
+Frames. World: ``y`` up, ``x`` to the user's right, ``z`` toward the user (right-handed);
+the pan's handle points to +z. Pan-local: origin at the centre of the pan bottom, ``y``
+along the pan's normal, ``x``, ``z`` in the bottom plane; at rest it coincides with the
+world's axes. ``orientation`` is the rotation ``R`` taking pan-local vectors to world.
+
+The models are driven by the apparent gravity in the pan frame,
+``g_app = R^T (g - a_pan)`` (SPEC 1, Decision), so moving the pan sideways shapes the rice
+as a tilt would (thesis 4.1.1, Fig. 16).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Control", "rotation_about", "wiimote_angles", "G_STANDARD"]
+
+G_STANDARD = 9.80665  # [m/s^2] one g, the accelerometers' unit
+
+# Wii Remote accelerometer axes (x right, y along the remote toward its IR end, z out of
+# the button face) to pan axes, held like a pan handle pointing away from the user:
+# remote x -> pan x, remote y -> pan -z, remote z -> pan y.
+_REMOTE_TO_PAN = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def rotation_about(axis, angle: float) -> np.ndarray:
+    """Rotation matrix (3, 3) by ``angle`` [rad] about the unit vector ``axis`` (right-hand rule)."""
+    x, y, z = (float(v) for v in axis)
+    c, s = math.cos(angle), math.sin(angle)
+    t = 1.0 - c
+    return np.array([
+        [c + x * x * t, x * y * t - z * s, x * z * t + y * s],
+        [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
+        [z * x * t - y * s, z * y * t + x * s, c + z * z * t],
+    ])
+
+
+@dataclass(frozen=True, eq=False)
+class Control:
+    """The pan's pose and motion for one model step.
+
+    orientation: (3, 3) rotation, pan-local -> world.
+    acceleration: (3,) the pan's acceleration in the world frame [m/s^2].
+    """
+
+    orientation: np.ndarray
+    acceleration: np.ndarray
+
+    def __post_init__(self):
+        r = np.asarray(self.orientation, dtype=float).reshape(3, 3)
+        a = np.asarray(self.acceleration, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(a))):
+            raise ValueError("Control: orientation and acceleration must be finite numbers")
+        if np.abs(r @ r.T - np.eye(3)).max() > 1e-6:
+            raise ValueError("Control: orientation must be a rotation matrix (R R^T = I)")
+        r.setflags(write=False)
+        a.setflags(write=False)
+        object.__setattr__(self, "orientation", r)
+        object.__setattr__(self, "acceleration", a)
+
+    # --- constructors ------------------------------------------------------------------
+    @classmethod
+    def rest(cls) -> "Control":
+        """The pan flat and still."""
+        return cls(np.eye(3), np.zeros(3))
+
+    @classmethod
+    def from_tilt(cls, beta: float, alpha: float, acceleration=(0.0, 0.0, 0.0)) -> "Control":
+        """The pan tilted by ``beta`` [rad] with its downhill direction at ``alpha`` [rad].
+
+        ``alpha`` is measured in the pan's xz plane from +x toward +z (thesis eq. 4:
+        ``S = (cos a, sin a)``); ``beta`` is the angle between the pan bottom and the
+        horizontal (Fig. 3). The pan rotates about the axis perpendicular to S in its plane.
+        """
+        axis = (math.sin(alpha), 0.0, -math.cos(alpha))
+        return cls(rotation_about(axis, beta), np.asarray(acceleration, dtype=float))
+
+    @classmethod
+    def from_roll_pitch(cls, roll: float, pitch: float, acceleration=(0.0, 0.0, 0.0)) -> "Control":
+        """The pose form of a trace: ``R = Rx(pitch) Rz(roll)`` [rad], right-hand rule.
+
+        roll > 0 lifts the pan's right side (+x), so rice runs left; pitch > 0 lowers the
+        side toward the user (+z, the handle), so rice runs toward the user.
+        """
+        rz = rotation_about((0.0, 0.0, 1.0), roll)
+        rx = rotation_about((1.0, 0.0, 0.0), pitch)
+        return cls(rx @ rz, np.asarray(acceleration, dtype=float))
+
+    @classmethod
+    def from_up(cls, up, acceleration=(0.0, 0.0, 0.0)) -> "Control":
+        """The pan whose normal points along the world vector ``up`` (no yaw)."""
+        u = np.asarray(up, dtype=float)
+        norm = float(np.linalg.norm(u))
+        if not math.isfinite(norm) or norm == 0.0:
+            raise ValueError("Control.from_up: up must be a non-zero finite vector")
+        u = u / norm
+        # Smallest rotation taking +y to u.
+        axis = np.cross([0.0, 1.0, 0.0], u)
+        s = float(np.linalg.norm(axis))
+        angle = math.atan2(s, float(u[1]))
+        rot = np.eye(3) if s < 1e-15 else rotation_about(axis / s, angle)
+        if s < 1e-15 and u[1] < 0:
+            rot = rotation_about((1.0, 0.0, 0.0), math.pi)
+        return cls(rot, np.asarray(acceleration, dtype=float))
+
+    @classmethod
+    def from_accelerometer(cls, mx: float, my: float, mz: float, tolerance: float = 0.05,
+                           g: float = G_STANDARD) -> "Control":
+        """One Wii Remote accelerometer reading [g] (remote held like the pan's handle).
+
+        An accelerometer reads the specific force ``M = R^T (a - g) / |g|``. Within
+        ``tolerance`` [g] of 1 g the remote is taken as only tilted (thesis 4.1.1:
+        ``theta_x = arcsin(M_y)``, and the roll from ``atan2(M_z, M_x)`` measured from the
+        rest pose, SPEC 5); otherwise (eq. 51, ``|M| > g``, and likewise ``|M| < g``) it is
+        taken as moved without tilting: the pan stays flat and the reading less gravity is
+        its acceleration. A single reading cannot tell both apart (thesis 4.1.1); the input
+        devices filter a stream of readings to do better.
+        """
+        m = np.array([mx, my, mz], dtype=float)
+        if not np.all(np.isfinite(m)):
+            raise ValueError("Control.from_accelerometer: readings must be finite")
+        pan = _REMOTE_TO_PAN @ m
+        magnitude = float(np.linalg.norm(pan))
+        if abs(magnitude - 1.0) <= tolerance:
+            # ``pan`` is world-up seen from the pan (R^T e_y); with no yaw, the pan's normal
+            # seen from the world (R e_y) is its mirror in the vertical.
+            return cls.from_up((-pan[0], pan[1], -pan[2]))
+        return cls(np.eye(3), g * pan - np.array([0.0, g, 0.0]))
+
+    # --- what the models read ----------------------------------------------------------
+    def apparent_gravity(self, g: float = 9.81) -> np.ndarray:
+        """``g_app = R^T (g - a_pan)`` in the pan frame [m/s^2] (SPEC 1)."""
+        return self.orientation.T @ (np.array([0.0, -g, 0.0]) - self.acceleration)
+
+    def tilt(self, g: float = 9.81) -> tuple[float, float]:
+        """(beta, alpha) [rad] of the apparent gravity against the pan normal (SPEC 1)."""
+        ga = self.apparent_gravity(g)
+        horizontal = math.hypot(ga[0], ga[2])
+        return math.atan2(horizontal, -ga[1]), math.atan2(ga[2], ga[0])
+
+    def roll_pitch(self) -> tuple[float, float]:
+        """(roll, pitch) [rad] with ``R = Rx(pitch) Rz(roll)``: the inverse of :meth:`from_roll_pitch`.
+
+        ``R e_y = (-sin roll, cos roll cos pitch, cos roll sin pitch)``.
+        """
+        r = self.orientation
+        roll = math.asin(max(-1.0, min(1.0, -float(r[0, 1]))))
+        pitch = math.atan2(float(r[2, 1]), float(r[1, 1]))
+        return roll, pitch
+
+
+def wiimote_angles(mx: float, my: float, mz: float) -> tuple[float, float]:
+    """The thesis's angles (4.1.1) from one reading [g]: rotation about the remote's x axis
+    ``theta_x = arcsin(M_y)`` and the roll ``theta_z = atan2(M_z, M_x)`` measured from the
+    rest pose ``(0, 0, 1)`` (SPEC 5). Rotation about the vertical cannot be measured."""
+    norm = math.sqrt(mx * mx + my * my + mz * mz) or 1.0
+    return math.asin(max(-1.0, min(1.0, my / norm))), math.atan2(mz, mx) - math.pi / 2.0

@@ -1,0 +1,192 @@
+"""The disc mesh of concentric rings that carries the rice's heights (SPEC 1, thesis 2.1.2).
+
+Ring ``k`` (k = 0..n) has radius ``k R / n`` and ``6k`` vertices (ring 0 is the centre),
+so the grid has ``3n(n+1)+1`` vertices: 331, 397, 469, 547, 631, 817, 1027, 1261 for
+n = 10, 11, 12, 13, 14, 16, 18, 20, exactly the thesis's Table 1. Neighbouring rings are
+joined into ``6 n^2`` triangles.
+
+Dual areas are barycentric: a third of every triangle's area goes to each of its corners.
+Then ``sum(f_i A_i)`` is exactly the volume under the piecewise-linear surface that the
+renderer draws, so "the volume" and "what is drawn" are the same number. The areas sum to
+the inscribed 6n-gon's area, ``3n R^2 sin(pi/3n)``, which falls short of ``pi R^2`` by
+0.18 % at n = 10 and 0.0046 % at n = 100 (``RingGrid.area_deficit``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chahan.geometry.kernels import query_disc
+
+__all__ = ["RingGrid", "vertex_count"]
+
+
+def vertex_count(rings: int) -> int:
+    """Vertices of a grid of ``rings`` rings: 3n(n+1)+1."""
+    return 3 * rings * (rings + 1) + 1
+
+
+def _ring_triangles(inner: np.ndarray, outer: np.ndarray, inner_angles: np.ndarray, outer_angles: np.ndarray):
+    """Triangulate the annulus between two rings by walking both in angle order."""
+    tris = []
+    m0, m1 = len(inner), len(outer)
+    if m0 == 1:
+        for j in range(m1):
+            tris.append((inner[0], outer[j], outer[(j + 1) % m1]))
+        return tris
+    i = j = 0
+    while i < m0 or j < m1:
+        next_inner = inner_angles[i + 1] if i + 1 <= m0 else math.inf
+        next_outer = outer_angles[j + 1] if j + 1 <= m1 else math.inf
+        if j < m1 and (i >= m0 or next_outer <= next_inner):
+            tris.append((inner[i % m0], outer[j % m1], outer[(j + 1) % m1]))
+            j += 1
+        else:
+            tris.append((inner[i % m0], outer[j % m1], inner[(i + 1) % m0]))
+            i += 1
+    return tris
+
+
+@dataclass(frozen=True, eq=False)
+class RingGrid:
+    """Geometry of the height grid; nothing here changes in time.
+
+    Attributes (N vertices, T triangles, E edges):
+        radius: R [m].  rings: n.  spacing: h = R/n [m], the distance between rings.
+        positions: (N, 2) vertex (x, z) in the pan frame [m]; vertex 0 is the centre.
+        ring_of: (N,) ring index k of each vertex.  ring_start: (n+2,) first vertex of each ring.
+        radii: (N,) distance of each vertex from the centre [m].
+        triangles: (T, 3) vertex indices, counter-clockwise seen from +y (normals up).
+        areas: (N,) barycentric dual areas [m^2].
+        edges: (E, 2) each mesh edge once (i < j).  edge_vectors: (E, 2) P_j - P_i [m].
+        neighbour_start, neighbour_index: CSR lists of each vertex's neighbours.
+    """
+
+    radius: float
+    rings: int
+    positions: np.ndarray
+    ring_of: np.ndarray
+    ring_start: np.ndarray
+    radii: np.ndarray
+    triangles: np.ndarray
+    areas: np.ndarray
+    edges: np.ndarray
+    edge_vectors: np.ndarray
+    neighbour_start: np.ndarray
+    neighbour_index: np.ndarray
+    _bucket_start: np.ndarray = field(repr=False)
+    _bucket_items: np.ndarray = field(repr=False)
+    _bucket_origin: np.ndarray = field(repr=False)
+    _bucket_size: float = field(repr=False)
+    _bucket_dim: int = field(repr=False)
+
+    @classmethod
+    def build(cls, radius: float, rings: int) -> "RingGrid":
+        if rings < 1 or radius <= 0:
+            raise ValueError(f"a ring grid needs rings >= 1 and radius > 0, got rings={rings}, radius={radius}")
+        n = rings
+        count = vertex_count(n)
+        positions = np.zeros((count, 2))
+        ring_of = np.zeros(count, dtype=np.int64)
+        ring_start = np.zeros(n + 2, dtype=np.int64)
+        angle_lists = [np.array([0.0, 2 * math.pi])]
+        index_lists = [np.array([0])]
+        start = 1
+        for k in range(1, n + 1):
+            m = 6 * k
+            angles = 2.0 * math.pi * np.arange(m + 1) / m  # one extra to close the ring
+            idx = np.arange(start, start + m)
+            positions[idx, 0] = (k * radius / n) * np.cos(angles[:m])
+            positions[idx, 1] = (k * radius / n) * np.sin(angles[:m])
+            ring_of[idx] = k
+            ring_start[k] = start
+            angle_lists.append(angles)
+            index_lists.append(idx)
+            start += m
+        ring_start[n + 1] = count
+        tris: list[tuple[int, int, int]] = []
+        for k in range(1, n + 1):
+            tris += _ring_triangles(index_lists[k - 1], index_lists[k], angle_lists[k - 1], angle_lists[k])
+        triangles = np.array(tris, dtype=np.int64)
+        # Make every triangle counter-clockwise seen from +y (so its normal (b-a)x(c-a) points up).
+        a, b, c = (positions[triangles[:, i]] for i in range(3))
+        up = (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) - (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+        flip = up < 0
+        triangles[flip] = triangles[flip][:, [0, 2, 1]]
+        tri_area = 0.5 * np.abs(up)
+        areas = np.zeros(count)
+        for i in range(3):
+            np.add.at(areas, triangles[:, i], tri_area / 3.0)
+        pairs = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+        pairs.sort(axis=1)
+        edges = np.unique(pairs, axis=0)
+        both = np.concatenate([edges, edges[:, ::-1]])
+        order = np.lexsort((both[:, 1], both[:, 0]))
+        both = both[order]
+        neighbour_start = np.searchsorted(both[:, 0], np.arange(count + 1)).astype(np.int64)
+        neighbour_index = both[:, 1].astype(np.int64)
+        # Bucket grid for radius queries: about one vertex a bucket.
+        bucket_size = radius / n
+        bucket_dim = 2 * n + 3
+        origin = np.array([-radius - bucket_size, -radius - bucket_size])
+        cell = np.floor((positions - origin) / bucket_size).astype(np.int64)
+        bucket_of = cell[:, 1] * bucket_dim + cell[:, 0]
+        bucket_items = np.argsort(bucket_of, kind="stable").astype(np.int64)
+        bucket_start = np.searchsorted(bucket_of[bucket_items], np.arange(bucket_dim * bucket_dim + 1)).astype(
+            np.int64
+        )
+        radii = np.hypot(positions[:, 0], positions[:, 1])
+        return cls(
+            radius=float(radius), rings=n, positions=positions, ring_of=ring_of, ring_start=ring_start,
+            radii=radii, triangles=triangles, areas=areas, edges=edges,
+            edge_vectors=np.ascontiguousarray(positions[edges[:, 1]] - positions[edges[:, 0]]), neighbour_start=neighbour_start,
+            neighbour_index=neighbour_index, _bucket_start=bucket_start, _bucket_items=bucket_items,
+            _bucket_origin=origin, _bucket_size=float(bucket_size), _bucket_dim=int(bucket_dim),
+        )
+
+    @property
+    def vertex_count(self) -> int:
+        return len(self.positions)
+
+    @property
+    def spacing(self) -> float:
+        """h = R/n [m]: distance between neighbouring rings."""
+        return self.radius / self.rings
+
+    @property
+    def rim(self) -> np.ndarray:
+        """Indices of the rim vertices (ring n)."""
+        return np.arange(self.ring_start[self.rings], self.vertex_count)
+
+    @property
+    def area_deficit(self) -> float:
+        """How far sum(areas) falls short of pi R^2, relative."""
+        return 1.0 - float(self.areas.sum()) / (math.pi * self.radius**2)
+
+    def neighbours(self, vertex: int) -> np.ndarray:
+        return self.neighbour_index[self.neighbour_start[vertex] : self.neighbour_start[vertex + 1]]
+
+    def max_in_disc(self, radius: float) -> int:
+        """An upper bound on the vertices any disc of this radius can hold (buffer size for queries)."""
+        per_side = int(math.ceil(2 * radius / self._bucket_size)) + 2
+        counts = np.diff(self._bucket_start)
+        return int(per_side * per_side * max(1, counts.max()))
+
+    def query_buffers(self):
+        """The arrays :func:`chahan.geometry.kernels.query_disc` takes after (px, pz, radius)."""
+        return (self.positions, self._bucket_start, self._bucket_items, self._bucket_origin,
+                self._bucket_size, self._bucket_dim)
+
+    def within(self, point, radius: float, out: np.ndarray | None = None) -> np.ndarray:
+        """Indices of the vertices within ``radius`` [m] of ``point`` (x, z) [m].
+
+        For hot loops, call :func:`chahan.geometry.kernels.query_disc` from a numba kernel
+        with :meth:`query_buffers` and a preallocated ``out``.
+        """
+        if out is None:
+            out = np.empty(self.max_in_disc(radius), dtype=np.int64)
+        count = query_disc(float(point[0]), float(point[1]), float(radius), *self.query_buffers(), out)
+        return out[:count]

@@ -1,0 +1,310 @@
+"""numba kernels of the conventional heightfield model (SPEC 2, thesis 2.1).
+
+One stage a function, each citing the thesis equation it implements; ``conventional_step``
+runs them in SPEC 2's order in one compiled call, so a step costs no Python per stage.
+``chahan.heightfield.reference`` holds a plain-numpy version of every stage: the tests'
+oracle. Arrays: N vertices, E edges; heights [m], positions [m], areas [m^2].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Indices into the packed parameter vector (see ConventionalParams.packed()).
+P_DT = 0
+P_DENSITY = 1
+P_MU_S = 2
+P_MU_K = 3
+P_TRAVEL = 4          # T_a [m]
+P_TRAVEL_GAIN = 5     # k_a [1/m^2]: travel lost per m^3 on the downhill rim
+P_DOWNHILL_COS = 6
+P_BUMP_RATE = 7       # T_b [1/(N m^1.5 s)]
+P_MAX_TILT = 8        # [rad]
+P_COLLAPSE = 9        # 1.0 on, 0.0 off
+P_TAN_REPOSE = 10
+P_COLLAPSE_PASSES = 11
+P_MIN_HEIGHT = 12     # h_min [m]
+P_NOISE_THRESHOLD = 13
+P_NOISE_HALF_BAND = 14  # [m]
+P_NOISE_AMPLITUDE = 15  # [m]
+PARAM_COUNT = 16
+
+# Indices into the diagnostics vector each step writes.
+D_VOLUME = 0          # volume before the step [m^3]
+D_GX = 1              # centroid G (3) [m]
+D_GZ = 2
+D_TRAVEL = 3          # a (6) [m]
+D_BUMP = 4            # b (7) [m]
+D_DX = 5              # D = G + a S (5) [m]
+D_DZ = 6
+D_SX = 7              # S (4)
+D_SZ = 8
+D_BETA = 9            # tilt of the apparent gravity [rad]
+D_GMAG = 10           # |g_app| [m/s^2]
+D_NOISE_CONDITION = 11  # 1.0 when the noise condition of 2.1.4 holds
+D_RIM_FRACTION = 12   # fraction of the volume on the downhill rim band (6)
+D_BAND_FRACTION = 13  # fraction of the volume on the uphill half of the scan line (2.1.4)
+D_NOISE_APPLIED = 14  # 1.0 when noise was added this step
+DIAG_COUNT = 15
+
+
+@njit(cache=True)
+def apparent_tilt(gx, gy, gz, max_tilt):
+    """|g_app|, tilt beta and downhill direction S = (cos a, sin a) (4) of the apparent gravity.
+
+    beta is the angle between g_app and the pan's -normal (SPEC 1), clamped to ``max_tilt``.
+    With no sideways component S is (1, 0) and beta is 0.
+    """
+    gmag = math.sqrt(gx * gx + gy * gy + gz * gz)
+    horizontal = math.sqrt(gx * gx + gz * gz)
+    if gmag == 0.0 or horizontal <= 1e-12 * gmag:
+        return gmag, 0.0, 1.0, 0.0
+    beta = math.atan2(horizontal, -gy)
+    if beta > max_tilt:
+        beta = max_tilt
+    return gmag, beta, gx / horizontal, gz / horizontal
+
+
+@njit(cache=True)
+def centroid(heights, positions, areas):
+    """Volume V = sum f_i A_i and the volume-weighted centroid G (3) (SPEC 2.1 Decision)."""
+    volume = 0.0
+    mx = 0.0
+    mz = 0.0
+    for i in range(heights.shape[0]):
+        w = heights[i] * areas[i]
+        volume += w
+        mx += w * positions[i, 0]
+        mz += w * positions[i, 1]
+    if volume <= 0.0:
+        return volume, 0.0, 0.0
+    return volume, mx / volume, mz / volume
+
+
+@njit(cache=True)
+def travel(heights, areas, rim_band, rim_direction, sx, sz, travel_max, travel_gain, downhill_cos):
+    """Travel a of the deformation surface (6) and the volume on the downhill rim.
+
+    ``a = T_a - k_a * (volume on the downhill rim band)`` when positive, else 0.
+    rim_band: (M,) vertex indices within the rim band; rim_direction: (M, 2) their unit
+    directions P/|P|. Only those with (P/|P|).S >= downhill_cos count (SPEC 2.2 Decision).
+    """
+    rim_volume = 0.0
+    for k in range(rim_band.shape[0]):
+        i = rim_band[k]
+        if heights[i] > 0.0 and rim_direction[k, 0] * sx + rim_direction[k, 1] * sz >= downhill_cos:
+            rim_volume += heights[i] * areas[i]
+    a = travel_max - travel_gain * rim_volume
+    if a < 0.0:
+        a = 0.0
+    return a, rim_volume
+
+
+@njit(cache=True)
+def bump_height(volume, density, gmag, beta, mu_s, mu_k, bump_rate, dt):
+    """Bump height b (7), Coulomb form (SPEC 2.3 Decision), T_b as a rate times dt.
+
+    ``b = m g (sin beta - mu' cos beta) sqrt(V) T_b dt`` when ``tan beta >= mu``, else 0.
+    """
+    if volume <= 0.0 or math.tan(beta) < mu_s:
+        return 0.0
+    mass = density * volume
+    b = mass * gmag * (math.sin(beta) - mu_k * math.cos(beta)) * math.sqrt(volume) * bump_rate * dt
+    if b < 0.0:
+        b = 0.0
+    return b
+
+
+@njit(cache=True)
+def add_deformation_surface(heights, positions, dx, dz, sx, sz, a, b):
+    """Add the half-elliptic cylinder (5), (8)-(10): axis perpendicular to S through D.
+
+    ``L = |S.(P - D)|`` (9); where ``L < a`` the height grows by ``b sqrt(1 - (L/a)^2)`` (10).
+    The cylinder is 2R long, so it spans the whole pan (SPEC 2.4 Decision).
+    """
+    if a <= 0.0 or b <= 0.0:
+        return
+    for i in range(heights.shape[0]):
+        ell = abs(sx * (positions[i, 0] - dx) + sz * (positions[i, 1] - dz))
+        if ell < a:
+            q = ell / a
+            heights[i] += b * math.sqrt(1.0 - q * q)
+
+
+@njit(cache=True)
+def correct_volume(heights, areas, target_volume):
+    """Volume correction (2): ``y' = (v / V) y`` so the volume is ``target_volume`` again."""
+    volume = 0.0
+    for i in range(heights.shape[0]):
+        volume += heights[i] * areas[i]
+    if volume <= 0.0:
+        return
+    scale = target_volume / volume
+    for i in range(heights.shape[0]):
+        heights[i] *= scale
+
+
+@njit(cache=True)
+def uphill_band_fraction(heights, positions, areas, sx, sz, half_band, volume):
+    """Fraction of the volume on the scan line of 2.1.4 walked from the centre uphill.
+
+    The scan line passes through the pan centre parallel to S; its band is the vertices
+    within ``half_band`` of it with ``S.P <= 0`` (the uphill half).
+    """
+    if volume <= 0.0:
+        return 0.0
+    band = 0.0
+    for i in range(heights.shape[0]):
+        x = positions[i, 0]
+        z = positions[i, 1]
+        along = sx * x + sz * z
+        across = -sz * x + sx * z
+        if along <= 0.0 and abs(across) <= half_band:
+            band += heights[i] * areas[i]
+    return band / volume
+
+
+@njit(cache=True)
+def next_uniform(rng_state):
+    """A uniform number in [0, 1) from xorshift64* (state: uint64 array of 1, never 0)."""
+    x = rng_state[0]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    rng_state[0] = x
+    return float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def add_noise(heights, amplitude, rng_state):
+    """Noise interpolation (2.1.4): a small random height in [0, amplitude) on every vertex."""
+    for i in range(heights.shape[0]):
+        heights[i] += amplitude * next_uniform(rng_state)
+
+
+@njit(cache=True)
+def apply_minimum_size(heights, areas, neighbour_start, neighbour_index, min_height):
+    """Minimum size (2.1.4): a vertex lower than h_min gives its volume to its highest
+    neighbour (SPEC 2.7 Decision) and becomes 0. Volume-exact."""
+    if min_height <= 0.0:
+        return
+    for i in range(heights.shape[0]):
+        h = heights[i]
+        if h > 0.0 and h < min_height:
+            best = -1
+            best_h = -1.0
+            for k in range(neighbour_start[i], neighbour_start[i + 1]):
+                j = neighbour_index[k]
+                if heights[j] > best_h:
+                    best_h = heights[j]
+                    best = j
+            if best >= 0:
+                heights[best] += h * areas[i] / areas[best]
+                heights[i] = 0.0
+
+
+@njit(cache=True, fastmath=True)
+def collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, tan_repose, passes, reverse):
+    """Slope collapse (SPEC 2.8; Sumner, O'Brien & Hodgins 1999): where the surface between
+    two neighbours is steeper than the angle of repose against the apparent gravity, move
+    volume from the higher to the lower until it is not. Volume-exact.
+
+    Gauss-Seidel over the edges (E, 2) with their vectors P_j - P_i (E, 2) [m], one pass
+    after another in alternating direction (``reverse`` picks the first), so that no side
+    of the pan is favoured. Elevations are measured along u = -g_app/|g_app|; moving a
+    height d off vertex i lowers its elevation by u_y d.
+    """
+    gmag = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if gmag == 0.0:
+        return
+    ux = -gx / gmag
+    uy = -gy / gmag
+    uz = -gz / gmag
+    if uy < 0.05:
+        return  # pan near vertical or upside down: no heightfield answer
+    t2 = tan_repose * tan_repose
+    n_edges = edges.shape[0]
+    for p in range(passes):
+        backward = (p % 2 == 1) != reverse
+        for k0 in range(n_edges):
+            k = n_edges - 1 - k0 if backward else k0
+            i = edges[k, 0]
+            j = edges[k, 1]
+            hi = heights[i]
+            hj = heights[j]
+            if hi == 0.0 and hj == 0.0:
+                continue
+            ddx = edge_vectors[k, 0]
+            ddz = edge_vectors[k, 1]
+            dh = hj - hi
+            rise = -(ux * ddx + uy * dh + uz * ddz)  # elevation of i above j
+            length2 = ddx * ddx + dh * dh + ddz * ddz
+            # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2
+            if rise * rise * (1.0 + t2) <= t2 * length2:
+                continue
+            horizontal = math.sqrt(max(length2 - rise * rise, 0.0))
+            excess = abs(rise) - tan_repose * horizontal
+            if rise > 0.0:
+                src = i
+                dst = j
+            else:
+                src = j
+                dst = i
+            ratio = areas[src] / areas[dst]
+            moved = excess / (uy * (1.0 + ratio))
+            if moved > heights[src]:
+                moved = heights[src]
+            heights[src] -= moved
+            heights[dst] += moved * ratio
+
+
+@njit(cache=True)
+def conventional_step(heights, positions, areas, rim_band, rim_direction, edges, edge_vectors, neighbour_start,
+                      neighbour_index, params, gx, gy, gz, target_volume, noise_enabled, step_index, rng_state,
+                      diag):
+    """One step of the conventional model on ``heights`` (N,), in place, in SPEC 2's order.
+
+    params: (PARAM_COUNT,) packed constants; (gx, gy, gz): apparent gravity in the pan frame
+    [m/s^2]; target_volume: the volume the step must end with [m^3]; rng_state: (1,) uint64.
+    diag: (DIAG_COUNT,) written with this step's G, a, b, D, S, beta and noise condition.
+    """
+    gmag, beta, sx, sz = apparent_tilt(gx, gy, gz, params[P_MAX_TILT])
+    volume, gxc, gzc = centroid(heights, positions, areas)                          # (3)
+    a, rim_volume = travel(heights, areas, rim_band, rim_direction, sx, sz,
+                           params[P_TRAVEL], params[P_TRAVEL_GAIN], params[P_DOWNHILL_COS])  # (6)
+    b = bump_height(volume, params[P_DENSITY], gmag, beta, params[P_MU_S], params[P_MU_K],
+                    params[P_BUMP_RATE], params[P_DT])                                # (7)
+    dx = gxc + a * sx                                                                # (5)
+    dz = gzc + a * sz
+    add_deformation_surface(heights, positions, dx, dz, sx, sz, a, b)                # (8)-(10)
+    correct_volume(heights, areas, target_volume)                                    # (2)
+    band = uphill_band_fraction(heights, positions, areas, sx, sz, params[P_NOISE_HALF_BAND], target_volume)
+    condition = b > 0.0 and band > params[P_NOISE_THRESHOLD]                         # 2.1.4
+    noise_applied = False
+    if condition and noise_enabled and params[P_NOISE_AMPLITUDE] > 0.0:
+        add_noise(heights, params[P_NOISE_AMPLITUDE], rng_state)
+        correct_volume(heights, areas, target_volume)                                # (2)
+        noise_applied = True
+    apply_minimum_size(heights, areas, neighbour_start, neighbour_index, params[P_MIN_HEIGHT])  # 2.1.4
+    if params[P_COLLAPSE] > 0.0:
+        collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, params[P_TAN_REPOSE],
+                        int(params[P_COLLAPSE_PASSES]), step_index % 2 == 1)         # SPEC 2.8
+    correct_volume(heights, areas, target_volume)  # removes the rounding of the stages above
+    diag[D_VOLUME] = volume
+    diag[D_GX] = gxc
+    diag[D_GZ] = gzc
+    diag[D_TRAVEL] = a
+    diag[D_BUMP] = b
+    diag[D_DX] = dx
+    diag[D_DZ] = dz
+    diag[D_SX] = sx
+    diag[D_SZ] = sz
+    diag[D_BETA] = beta
+    diag[D_GMAG] = gmag
+    diag[D_NOISE_CONDITION] = 1.0 if condition else 0.0
+    diag[D_RIM_FRACTION] = rim_volume / volume if volume > 0.0 else 0.0
+    diag[D_BAND_FRACTION] = band
+    diag[D_NOISE_APPLIED] = 1.0 if noise_applied else 0.0
