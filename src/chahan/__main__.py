@@ -1,0 +1,5 @@
+import sys
+
+from chahan.cli import main
+
+sys.exit(main())

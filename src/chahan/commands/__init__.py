@@ -1,0 +1,1 @@
+"""One module per ``chahan`` subcommand; see chahan.cli."""

@@ -1,0 +1,63 @@
+"""Options and helpers that several subcommands share."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from chahan.config import Config, load_config, parse_override
+from chahan.errors import UserError
+from chahan.simulation import MODELS
+
+
+def add_config_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", help="TOML config file (see `chahan config`)")
+    parser.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
+                        help="override one config key, e.g. --set grid.rings=20 (repeatable)")
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    overrides = dict(parse_override(text) for text in args.overrides)
+    return load_config(args.config, overrides)
+
+
+def add_model_option(parser: argparse.ArgumentParser, default: str = "proposed") -> None:
+    parser.add_argument("--model", default=default, choices=MODELS, help=f"which model (default {default})")
+
+
+def add_input_options(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group()
+    src.add_argument("--scenario", metavar="NAME", help="a built-in scenario (see `chahan scenarios`)")
+    src.add_argument("--trace", metavar="FILE", help="a recorded trace CSV (t,mx,my,mz or t,roll,pitch,ax,ay,az)")
+    parser.add_argument("--seconds", type=positive_float, metavar="S",
+                        help="simulated seconds (default: the input's length; past its end the last pose holds)")
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number > 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be an integer > 0")
+    return value
+
+
+def require_input(args: argparse.Namespace) -> None:
+    if args.scenario is None and args.trace is None:
+        raise UserError("give --scenario NAME or --trace FILE (see `chahan scenarios`)")
+
+
+def is_terminal() -> bool:
+    return sys.stderr.isatty()

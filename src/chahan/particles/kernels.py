@@ -1,0 +1,690 @@
+"""Numba kernels of the particle engine (SPEC §3; thesis §2.2; Cundall & Strack 1979).
+
+Flat arrays in, outputs last; no kernel allocates. Every stage exists as a serial
+and a ``prange`` loop over the same per-item function, so the parallel step does
+exactly the arithmetic of the serial one, in the same order for each item: results
+are bitwise identical for any thread count.
+
+Naming: ``particle_*`` are the body particles (P of them), ``body_*`` the rigid
+bodies (slots 0..B-1), ``static_*`` the kinematic particles of infinite mass, and
+``sorted_*`` the items of the contact grid (body particles then active statics) in
+cell order. A contact partner is encoded as ``p >= 0`` for body particle ``p`` and
+``-(s + 1)`` for static particle ``s``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# ----------------------------------------------------------------------------- helpers
+
+
+@njit(cache=True)
+def rotation_from_quaternion(s, x, y, z):
+    """Rotation matrix R of the unit quaternion (s, x, y, z), row-major 9-tuple (eq. 25)."""
+    return (
+        1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - s * z), 2.0 * (x * z + s * y),
+        2.0 * (x * y + s * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - s * x),
+        2.0 * (x * z - s * y), 2.0 * (y * z + s * x), 1.0 - 2.0 * (x * x + y * y),
+    )
+
+
+@njit(cache=True)
+def _world_angular_velocity(b, body_orientation, body_inertia_inv, body_angular_momentum):
+    """omega = R I(0)^-1 R^T L (eqs. 12, 28) of body slot ``b`` [rad/s]."""
+    R = rotation_from_quaternion(body_orientation[b, 0], body_orientation[b, 1],
+                                 body_orientation[b, 2], body_orientation[b, 3])
+    Lx = body_angular_momentum[b, 0]
+    Ly = body_angular_momentum[b, 1]
+    Lz = body_angular_momentum[b, 2]
+    # body-frame L
+    bx = R[0] * Lx + R[3] * Ly + R[6] * Lz
+    by = R[1] * Lx + R[4] * Ly + R[7] * Lz
+    bz = R[2] * Lx + R[5] * Ly + R[8] * Lz
+    Ii = body_inertia_inv[b]
+    wx = Ii[0, 0] * bx + Ii[0, 1] * by + Ii[0, 2] * bz
+    wy = Ii[1, 0] * bx + Ii[1, 1] * by + Ii[1, 2] * bz
+    wz = Ii[2, 0] * bx + Ii[2, 1] * by + Ii[2, 2] * bz
+    return (R[0] * wx + R[1] * wy + R[2] * wz,
+            R[3] * wx + R[4] * wy + R[5] * wz,
+            R[6] * wx + R[7] * wy + R[8] * wz)
+
+
+@njit(cache=True)
+def _refresh_body(b, body_position, body_momentum, body_angular_momentum, body_orientation,
+                  body_mass, body_inertia_inv, body_particle_start, particle_offset,
+                  body_velocity, body_angular_velocity, particle_position, particle_velocity):
+    """Derived state of body slot ``b`` from (M, P, L, q): v (11), omega (12)(28), p_t (18)."""
+    M = body_mass[b]
+    vx = body_momentum[b, 0] / M
+    vy = body_momentum[b, 1] / M
+    vz = body_momentum[b, 2] / M
+    body_velocity[b, 0] = vx
+    body_velocity[b, 1] = vy
+    body_velocity[b, 2] = vz
+    wx, wy, wz = _world_angular_velocity(b, body_orientation, body_inertia_inv,
+                                         body_angular_momentum)
+    body_angular_velocity[b, 0] = wx
+    body_angular_velocity[b, 1] = wy
+    body_angular_velocity[b, 2] = wz
+    R = rotation_from_quaternion(body_orientation[b, 0], body_orientation[b, 1],
+                                 body_orientation[b, 2], body_orientation[b, 3])
+    X = body_position[b, 0]
+    Y = body_position[b, 1]
+    Z = body_position[b, 2]
+    for p in range(body_particle_start[b], body_particle_start[b + 1]):
+        ox = particle_offset[p, 0]
+        oy = particle_offset[p, 1]
+        oz = particle_offset[p, 2]
+        rx = R[0] * ox + R[1] * oy + R[2] * oz
+        ry = R[3] * ox + R[4] * oy + R[5] * oz
+        rz = R[6] * ox + R[7] * oy + R[8] * oz
+        particle_position[p, 0] = X + rx
+        particle_position[p, 1] = Y + ry
+        particle_position[p, 2] = Z + rz
+        particle_velocity[p, 0] = vx + (wy * rz - wz * ry)
+        particle_velocity[p, 1] = vy + (wz * rx - wx * rz)
+        particle_velocity[p, 2] = vz + (wx * ry - wy * rx)
+
+
+@njit(cache=True)
+def refresh_bodies(slots, body_position, body_momentum, body_angular_momentum, body_orientation,
+                   body_mass, body_inertia_inv, body_particle_start, particle_offset,
+                   body_velocity, body_angular_velocity, particle_position, particle_velocity):
+    """Recompute the derived state of the body slots ``slots`` (K,) after the caller set state."""
+    for i in range(slots.shape[0]):
+        _refresh_body(slots[i], body_position, body_momentum, body_angular_momentum,
+                      body_orientation, body_mass, body_inertia_inv, body_particle_start,
+                      particle_offset, body_velocity, body_angular_velocity,
+                      particle_position, particle_velocity)
+
+
+# ----------------------------------------------------------------------------- grid
+
+
+@njit(cache=True)
+def _cell_coordinate(x, origin, inv_cell, n):
+    c = int(math.floor((x - origin) * inv_cell))
+    return c % n  # Python semantics: wraps into [0, n)
+
+
+@njit(cache=True)
+def build_grid(particle_count, particle_position, particle_velocity, particle_body,
+               body_angular_velocity, static_count, static_position, static_velocity,
+               static_active, cell_size,
+               item_key, cell_start, grid_shape, grid_origin,
+               sorted_source, sorted_body, sorted_position, sorted_velocity,
+               sorted_angular_velocity):
+    """Uniform grid of cell size ``cell_size`` = 2r by counting sort (§2.2.4, Fig. 8).
+
+    Items are the body particles and the active static particles. The box is the
+    items' bounding box plus one cell of padding, so in the usual case no
+    neighbour index wraps. Its cell count is capped by ``cell_start.size - 1``:
+    when the box would need more cells (a few particles far away, spilled rice
+    falling), the largest axis is halved until it fits and cell coordinates wrap
+    modulo the grid shape. Wrapping keeps detection exact (true neighbours are one
+    cell apart before and after wrapping, and every axis has >= 3 cells so the 27
+    wrapped cells are distinct); a far particle then merely shares a cell with
+    some near ones and fails their distance test.
+
+    Outputs: ``grid_shape`` (3,) int64 [cells], ``grid_origin`` (3,) [m],
+    ``cell_start`` (cells + 1,), the sorted item arrays (first ``n`` rows).
+    Returns ``n``, the number of items in the grid.
+    """
+    lo0 = lo1 = lo2 = np.inf
+    hi0 = hi1 = hi2 = -np.inf
+    for p in range(particle_count):
+        x = particle_position[p, 0]
+        y = particle_position[p, 1]
+        z = particle_position[p, 2]
+        lo0 = min(lo0, x)
+        hi0 = max(hi0, x)
+        lo1 = min(lo1, y)
+        hi1 = max(hi1, y)
+        lo2 = min(lo2, z)
+        hi2 = max(hi2, z)
+    n = particle_count
+    for s in range(static_count):
+        if static_active[s]:
+            x = static_position[s, 0]
+            y = static_position[s, 1]
+            z = static_position[s, 2]
+            lo0 = min(lo0, x)
+            hi0 = max(hi0, x)
+            lo1 = min(lo1, y)
+            hi1 = max(hi1, y)
+            lo2 = min(lo2, z)
+            hi2 = max(hi2, z)
+            n += 1
+    if n == 0:
+        grid_shape[0] = grid_shape[1] = grid_shape[2] = 3
+        cell_start[: 27 + 1] = 0
+        return 0
+    inv_cell = 1.0 / cell_size
+    cell_cap = cell_start.shape[0] - 1
+    # +3: one padding cell each side and the partial cell at the top
+    nx = min(int((hi0 - lo0) * inv_cell) + 3, 1 << 20)
+    ny = min(int((hi1 - lo1) * inv_cell) + 3, 1 << 20)
+    nz = min(int((hi2 - lo2) * inv_cell) + 3, 1 << 20)
+    while nx * ny * nz > cell_cap:
+        if nx >= ny and nx >= nz:
+            nx = max(3, nx // 2)
+        elif ny >= nz:
+            ny = max(3, ny // 2)
+        else:
+            nz = max(3, nz // 2)
+    ox = lo0 - cell_size
+    oy = lo1 - cell_size
+    oz = lo2 - cell_size
+    grid_shape[0] = nx
+    grid_shape[1] = ny
+    grid_shape[2] = nz
+    grid_origin[0] = ox
+    grid_origin[1] = oy
+    grid_origin[2] = oz
+    cells = nx * ny * nz
+
+    # keys; items are numbered body particles first, then active statics in order
+    for p in range(particle_count):
+        cx = _cell_coordinate(particle_position[p, 0], ox, inv_cell, nx)
+        cy = _cell_coordinate(particle_position[p, 1], oy, inv_cell, ny)
+        cz = _cell_coordinate(particle_position[p, 2], oz, inv_cell, nz)
+        item_key[p] = cx + nx * (cy + ny * cz)
+    k = particle_count
+    for s in range(static_count):
+        if static_active[s]:
+            cx = _cell_coordinate(static_position[s, 0], ox, inv_cell, nx)
+            cy = _cell_coordinate(static_position[s, 1], oy, inv_cell, ny)
+            cz = _cell_coordinate(static_position[s, 2], oz, inv_cell, nz)
+            item_key[k] = cx + nx * (cy + ny * cz)
+            k += 1
+
+    # counting sort: counts, inclusive prefix (cell ends), then a reverse scatter
+    # that decrements the ends into starts and keeps items in order inside a cell
+    for c in range(cells + 1):
+        cell_start[c] = 0
+    for i in range(n):
+        cell_start[item_key[i]] += 1
+    acc = 0
+    for c in range(cells):
+        acc += cell_start[c]
+        cell_start[c] = acc
+    cell_start[cells] = n
+    s = static_count - 1
+    for i in range(n - 1, -1, -1):
+        if i >= particle_count:
+            while not static_active[s]:
+                s -= 1
+            src = -(s + 1)
+            s -= 1
+        else:
+            src = i
+        key = item_key[i]
+        cell_start[key] -= 1
+        j = cell_start[key]
+        sorted_source[j] = src
+        if src >= 0:
+            b = particle_body[src]
+            sorted_body[j] = b
+            for d in range(3):
+                sorted_position[j, d] = particle_position[src, d]
+                sorted_velocity[j, d] = particle_velocity[src, d]
+                sorted_angular_velocity[j, d] = body_angular_velocity[b, d]
+        else:
+            sorted_body[j] = -1
+            for d in range(3):
+                sorted_position[j, d] = static_position[-src - 1, d]
+                sorted_velocity[j, d] = static_velocity[-src - 1, d]
+                sorted_angular_velocity[j, d] = 0.0
+    return n
+
+
+# ----------------------------------------------------------------------------- contacts
+
+
+@njit(cache=True)
+def _contacts_of_item(a, sorted_source, sorted_body, sorted_position, sorted_velocity,
+                      sorted_angular_velocity, cell_start, grid_shape, grid_origin,
+                      radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+                      hist_count, hist_partner, hist_shear, hist_sliding,
+                      particle_force, particle_torque):
+    """Contact force and torque on the body particle at sorted position ``a`` (eqs. 29-39).
+
+    Each body particle gathers its own force from all partners, so a body-body
+    pair is evaluated twice, once from each side. Every operation is odd under
+    exchanging i and j, so the two evaluations give exactly opposite forces and
+    exactly opposite shear springs: Newton's third law holds bitwise.
+
+    Reads the contact history of the particle from buffer ``cur`` and writes the
+    new one to ``1 - cur``. Returns (body-body contacts, body-static contacts,
+    contacts that found no free history slot).
+    """
+    p = sorted_source[a]
+    if p < 0:
+        return 0, 0, 0
+    my_body = sorted_body[a]
+    xi = sorted_position[a, 0]
+    yi = sorted_position[a, 1]
+    zi = sorted_position[a, 2]
+    vix = sorted_velocity[a, 0]
+    viy = sorted_velocity[a, 1]
+    viz = sorted_velocity[a, 2]
+    wix = sorted_angular_velocity[a, 0]
+    wiy = sorted_angular_velocity[a, 1]
+    wiz = sorted_angular_velocity[a, 2]
+    nx = grid_shape[0]
+    ny = grid_shape[1]
+    nz = grid_shape[2]
+    cell_size = 2.0 * radius
+    inv_cell = 1.0 / cell_size
+    diam2 = cell_size * cell_size
+    cx = _cell_coordinate(xi, grid_origin[0], inv_cell, nx)
+    cy = _cell_coordinate(yi, grid_origin[1], inv_cell, ny)
+    cz = _cell_coordinate(zi, grid_origin[2], inv_cell, nz)
+    capacity = hist_partner.shape[2]
+    nxt = 1 - cur
+    old_count = hist_count[cur, p]
+    new_count = 0
+    body_contacts = 0
+    static_contacts = 0
+    overflow = 0
+    fx = fy = fz = 0.0
+    tx = ty = tz = 0.0
+    # an x-row of three cells is one contiguous range of the sorted items unless it wraps
+    nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
+    for dz in range(-1, 2):
+        wz_ = (cz + dz) % nz
+        for dy in range(-1, 2):
+            wy_ = (cy + dy) % ny
+            base = nx * (wy_ + ny * wz_)
+            for seg in range(nseg):
+                if nseg == 1:
+                    c0 = base + cx - 1
+                    c1 = base + cx + 2
+                else:
+                    c0 = base + (cx + seg - 1) % nx
+                    c1 = c0 + 1
+                for bidx in range(cell_start[c0], cell_start[c1]):
+                    if sorted_body[bidx] == my_body:
+                        continue  # itself, or a particle of its own rigid body
+                    dx = sorted_position[bidx, 0] - xi
+                    dy_ = sorted_position[bidx, 1] - yi
+                    dz_ = sorted_position[bidx, 2] - zi
+                    d2 = dx * dx + dy_ * dy_ + dz_ * dz_
+                    if d2 > diam2 or d2 == 0.0:
+                        continue  # apart (d > 2r), or coincident with no normal
+                    d = math.sqrt(d2)
+                    # n_ij = (x_j - x_i)/|x_j - x_i| (30); delta = 2r - d
+                    nrx = dx / d
+                    nry = dy_ / d
+                    nrz = dz_ / d
+                    delta = cell_size - d
+                    # contact point midway: lever arms +-(x_j - x_i)/2
+                    lx = 0.5 * dx
+                    ly = 0.5 * dy_
+                    lz = 0.5 * dz_
+                    wjx = sorted_angular_velocity[bidx, 0]
+                    wjy = sorted_angular_velocity[bidx, 1]
+                    wjz = sorted_angular_velocity[bidx, 2]
+                    # contact-point velocities u_i, u_j (38); w = u_i - u_j
+                    uix = vix + (wiy * lz - wiz * ly)
+                    uiy = viy + (wiz * lx - wix * lz)
+                    uiz = viz + (wix * ly - wiy * lx)
+                    ujx = sorted_velocity[bidx, 0] + (wjy * (-lz) - wjz * (-ly))
+                    ujy = sorted_velocity[bidx, 1] + (wjz * (-lx) - wjx * (-lz))
+                    ujz = sorted_velocity[bidx, 2] + (wjx * (-ly) - wjy * (-lx))
+                    rwx = uix - ujx
+                    rwy = uiy - ujy
+                    rwz = uiz - ujz
+                    wn = rwx * nrx + rwy * nry + rwz * nrz
+                    wtx = rwx - wn * nrx
+                    wty = rwy - wn * nry
+                    wtz = rwz - wn * nrz
+                    # normal spring (30) and the normal part of the damping (38)
+                    fn = k_n * delta
+                    Fx = -(fn + eta * wn) * nrx
+                    Fy = -(fn + eta * wn) * nry
+                    Fz = -(fn + eta * wn) * nrz
+                    # shear spring: history lookup by partner id (32)
+                    q = sorted_source[bidx]
+                    sx = sy = sz = 0.0
+                    was_sliding = False
+                    for h in range(old_count):
+                        if hist_partner[cur, p, h] == q:
+                            sx = hist_shear[cur, p, h, 0]
+                            sy = hist_shear[cur, p, h, 1]
+                            sz = hist_shear[cur, p, h, 2]
+                            was_sliding = hist_sliding[cur, p, h] != 0
+                            break
+                    # [c_ij]_s: projected on the current tangent plane, then advanced
+                    sn = sx * nrx + sy * nry + sz * nrz
+                    sx = sx - sn * nrx + wtx * dt
+                    sy = sy - sn * nry + wty * dt
+                    sz = sz - sn * nrz + wtz * dt
+                    # trial shear force: spring (33) plus the tangential damping (38)
+                    ftx = -k_s * sx - eta * wtx
+                    fty = -k_s * sy - eta * wty
+                    ftz = -k_s * sz - eta * wtz
+                    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+                    # Coulomb (35)-(37): a sticking contact slips above mu_s |F_n|, a
+                    # slipping one keeps slipping while above mu_k |F_n|
+                    sliding = ft > (mu_k * fn if was_sliding else mu_s * fn)
+                    if sliding:
+                        scale = mu_k * fn / ft
+                        ftx *= scale
+                        fty *= scale
+                        ftz *= scale
+                        if k_s > 0.0:
+                            # cut the spring back so spring + damping = the cap
+                            sx = -(ftx + eta * wtx) / k_s
+                            sy = -(fty + eta * wty) / k_s
+                            sz = -(ftz + eta * wtz) / k_s
+                    Fx += ftx
+                    Fy += fty
+                    Fz += ftz
+                    fx += Fx
+                    fy += Fy
+                    fz += Fz
+                    tx += ly * Fz - lz * Fy
+                    ty += lz * Fx - lx * Fz
+                    tz += lx * Fy - ly * Fx
+                    if q >= 0:
+                        body_contacts += 1
+                    else:
+                        static_contacts += 1
+                    if new_count < capacity:
+                        hist_partner[nxt, p, new_count] = q
+                        hist_shear[nxt, p, new_count, 0] = sx
+                        hist_shear[nxt, p, new_count, 1] = sy
+                        hist_shear[nxt, p, new_count, 2] = sz
+                        hist_sliding[nxt, p, new_count] = 1 if sliding else 0
+                        new_count += 1
+                    else:
+                        overflow += 1
+    hist_count[nxt, p] = new_count
+    particle_force[p, 0] = fx
+    particle_force[p, 1] = fy
+    particle_force[p, 2] = fz
+    particle_torque[p, 0] = tx
+    particle_torque[p, 1] = ty
+    particle_torque[p, 2] = tz
+    return body_contacts, static_contacts, overflow
+
+
+@njit(cache=True)
+def contact_stage_serial(item_count, sorted_source, sorted_body, sorted_position,
+                         sorted_velocity, sorted_angular_velocity, cell_start, grid_shape,
+                         grid_origin, radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+                         hist_count, hist_partner, hist_shear, hist_sliding,
+                         particle_force, particle_torque):
+    """Contact forces of all body particles, serial. Returns (bb, bs, overflow) counts."""
+    bb = 0
+    bs = 0
+    ov = 0
+    for a in range(item_count):
+        c0, c1, c2 = _contacts_of_item(
+            a, sorted_source, sorted_body, sorted_position, sorted_velocity,
+            sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n, k_s,
+            eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear, hist_sliding,
+            particle_force, particle_torque)
+        bb += c0
+        bs += c1
+        ov += c2
+    return bb, bs, ov
+
+
+@njit(cache=True, parallel=True)
+def contact_stage_parallel(item_count, sorted_source, sorted_body, sorted_position,
+                           sorted_velocity, sorted_angular_velocity, cell_start, grid_shape,
+                           grid_origin, radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+                           hist_count, hist_partner, hist_shear, hist_sliding,
+                           particle_force, particle_torque):
+    """Contact forces of all body particles, ``prange`` over grid items."""
+    bb = 0
+    bs = 0
+    ov = 0
+    for a in prange(item_count):
+        c0, c1, c2 = _contacts_of_item(
+            a, sorted_source, sorted_body, sorted_position, sorted_velocity,
+            sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n, k_s,
+            eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear, hist_sliding,
+            particle_force, particle_torque)
+        bb += c0
+        bs += c1
+        ov += c2
+    return bb, bs, ov
+
+
+# ----------------------------------------------------------------------------- integration
+
+
+@njit(cache=True)
+def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
+                    body_particle_start, body_mass, body_inertia_inv,
+                    body_position, body_momentum, body_angular_momentum, body_orientation,
+                    body_velocity, body_angular_velocity, particle_position, particle_velocity):
+    """One step of body slot ``b``; returns 0, or 1 if its state stopped being finite.
+
+    Translation: symplectic Euler, P += F dt (13), v = P/M (11), x += v dt.
+    Rotation: L += tau dt (14)(15); then the free rotation over dt by the implicit
+    midpoint rule on Euler's equations in the body frame, which keeps |L| and the
+    rotational kinetic energy of a torque-free body exactly (Simo & Wong 1991).
+    It is the quaternion update (21)-(24) with omega taken at mid-step and the
+    angle theta = 2 atan(|omega| dt / 2) (= |omega| dt + O(dt^3)).
+    """
+    M = body_mass[b]
+    X = body_position[b, 0]
+    Y = body_position[b, 1]
+    Z = body_position[b, 2]
+    Fx = M * gx
+    Fy = M * gy
+    Fz = M * gz
+    Tx = Ty = Tz = 0.0
+    for p in range(body_particle_start[b], body_particle_start[b + 1]):
+        fx = particle_force[p, 0]
+        fy = particle_force[p, 1]
+        fz = particle_force[p, 2]
+        rx = particle_position[p, 0] - X
+        ry = particle_position[p, 1] - Y
+        rz = particle_position[p, 2] - Z
+        Fx += fx
+        Fy += fy
+        Fz += fz
+        # tau = sum r_f x F (15): lever to the particle centre plus the particle's
+        # torque about its centre from the contact points
+        Tx += ry * fz - rz * fy + particle_torque[p, 0]
+        Ty += rz * fx - rx * fz + particle_torque[p, 1]
+        Tz += rx * fy - ry * fx + particle_torque[p, 2]
+    Px = body_momentum[b, 0] + Fx * dt
+    Py = body_momentum[b, 1] + Fy * dt
+    Pz = body_momentum[b, 2] + Fz * dt
+    body_momentum[b, 0] = Px
+    body_momentum[b, 1] = Py
+    body_momentum[b, 2] = Pz
+    X += Px / M * dt
+    Y += Py / M * dt
+    Z += Pz / M * dt
+    body_position[b, 0] = X
+    body_position[b, 1] = Y
+    body_position[b, 2] = Z
+    Lx = body_angular_momentum[b, 0] + Tx * dt
+    Ly = body_angular_momentum[b, 1] + Ty * dt
+    Lz = body_angular_momentum[b, 2] + Tz * dt
+    body_angular_momentum[b, 0] = Lx
+    body_angular_momentum[b, 1] = Ly
+    body_angular_momentum[b, 2] = Lz
+
+    qs = body_orientation[b, 0]
+    qx = body_orientation[b, 1]
+    qy = body_orientation[b, 2]
+    qz = body_orientation[b, 3]
+    R = rotation_from_quaternion(qs, qx, qy, qz)
+    ax = R[0] * Lx + R[3] * Ly + R[6] * Lz  # L in the body frame, R^T L
+    ay = R[1] * Lx + R[4] * Ly + R[7] * Lz
+    az = R[2] * Lx + R[5] * Ly + R[8] * Lz
+    Ii = body_inertia_inv[b]
+    # implicit midpoint: L' = L - dt omega_m x L_m, L_m = (L + L')/2, omega_m = I0^-1 L_m;
+    # the fixed point contracts by about |omega| dt per sweep
+    ex = ax
+    ey = ay
+    ez = az
+    tol = 1e-15 * math.sqrt(ax * ax + ay * ay + az * az)
+    for _ in range(50):
+        mx = 0.5 * (ax + ex)
+        my = 0.5 * (ay + ey)
+        mz = 0.5 * (az + ez)
+        wx = Ii[0, 0] * mx + Ii[0, 1] * my + Ii[0, 2] * mz
+        wy = Ii[1, 0] * mx + Ii[1, 1] * my + Ii[1, 2] * mz
+        wz = Ii[2, 0] * mx + Ii[2, 1] * my + Ii[2, 2] * mz
+        nx_ = ax - dt * (wy * mz - wz * my)
+        ny_ = ay - dt * (wz * mx - wx * mz)
+        nz_ = az - dt * (wx * my - wy * mx)
+        change = abs(nx_ - ex) + abs(ny_ - ey) + abs(nz_ - ez)
+        ex = nx_
+        ey = ny_
+        ez = nz_
+        if change <= tol:
+            break
+    mx = 0.5 * (ax + ex)
+    my = 0.5 * (ay + ey)
+    mz = 0.5 * (az + ez)
+    wx = Ii[0, 0] * mx + Ii[0, 1] * my + Ii[0, 2] * mz
+    wy = Ii[1, 0] * mx + Ii[1, 1] * my + Ii[1, 2] * mz
+    wz = Ii[2, 0] * mx + Ii[2, 1] * my + Ii[2, 2] * mz
+    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if wn > 0.0:
+        half = math.atan(0.5 * wn * dt)  # theta/2
+        c = math.cos(half)
+        sc = math.sin(half) / wn
+        dx = wx * sc
+        dy = wy * sc
+        dz = wz * sc
+        # q <- q (x) dq_body, i.e. dq_world (x) q (22) with the axis R omega_m (23)
+        ns = qs * c - qx * dx - qy * dy - qz * dz
+        nxq = qs * dx + qx * c + qy * dz - qz * dy
+        nyq = qs * dy + qy * c + qz * dx - qx * dz
+        nzq = qs * dz + qz * c + qx * dy - qy * dx
+        inv = 1.0 / math.sqrt(ns * ns + nxq * nxq + nyq * nyq + nzq * nzq)
+        body_orientation[b, 0] = ns * inv
+        body_orientation[b, 1] = nxq * inv
+        body_orientation[b, 2] = nyq * inv
+        body_orientation[b, 3] = nzq * inv
+    _refresh_body(b, body_position, body_momentum, body_angular_momentum, body_orientation,
+                  body_mass, body_inertia_inv, body_particle_start, particle_offset,
+                  body_velocity, body_angular_velocity, particle_position, particle_velocity)
+    if not (math.isfinite(X + Y + Z) and math.isfinite(Px + Py + Pz)
+            and math.isfinite(Lx + Ly + Lz)):
+        return 1
+    return 0
+
+
+@njit(cache=True)
+def integrate_stage_serial(body_count, dt, gx, gy, gz, particle_force, particle_torque,
+                           particle_offset, body_particle_start, body_mass, body_inertia_inv,
+                           body_position, body_momentum, body_angular_momentum,
+                           body_orientation, body_velocity, body_angular_velocity,
+                           particle_position, particle_velocity):
+    """Advance every body by dt, serial. Returns the number of non-finite bodies."""
+    bad = 0
+    for b in range(body_count):
+        bad += _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque,
+                               particle_offset, body_particle_start, body_mass,
+                               body_inertia_inv, body_position, body_momentum,
+                               body_angular_momentum, body_orientation, body_velocity,
+                               body_angular_velocity, particle_position, particle_velocity)
+    return bad
+
+
+@njit(cache=True, parallel=True)
+def integrate_stage_parallel(body_count, dt, gx, gy, gz, particle_force, particle_torque,
+                             particle_offset, body_particle_start, body_mass, body_inertia_inv,
+                             body_position, body_momentum, body_angular_momentum,
+                             body_orientation, body_velocity, body_angular_velocity,
+                             particle_position, particle_velocity):
+    """Advance every body by dt, ``prange`` over bodies."""
+    bad = 0
+    for b in prange(body_count):
+        bad += _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque,
+                               particle_offset, body_particle_start, body_mass,
+                               body_inertia_inv, body_position, body_momentum,
+                               body_angular_momentum, body_orientation, body_velocity,
+                               body_angular_velocity, particle_position, particle_velocity)
+    return bad
+
+
+@njit(cache=True)
+def advance_statics(static_count, dt, static_velocity, static_position):
+    """Kinematic statics: x += v dt, so a caller-set velocity is also the motion."""
+    for s in range(static_count):
+        for d in range(3):
+            static_position[s, d] += static_velocity[s, d] * dt
+
+
+# ----------------------------------------------------------------------------- step
+
+
+@njit(cache=True)
+def _step(parallel, substeps, dt, radius, k_n, k_s, eta, mu_s, mu_k, gravity,
+          body_count, particle_count, static_count,
+          particle_offset, particle_body, body_particle_start, body_mass, body_inertia_inv,
+          static_active, static_velocity,
+          item_key, cell_start, grid_shape, grid_origin, sorted_source, sorted_body,
+          sorted_position, sorted_velocity, sorted_angular_velocity,
+          cur, hist_count, hist_partner, hist_shear, hist_sliding,
+          particle_force, particle_torque,
+          body_position, body_momentum, body_angular_momentum, body_orientation,
+          body_velocity, body_angular_velocity, particle_position, particle_velocity,
+          static_position, counters):
+    gx = gravity[0]
+    gy = gravity[1]
+    gz = gravity[2]
+    items = 0
+    bb = bs = ov = bad = 0
+    overflow_total = 0
+    for _ in range(substeps):
+        items = build_grid(particle_count, particle_position, particle_velocity, particle_body,
+                           body_angular_velocity, static_count, static_position,
+                           static_velocity, static_active, 2.0 * radius,
+                           item_key, cell_start, grid_shape, grid_origin,
+                           sorted_source, sorted_body, sorted_position, sorted_velocity,
+                           sorted_angular_velocity)
+        if parallel:
+            bb, bs, ov = contact_stage_parallel(
+                items, sorted_source, sorted_body, sorted_position, sorted_velocity,
+                sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n,
+                k_s, eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear,
+                hist_sliding, particle_force, particle_torque)
+        else:
+            bb, bs, ov = contact_stage_serial(
+                items, sorted_source, sorted_body, sorted_position, sorted_velocity,
+                sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n,
+                k_s, eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear,
+                hist_sliding, particle_force, particle_torque)
+        overflow_total += ov
+        cur = 1 - cur
+        if parallel:
+            bad += integrate_stage_parallel(
+                body_count, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
+                body_particle_start, body_mass, body_inertia_inv, body_position, body_momentum,
+                body_angular_momentum, body_orientation, body_velocity, body_angular_velocity,
+                particle_position, particle_velocity)
+        else:
+            bad += integrate_stage_serial(
+                body_count, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
+                body_particle_start, body_mass, body_inertia_inv, body_position, body_momentum,
+                body_angular_momentum, body_orientation, body_velocity, body_angular_velocity,
+                particle_position, particle_velocity)
+        advance_statics(static_count, dt, static_velocity, static_position)
+        if bad:
+            break
+    counters[0] = items
+    counters[1] = bb // 2 + bs  # body-body pairs are seen from both sides
+    counters[2] = overflow_total
+    counters[3] = bad
+    return cur
+
+
+step_kernel = _step

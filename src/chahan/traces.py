@@ -1,0 +1,186 @@
+"""Recorded input: trace files and the built-in scenarios, resampled to the model step.
+
+A trace is a CSV file. Lines starting with ``#`` are comments; ``# key: value`` comments
+before the header are kept as the trace's header (``description``, ``device``, ``model``,
+``seed``...). The header row tells the two forms apart:
+
+- accelerometer samples ``t,mx,my,mz``: time [s] and a Wii-Remote-axes reading [g];
+- pan poses ``t,roll,pitch,ax,ay,az``: time [s], the pose of
+  :meth:`chahan.Control.from_roll_pitch` [rad] and the pan's acceleration [m/s^2].
+
+Time must not go backwards; rows with equal times keep the last. Readings are limited to
+what a device can report: ``|m| <= 8 g`` a component (the widest common controller range;
+a ``# device:`` header narrows it), ``|roll|, |pitch| <= pi/2`` and ``|a| <= 100 m/s^2``.
+Anything else raises :class:`~chahan.errors.TraceError` naming the file and line.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from chahan.control import Control
+from chahan.errors import TraceError
+
+__all__ = ["Trace", "read_trace", "parse_trace", "scenario", "scenario_names", "load_input", "ACCELEROMETER",
+           "POSE", "DEVICE_RANGE_G"]
+
+ACCELEROMETER = ("t", "mx", "my", "mz")
+POSE = ("t", "roll", "pitch", "ax", "ay", "az")
+# Full-scale range of each controller's accelerometer [g].
+DEVICE_RANGE_G = {"wiimote": 5.0, "dualsense": 4.0, "dualshock4": 4.0, "joycon": 8.0, "sdl": 8.0}
+_DEFAULT_RANGE_G = 8.0
+_MAX_ANGLE = math.pi / 2
+_MAX_ACCELERATION = 100.0
+
+
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """A trace read and checked. times: (K,) [s]; values: (K, 3) [g] or (K, 5) [rad, m/s^2]."""
+
+    kind: str  # "accelerometer" or "pose"
+    times: np.ndarray
+    values: np.ndarray
+    source: str
+    header: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0])
+
+    def sample(self, dt: float, seconds: float | None = None) -> np.ndarray:
+        """Values at t0 + k dt, k = 1.. (linear interpolation; after the end the last row holds).
+
+        Returns (steps, m) where steps = round(seconds / dt), seconds defaulting to the duration.
+        """
+        if seconds is None:
+            seconds = self.duration
+        steps = max(1, int(round(seconds / dt)))
+        t = self.times[0] + dt * np.arange(1, steps + 1)
+        out = np.empty((steps, self.values.shape[1]))
+        for c in range(self.values.shape[1]):
+            out[:, c] = np.interp(t, self.times, self.values[:, c])
+        # A sample that falls on a recorded time takes that row bit for bit, so a trace
+        # recorded at t0 + k dt replays exactly (np.interp may round at an interval's end).
+        idx = np.minimum(np.searchsorted(self.times, t), len(self.times) - 1)
+        exact = self.times[idx] == t
+        out[exact] = self.values[idx[exact]]
+        return out
+
+    def controls(self, dt: float, seconds: float | None = None) -> Iterator[Control]:
+        """One :class:`Control` per model step (SPEC 1: resampled to dt)."""
+        for row in self.sample(dt, seconds):
+            if self.kind == "pose":
+                yield Control.from_roll_pitch(row[0], row[1], row[2:5])
+            else:
+                yield Control.from_accelerometer(row[0], row[1], row[2])
+
+
+def _fail(source: str, line: int | None, message: str) -> TraceError:
+    where = f"trace '{source}'" + (f" line {line}" if line is not None else "")
+    return TraceError(f"{where}: {message}")
+
+
+def parse_trace(text: str, source: str) -> Trace:
+    """Parse and check the text of a trace file (see the module docstring for the format)."""
+    header: dict[str, str] = {}
+    rows: list[tuple[int, list[str]]] = []
+    columns: tuple[str, ...] | None = None
+    for number, line in enumerate(io.StringIO(text), start=1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            body = stripped[1:].strip()
+            if ":" in body and columns is None:
+                key, value = body.split(":", 1)
+                header[key.strip().lower()] = value.strip()
+            continue
+        cells = next(csv.reader([stripped]))
+        cells = [c.strip() for c in cells]
+        if columns is None:
+            names = tuple(c.lower() for c in cells)
+            if names == ACCELEROMETER or names == POSE:
+                columns = names
+                continue
+            missing = [c for c in (POSE if len(names) > 4 else ACCELEROMETER) if c not in names]
+            raise _fail(source, number, f"header {','.join(cells)!r} is neither {','.join(ACCELEROMETER)!r} "
+                        f"(accelerometer, g) nor {','.join(POSE)!r} (pose, rad and m/s^2)"
+                        + (f"; missing column(s) {', '.join(missing)}" if missing else ""))
+        rows.append((number, cells))
+    if columns is None:
+        raise _fail(source, None, "is empty: expected a header row 't,mx,my,mz' or 't,roll,pitch,ax,ay,az' and samples")
+    if not rows:
+        raise _fail(source, None, "has a header but no samples")
+    kind = "pose" if columns == POSE else "accelerometer"
+    device = header.get("device", "").lower()
+    limit_g = DEVICE_RANGE_G.get(device, _DEFAULT_RANGE_G)
+    data = np.empty((len(rows), len(columns)))
+    for r, (number, cells) in enumerate(rows):
+        if len(cells) != len(columns):
+            raise _fail(source, number, f"has {len(cells)} fields, expected {len(columns)} ({','.join(columns)})")
+        for c, (name, cell) in enumerate(zip(columns, cells)):
+            try:
+                value = float(cell)
+            except ValueError:
+                raise _fail(source, number, f"field '{name}' is {cell!r}, not a number") from None
+            if not math.isfinite(value):
+                raise _fail(source, number, f"field '{name}' is {cell!r}; values must be finite numbers")
+            if kind == "accelerometer" and name != "t" and abs(value) > limit_g:
+                raise _fail(source, number, f"field '{name}' = {value:g} g is beyond the "
+                            f"{device or 'controller'} range of +-{limit_g:g} g")
+            if kind == "pose" and name in ("roll", "pitch") and abs(value) > _MAX_ANGLE:
+                raise _fail(source, number, f"field '{name}' = {value:g} rad is beyond +-pi/2 "
+                            "(the pan would be on its side)")
+            if kind == "pose" and name in ("ax", "ay", "az") and abs(value) > _MAX_ACCELERATION:
+                raise _fail(source, number, f"field '{name}' = {value:g} m/s^2 is beyond "
+                            f"+-{_MAX_ACCELERATION:g} m/s^2")
+            data[r, c] = value
+        if r > 0 and data[r, 0] < data[r - 1, 0]:
+            raise _fail(source, number, f"time goes backwards ({data[r, 0]:g} s after {data[r - 1, 0]:g} s)")
+    # Equal times: keep the last row of each.
+    keep = np.append(data[1:, 0] != data[:-1, 0], True)
+    data = data[keep]
+    return Trace(kind=kind, times=data[:, 0].copy(), values=data[:, 1:].copy(), source=source, header=header)
+
+
+def read_trace(path: str | Path) -> Trace:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise TraceError(f"trace '{p}' does not exist") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise TraceError(f"trace '{p}' cannot be read: {err}") from None
+    return parse_trace(text, str(p))
+
+
+def _scenario_files() -> dict[str, resources.abc.Traversable]:
+    folder = resources.files("chahan") / "data" / "scenarios"
+    return {f.name[:-4]: f for f in folder.iterdir() if f.name.endswith(".csv")}
+
+
+def scenario_names() -> list[str]:
+    return sorted(_scenario_files())
+
+
+def scenario(name: str) -> Trace:
+    """A built-in scenario (a pose trace shipped in the package)."""
+    files = _scenario_files()
+    if name not in files:
+        raise TraceError(f"scenario {name!r} is not known; built-in scenarios: {', '.join(sorted(files))}")
+    return parse_trace(files[name].read_text(encoding="utf-8"), f"scenario:{name}")
+
+
+def load_input(scenario_name: str | None, trace_path: str | None) -> Trace:
+    """The trace of ``--scenario NAME`` or ``--trace FILE`` (exactly one)."""
+    if (scenario_name is None) == (trace_path is None):
+        raise TraceError("give exactly one of --scenario NAME or --trace FILE")
+    return scenario(scenario_name) if scenario_name is not None else read_trace(trace_path)
