@@ -104,7 +104,7 @@ FIELDS: tuple[Field, ...] = (
     _f("rice.volume", 3.0e-4, "m^3", "initial volume of rice in the pan", 0.0, 1.0, low_open=True),
     _f("rice.density", 800.0, "kg/m^3", "bulk density of fried rice (m = density * V in eq. 7)",
        0.0, 1.0e4, low_open=True),
-    _f("rice.mound_radius_fraction", 0.75, "",
+    _f("rice.mound_radius_fraction", 1.0, "",
        "the rice starts as a paraboloid mound of this radius (fraction of R), settled", 0.05, 1.0),
     _f("rice.mu_static", 0.3, "", "mu: static friction of rice on the pan (eq. 7 threshold tan(beta) >= mu)",
        0.0, 5.0),

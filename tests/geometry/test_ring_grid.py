@@ -1,0 +1,68 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from chahan.geometry import RingGrid, vertex_count
+
+THESIS_TABLE1 = {10: 331, 11: 397, 12: 469, 13: 547, 14: 631, 16: 817, 18: 1027, 20: 1261}
+
+
+@pytest.mark.parametrize("rings,count", sorted(THESIS_TABLE1.items()))
+def test_vertex_counts_are_the_thesis_table1(rings, count):
+    grid = RingGrid.build(0.12, rings)
+    assert grid.vertex_count == count == vertex_count(rings)
+
+
+@pytest.mark.parametrize("rings", [1, 2, 3, 10, 20, 37])
+def test_mesh_is_a_triangulated_disc(rings):
+    grid = RingGrid.build(0.12, rings)
+    n = rings
+    assert len(grid.triangles) == 6 * n * n
+    # Euler characteristic of a disc.
+    assert grid.vertex_count - len(grid.edges) + len(grid.triangles) == 1
+    # Every triangle counter-clockwise seen from +y (normal up), none degenerate.
+    p = grid.positions
+    a, b, c = (p[grid.triangles[:, i]] for i in range(3))
+    up = (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) - (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+    assert np.all(up > 0)
+    # Ring k has 6k vertices at radius kR/n.
+    for k in range(n + 1):
+        on_ring = grid.ring_of == k
+        assert on_ring.sum() == max(1, 6 * k)
+        np.testing.assert_allclose(grid.radii[on_ring], k * 0.12 / n, atol=1e-15)
+    # Boundary edges (in one triangle) are exactly the 6n rim edges.
+    pairs = np.sort(np.concatenate([grid.triangles[:, [0, 1]], grid.triangles[:, [1, 2]], grid.triangles[:, [2, 0]]]),
+                    axis=1)
+    _, uses = np.unique(pairs, axis=0, return_counts=True)
+    assert set(uses) <= {1, 2} and (uses == 1).sum() == 6 * n
+
+
+@pytest.mark.parametrize("rings", [1, 10, 20, 100])
+def test_dual_areas_sum_to_the_inscribed_polygon(rings):
+    grid = RingGrid.build(0.12, rings)
+    polygon = 3 * rings * 0.12**2 * math.sin(math.pi / (3 * rings))  # inscribed 6n-gon
+    assert grid.areas.sum() == pytest.approx(polygon, rel=1e-12)
+    assert grid.area_deficit == pytest.approx(1 - polygon / (math.pi * 0.12**2), rel=1e-9)
+    assert np.all(grid.areas > 0)
+
+
+def test_neighbour_lists_are_symmetric_and_match_edges():
+    grid = RingGrid.build(0.1, 7)
+    for i in range(grid.vertex_count):
+        for j in grid.neighbours(i):
+            assert i in grid.neighbours(j)
+    assert sum(len(grid.neighbours(i)) for i in range(grid.vertex_count)) == 2 * len(grid.edges)
+    np.testing.assert_array_equal(grid.edge_vectors,
+                                  grid.positions[grid.edges[:, 1]] - grid.positions[grid.edges[:, 0]])
+
+
+@settings(max_examples=200, deadline=None)
+@given(rings=st.integers(1, 30), x=st.floats(-0.2, 0.2), z=st.floats(-0.2, 0.2), r=st.floats(0.0, 0.15))
+def test_radius_query_matches_brute_force(rings, x, z, r):
+    grid = RingGrid.build(0.12, rings)
+    found = np.sort(grid.within((x, z), r))
+    brute = np.nonzero((grid.positions[:, 0] - x) ** 2 + (grid.positions[:, 1] - z) ** 2 <= r * r)[0]
+    np.testing.assert_array_equal(found, brute)

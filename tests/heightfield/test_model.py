@@ -1,0 +1,180 @@
+"""The conventional model's behaviour (issue 2 acceptance), through the public Simulation."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from chahan import Control, Simulation, load_config
+from chahan import heightfield
+from chahan.heightfield import kernels as K
+from chahan.heightfield import reference as ref
+from chahan.traces import scenario
+
+G = 9.81
+
+
+def sim_for(**overrides):
+    return Simulation(load_config(overrides=overrides or None), model="conventional")
+
+
+segments = st.lists(
+    st.tuples(st.integers(1, 400),                 # steps
+              st.floats(0.0, math.radians(85)),   # tilt beta
+              st.floats(-math.pi, math.pi),       # direction alpha
+              st.floats(0.0, 40.0),               # shake amplitude [m/s^2]
+              st.floats(0.5, 8.0)),               # shake frequency [Hz]
+    min_size=1, max_size=30)
+
+
+@settings(max_examples=4, deadline=None)
+@given(plan=segments, rings=st.sampled_from([4, 10]), noise=st.booleans(), collapse=st.booleans())
+def test_volume_is_conserved_over_100k_steps_of_random_tilting_and_shaking(plan, rings, noise, collapse):
+    sim = sim_for(**{"grid.rings": rings, "noise.enabled": noise, "conventional.collapse": collapse})
+    params, grid, state = sim._params, sim.grid, sim._base
+    v0 = sim.config.rice.volume
+    dt = sim.config.sim.dt
+    steps = 0
+    k = 0
+    while steps < 100_000:
+        n, beta, alpha, amp, freq = plan[k % len(plan)]
+        k += 1
+        base = Control.from_tilt(beta, alpha)
+        for i in range(n):
+            t = (steps + i) * dt
+            push = amp * math.sin(2 * math.pi * freq * t)
+            shake = np.array([push * math.cos(3 * alpha), 0.3 * push, push * math.sin(3 * alpha)])
+            g = base.orientation.T @ (np.array([0.0, -G, 0.0]) - shake)
+            heightfield.step(params, grid, state, g)
+        steps += n
+        h = state.heights
+        assert np.all(np.isfinite(h)) and np.all(h >= 0.0)
+        assert abs(h @ grid.areas - v0) <= 1e-9 * v0
+
+
+def test_flat_pan_leaves_the_rice_as_it_is():
+    sim = sim_for()
+    before = sim.heights.copy()
+    for _ in range(600):
+        sim.step(Control.rest())
+    np.testing.assert_allclose(sim.heights, before, rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.parametrize("alpha_deg", [0, 90, 200, 300])
+def test_tilt_below_static_friction_angle_leaves_the_rice_as_it_is(alpha_deg):
+    sim = sim_for()
+    beta = math.atan(sim.config.rice.mu_static) * 0.95  # tan(beta) < mu
+    before = sim.heights.copy()
+    for _ in range(300):
+        sim.step(Control.from_tilt(beta, math.radians(alpha_deg)))
+    np.testing.assert_allclose(sim.heights, before, rtol=1e-12, atol=1e-18)
+
+
+def along(sim, s):
+    return float(np.dot(sim.centroid(), s))
+
+
+@pytest.mark.parametrize("alpha_deg", [0, 45, 120, 180, 250, 330])
+def test_tilt_20_moves_rice_downhill_until_it_rests_at_the_rim_then_back(alpha_deg):
+    sim = sim_for()
+    alpha = math.radians(alpha_deg)
+    s = np.array([math.cos(alpha), math.sin(alpha)])
+    tilt = Control.from_tilt(math.radians(20), alpha)
+    track = [along(sim, s)]
+    for _ in range(240):
+        sim.step(tilt)
+        track.append(along(sim, s))
+    steps = np.diff(track)
+    assert np.all(steps >= -1e-6), "the centroid must move downhill monotonically"
+    assert track[-1] > 0.5 * sim.grid.radius * 0.8, "the rice must reach the downhill side"
+    assert np.all(np.abs(steps[-60:]) < 1e-6), "and stop there"
+    # Sideways drift stays small: the rice goes where the pan points.
+    across = np.array([-s[1], s[0]])
+    assert abs(float(np.dot(sim.centroid(), across))) < 0.1 * track[-1]
+    back = Control.from_tilt(math.radians(20), alpha + math.pi)
+    for _ in range(240):
+        sim.step(back)
+    assert along(sim, s) < -0.5 * track[-1], "tilted back, the rice comes back across the pan"
+
+
+@pytest.mark.parametrize("beta_deg", [0, 20, 30])
+def test_settled_rice_is_nowhere_steeper_than_the_angle_of_repose(beta_deg):
+    sim = sim_for()
+    sim._base.heights[:] = 0.0
+    sim._base.heights[:40] = 0.1  # a tall column in the middle
+    heightfield.kernels.correct_volume(sim._base.heights, sim.grid.areas, sim.config.rice.volume)
+    control = Control.from_tilt(math.radians(beta_deg), 0.4)
+    for _ in range(1200):
+        sim.step(control)
+    g = control.apparent_gravity(G)
+    steepest = ref.steepest_slope(sim.heights, sim.grid.positions, sim.grid.edges, g)
+    assert math.degrees(steepest) <= sim.config.conventional.repose_angle_deg + 0.5
+
+
+def test_collapse_off_runs_the_model_as_printed():
+    sim = sim_for(**{"conventional.collapse": False, "noise.enabled": False})
+    grid, p = sim.grid, sim._params
+    h = sim.heights.copy()
+    g = Control.from_tilt(math.radians(30), 1.0).apparent_gravity(G)
+    sim.step(Control.from_tilt(math.radians(30), 1.0))
+    # The printed stages by hand: (3), (6), (7), (5), (8)-(10), (2), minimum size, (2).
+    pk = p.packed
+    gmag, beta, sx, sz = ref.apparent_tilt(g, pk[K.P_MAX_TILT])
+    volume, gx, gz = ref.centroid(h, grid.positions, grid.areas)
+    a, _ = ref.travel(h, grid.areas, p.rim_band, p.rim_direction, (sx, sz), pk[K.P_TRAVEL], pk[K.P_TRAVEL_GAIN],
+                      pk[K.P_DOWNHILL_COS])
+    b = ref.bump_height(volume, pk[K.P_DENSITY], gmag, beta, pk[K.P_MU_S], pk[K.P_MU_K], pk[K.P_BUMP_RATE],
+                        pk[K.P_DT])
+    expected = ref.add_deformation_surface(h, grid.positions, (gx + a * sx, gz + a * sz), (sx, sz), a, b)
+    expected = ref.correct_volume(expected, grid.areas, volume)
+    expected = ref.apply_minimum_size(expected, grid.areas, grid.neighbours, pk[K.P_MIN_HEIGHT])
+    expected = ref.correct_volume(expected, grid.areas, volume)
+    np.testing.assert_allclose(sim.heights, expected, rtol=1e-12, atol=1e-18)
+    assert b > 0 and a > 0
+
+
+def test_sideways_push_moves_the_rice_as_the_equivalent_tilt():
+    beta = math.radians(22)
+    tilted, pushed = sim_for(), sim_for()
+    tilt = Control.from_tilt(beta, 0.0)
+    push = Control(np.eye(3), (-G * math.tan(beta), 0.0, 0.0))  # flat pan accelerating toward -x
+    for _ in range(90):
+        tilted.step(tilt)
+        pushed.step(push)
+    xt, xp = tilted.centroid()[0], pushed.centroid()[0]
+    assert xt > 0.03 and xp > 0.03
+    assert xp == pytest.approx(xt, rel=0.15)
+    assert abs(pushed.centroid()[1]) < 1e-3
+
+
+def run_scenario(sim, name):
+    conditions = []
+    for control in scenario(name).controls(sim.config.sim.dt):
+        sim.step(control)
+        conditions.append(sim.diagnostics().noise_condition)
+    return np.array(conditions)
+
+
+def test_noise_condition_after_a_fast_reversal_and_not_at_rest():
+    sim = sim_for()
+    conditions = run_scenario(sim, "tilt-reverse")
+    reversal = int(2.5 / sim.config.sim.dt)
+    assert conditions[reversal:reversal + 30].any(), "true just after the reversal"
+    assert not conditions[reversal - 30:reversal].any(), "false while resting at the rim"
+    assert not run_scenario(sim_for(), "rest").any(), "false at rest"
+
+
+def test_noise_off_is_deterministic_and_noise_on_reproducible_per_seed():
+    def final(noise, seed):
+        sim = sim_for(**{"noise.enabled": noise, "noise.seed": seed})
+        run_scenario(sim, "tilt-reverse")
+        return sim.heights.copy(), sim.diagnostics()
+
+    a, b = final(False, 1)[0], final(False, 2)[0]
+    assert np.array_equal(a, b), "noise off: the seed does not matter"
+    (c, dc), (d, _) = final(True, 1), final(True, 1)
+    assert np.array_equal(c, d), "noise on: same seed, same rice"
+    assert not np.array_equal(c, final(True, 2)[0]), "noise on: another seed, other rice"
+    assert not np.array_equal(a, c), "and the noise did something"

@@ -1,0 +1,50 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from chahan import Simulation, load_config
+from chahan.runner import SCHEMA
+
+
+def test_simulate_writes_report_and_state(run_cli, tmp_path):
+    out, state = tmp_path / "r.json", tmp_path / "s.npz"
+    code, text, err = run_cli("simulate", "--model", "conventional", "--scenario", "tilt-reverse",
+                              "--seconds", "3", "--json", out, "--save-state", state, "--set", "grid.rings=12")
+    assert code == 0, err
+    assert "steps/s" in text and "volume error" in text
+    report = json.loads(out.read_text())
+    assert report["schema"] == SCHEMA and report["model"] == "conventional"
+    assert report["input"] == {"scenario": "tilt-reverse", "kind": "pose"}
+    assert report["config"]["grid"]["rings"] == 12
+    samples = report["samples"]
+    assert len(samples) == 31  # t = 0, 0.1, ..., 3.0
+    assert [round(s["t"], 6) for s in samples[:3]] == [0.0, 0.1, 0.2]
+    for s in samples:
+        assert set(s) >= {"t", "centroid", "volumes", "rim_fraction", "noise_condition"}
+        assert set(s["volumes"]) >= {"base", "display", "lumps", "spilled", "initial"}
+        assert abs(s["volumes"]["display"] - s["volumes"]["initial"]) < 1e-9 * s["volumes"]["initial"]
+        assert 0.0 <= s["rim_fraction"] <= 1.0
+    assert report["totals"]["steps"] == 180 and report["totals"]["volume_error_max"] < 1e-12
+    assert report["timing"]["steps_per_s"] > 0
+    arrays = np.load(state)
+    assert arrays["base_heights"].shape == (469,) and str(arrays["model"]) == "conventional"
+
+
+def test_same_run_through_the_library_gives_the_same_heights(run_cli, tmp_path):
+    state = tmp_path / "s.npz"
+    assert run_cli("simulate", "--scenario", "shake", "--save-state", state)[0] == 0
+    from chahan.traces import scenario
+    sim = Simulation(load_config(), model="conventional")
+    sim.run(scenario("shake").controls(sim.config.sim.dt))
+    assert np.array_equal(np.load(state)["base_heights"], sim.heights)
+
+
+def test_python_dash_m_and_console_script():
+    done = subprocess.run([sys.executable, "-m", "chahan", "scenarios"], capture_output=True, text=True)
+    assert done.returncode == 0 and "tilt-reverse" in done.stdout
+    done = subprocess.run([sys.executable, "-m", "chahan", "simulate", "--scenario", "nope"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.startswith("chahan: error: scenario 'nope'")
+    assert "Traceback" not in done.stderr
