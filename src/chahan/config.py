@@ -139,6 +139,54 @@ FIELDS: tuple[Field, ...] = (
     _f("noise.band_width", 0.012, "m", "width of the scan line's band (h at n = 10)", 0.0, 10.0, low_open=True),
     _f("noise.amplitude", 0.0003, "m", "largest random height added to each vertex", 0.0, 1.0),
     _f("noise.seed", 0, "", "seed of the noise generator (reproducible runs)", 0, 2**63 - 1),
+    # --- particles of the proposed model (SPEC 3, thesis 2.2) -------------------------
+    _f("particles.radius_factor", 0.5, "",
+       "r: radius of lump and surface particles as a fraction of the grid spacing h (finer grid, smaller particles)",
+       0.05, 2.0),
+    _f("particles.stiffness", 50.0, "",
+       "k_n = stiffness * m g / r: a particle at rest sinks 1/stiffness of its radius", 1.0, 1.0e5),
+    _f("particles.shear_stiffness_ratio", 0.25, "", "k_s / k_n of the tangential spring (32)-(34)", 0.0, 10.0),
+    _f("particles.damping_ratio", 0.3, "",
+       "zeta of the contact dashpot (38)(39): eta = 2 zeta sqrt(k_n m/2)", 0.0, 2.0),
+    _f("particles.mu_static", 0.5, "", "mu_s between rice particles (35)", 0.0, 5.0),
+    _f("particles.mu_kinetic", 0.4, "", "mu_k between rice particles (35)-(37); must be <= mu_s", 0.0, 5.0),
+    # --- proposed model (SPEC 4, thesis 3) ---------------------------------------------
+    _f("proposed.conversion_radius", 0.018, "m",
+       "r of 3.6-3.10: scan-line spacing 2r (41), extraction (42), return (46) and display (48) radius",
+       0.0, 1.0, low_open=True),
+    _f("proposed.lump_volume_max", 6.0e-6, "m^3", "V_max of eq. (42): the most one extraction may take",
+       0.0, 1.0, low_open=True),
+    _f("proposed.lump_particles", 2, "", "particles per lump (the thesis: a rectangle of 2)", 1, 8),
+    _f("proposed.max_lumps", 100, "", "N_max: lumps alive at once, in the pan or spilled", 0, 100000),
+    _f("proposed.max_tag", 10, "", "T_tag of 3.6.2: the largest tag", 1, 10000),
+    _f("proposed.residual_tag", 5, "",
+       "t of 3.8: lumps with tag >= t are never returned to the grid (material for spills); 0 < t < T_tag", 1, 10000),
+    _f("proposed.quiet_steps", 30, "",
+       "n of 3.8: noise condition after this many steps without it resets every tag to 0", 1, 100000),
+    _f("proposed.inner_radius_fraction", 0.9, "",
+       "R' / R: lumps within R' follow the bulk (43); beyond it and above Y_S they spill (44)", 0.0, 1.0,
+       low_open=True),
+    _f("proposed.drift_gain", 60.0, "1/s", "T_v of eq. (43): inner lumps move with the base centroid's velocity",
+       0.0, 1.0e4),
+    _f("proposed.contact_cos", 0.5, "",
+       "U of eq. (47): surface particles with (P/|P|).S >= U take part in contacts (cos(pi/3))", -1.0, 1.0),
+    _f("proposed.stop_speed", 0.02, "m/s",
+       "the rice has arrived (3.8 Decision) when the base centroid is slower than this...", 0.0, 10.0),
+    _f("proposed.stop_steps", 10, "", "...for this many steps in a row", 1, 100000),
+    _f("proposed.overflow", True, "",
+       "the second spawn condition the thesis asks for (5): rice above the wall on the downhill rim becomes lumps"),
+    _f("proposed.overflow_lumps_per_step", 3, "", "at most this many overflow lumps a step", 0, 1000),
+    _f("proposed.overflow_speed", 0.4, "m/s", "an overflow lump starts moving downhill (S) at this speed", 0.0, 100.0),
+    _f("proposed.counter_half_size", 0.6, "m", "half the side of the square counter plane spilled rice lands on",
+       0.0, 100.0, low_open=True),
+    _f("proposed.landed_lifetime", 2.0, "s",
+       "a spilled lump resting on the counter this long leaves the simulation (its rice stays drawn)", 0.0, 1.0e4),
+    # --- metrics ---------------------------------------------------------------------------
+    _f("metrics.warp_distance", 0.025, "m",
+       "warp metric: rice appearing farther than this from all rice of the step before is 'warped'",
+       0.0, 10.0, low_open=True),
+    _f("metrics.occupied_height", 0.00025, "m", "a vertex holds rice for the warp metric when higher than this",
+       0.0, 1.0),
 )
 
 _BY_KEY: dict[str, Field] = {f.key: f for f in FIELDS}
@@ -284,6 +332,16 @@ def _check_together(values: Mapping[str, Any]) -> None:
         raise ConfigError(
             f"config key 'rice.mu_kinetic': {values['rice.mu_kinetic']!r} is not allowed; "
             f"kinetic friction must be <= rice.mu_static ({values['rice.mu_static']!r})"
+        )
+    if values["particles.mu_kinetic"] > values["particles.mu_static"]:
+        raise ConfigError(
+            f"config key 'particles.mu_kinetic': {values['particles.mu_kinetic']!r} is not allowed; "
+            f"kinetic friction must be <= particles.mu_static ({values['particles.mu_static']!r})"
+        )
+    if values["proposed.residual_tag"] >= values["proposed.max_tag"]:
+        raise ConfigError(
+            f"config key 'proposed.residual_tag': {values['proposed.residual_tag']!r} is not allowed; "
+            f"it must be below proposed.max_tag ({values['proposed.max_tag']!r}): 0 < t < T_tag"
         )
     limit = max_rings_for_memory()
     if values["grid.rings"] > limit:

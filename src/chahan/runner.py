@@ -15,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from chahan.control import Control
+from chahan.metrics import WarpMeter
 from chahan.simulation import Simulation
 from chahan.traces import Trace
 
@@ -54,7 +55,8 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
     dt = sim.config.sim.dt
     every = max(1, int(round(sample_interval / dt)))
     initial = sim.config.rice.volume
-    samples = [sample(sim)]
+    warp = WarpMeter(sim)
+    samples = [sample(sim) | {"warp": warp.take_window()}]
     worst_error = 0.0
     noise_steps = 0
     stepping = 0.0
@@ -67,8 +69,9 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
         worst_error = max(worst_error, abs(v["display"] - (initial - v["spilled"])) / initial,
                           abs(v["base"] - (initial - v["spilled"])) / initial)
         noise_steps += int(sim.diagnostics().noise_condition)
+        warp.update(sim)
         if k % every == 0:
-            samples.append(sample(sim))
+            samples.append(sample(sim) | {"warp": warp.take_window()})
         if k % 64 == 0:
             bar.update(64)
     bar.close()
@@ -79,6 +82,7 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
         "volume_error_max": worst_error,
         "noise_condition_steps": noise_steps,
         "final_volumes": sim.volumes(),
+        "warp": warp.totals(),
     }
     totals.update(sim.report_totals())
     return {
@@ -88,11 +92,26 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
     }
 
 
+# Accelerometer recordings of these controllers replay through the same filter as live.
+_FILTERED_DEVICES = ("wiimote", "dualsense", "dualshock4", "joycon", "sdl")
+
+
+def trace_controls(trace: Trace, dt: float, seconds: float | None = None) -> Iterable[Control]:
+    """One Control per model step of ``trace``: pose rows as they are; an accelerometer
+    recording whose ``# device:`` is a known controller through the live tilt filter
+    (``chahan.devices.imu``), a bare one by the single-reading rule of eq. (51)."""
+    if trace.kind == "accelerometer" and trace.header.get("device", "").lower() in _FILTERED_DEVICES:
+        from chahan.devices.imu import controls_from_accelerometer
+
+        return controls_from_accelerometer(trace, dt, seconds)
+    return trace.controls(dt, seconds)
+
+
 def simulate_report(sim: Simulation, trace: Trace, seconds: float | None, input_desc: dict[str, Any],
                     progress: bool = False) -> dict[str, Any]:
     dt = sim.config.sim.dt
     seconds = trace.duration if seconds is None else seconds
     steps = max(1, int(round(seconds / dt)))
-    body = run(sim, trace.controls(dt, seconds), steps, progress=progress, label=sim.model)
+    body = run(sim, trace_controls(trace, dt, seconds), steps, progress=progress, label=sim.model)
     return {"schema": SCHEMA, "model": sim.model, "input": input_desc, "seconds": seconds, "dt": dt,
             "config": sim.config.to_dict(), **body}

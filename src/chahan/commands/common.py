@@ -22,8 +22,31 @@ def config_from_args(args: argparse.Namespace) -> Config:
     return load_config(args.config, overrides)
 
 
-def add_model_option(parser: argparse.ArgumentParser, default: str = "proposed") -> None:
-    parser.add_argument("--model", default=default, choices=MODELS, help=f"which model (default {default})")
+def add_model_option(parser: argparse.ArgumentParser, default: str = "proposed", from_trace: bool = False) -> None:
+    """``--model``; with ``from_trace`` its default is a recorded trace's ``# model:`` header,
+    else ``default`` (resolved by :func:`model_and_config`)."""
+    if from_trace:
+        parser.add_argument("--model", default=None, choices=MODELS,
+                            help=f"which model (default: a trace's '# model:' header, else {default})")
+    else:
+        parser.add_argument("--model", default=default, choices=MODELS, help=f"which model (default {default})")
+    parser.set_defaults(model_default=default)
+
+
+def model_and_config(args: argparse.Namespace, trace=None) -> tuple[str, Config]:
+    """The model and config for a run: the command line first, then a recorded trace's
+    ``# model:`` and ``# seed:`` header (so a recording replays as it was made), then defaults."""
+    header = trace.header if trace is not None else {}
+    model = args.model or header.get("model") or args.model_default
+    if model not in MODELS:
+        raise UserError(f"trace '{trace.source}': '# model: {model}' is not one of {', '.join(MODELS)}")
+    overrides = dict(parse_override(text) for text in args.overrides)
+    if "seed" in header and "noise.seed" not in overrides:
+        try:
+            overrides["noise.seed"] = int(header["seed"])
+        except ValueError:
+            raise UserError(f"trace '{trace.source}': '# seed: {header['seed']}' is not an integer") from None
+    return model, load_config(args.config, overrides)
 
 
 def add_input_options(parser: argparse.ArgumentParser) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from chahan.commands.common import (add_config_options, add_input_options, add_model_option, config_from_args,
-                                    is_terminal, require_input)
+from chahan.commands.common import (add_config_options, add_input_options, add_model_option, is_terminal,
+                                    model_and_config, require_input)
 from chahan.errors import UserError
 from chahan.runner import simulate_report
 from chahan.simulation import Simulation
@@ -15,7 +15,7 @@ from chahan.traces import load_input
 
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="run a model headless and write a JSON report", description=__doc__)
-    add_model_option(p, default="conventional")
+    add_model_option(p, default="conventional", from_trace=True)
     add_input_options(p)
     p.add_argument("--json", metavar="OUT", help="write the report (schema chahan.simulate/1) to this file")
     p.add_argument("--save-state", metavar="FILE.npz", help="write the final state (heights, lumps, config)")
@@ -32,17 +32,17 @@ def _writable(path: str, what: str) -> Path:
 
 def run(args) -> int:
     require_input(args)
-    config = config_from_args(args)
     trace = load_input(args.scenario, args.trace)
+    model, config = model_and_config(args, trace)
     out_json = _writable(args.json, "--json") if args.json else None
     out_state = _writable(args.save_state, "--save-state") if args.save_state else None
-    sim = Simulation(config, model=args.model)
+    sim = Simulation(config, model=model)
     desc = {"scenario": args.scenario} if args.scenario else {"trace": args.trace}
     desc["kind"] = trace.kind
     report = simulate_report(sim, trace, args.seconds, desc, progress=is_terminal())
     totals, timing = report["totals"], report["timing"]
     v = totals["final_volumes"]
-    print(f"{args.model}: {totals['steps']} steps ({totals['simulated_seconds']:.2f} s simulated) "
+    print(f"{model}: {totals['steps']} steps ({totals['simulated_seconds']:.2f} s simulated) "
           f"at {timing['steps_per_s']:.0f} steps/s")
     print(f"  volume in pan {v['base'] * 1e6:.2f} cm^3, spilled {v['spilled'] * 1e6:.2f} cm^3, "
           f"largest volume error {totals['volume_error_max']:.1e} (relative)")

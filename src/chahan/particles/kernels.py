@@ -6,9 +6,10 @@ exactly the arithmetic of the serial one, in the same order for each item: resul
 are bitwise identical for any thread count.
 
 Naming: ``particle_*`` are the body particles (P of them), ``body_*`` the rigid
-bodies (slots 0..B-1), ``static_*`` the kinematic particles of infinite mass, and
-``sorted_*`` the items of the contact grid (body particles then active statics) in
-cell order. A contact partner is encoded as ``p >= 0`` for body particle ``p`` and
+bodies (slots 0..B-1), ``static_*`` the kinematic particles of infinite mass. There
+are two contact grids: one of the body particles (``body_*`` grid arrays, rebuilt
+every sub-step) and one of the active statics (``static_*`` grid arrays, rebuilt
+once per step call at most); ``*_sorted_*`` hold their items' state in cell order. A contact partner is encoded as ``p >= 0`` for body particle ``p`` and
 ``-(s + 1)`` for static particle ``s``.
 """
 
@@ -112,57 +113,45 @@ def _cell_coordinate(x, origin, inv_cell, n):
 
 
 @njit(cache=True)
-def build_grid(particle_count, particle_position, particle_velocity, particle_body,
-               body_angular_velocity, static_count, static_position, static_velocity,
-               static_active, cell_size,
-               item_key, cell_start, grid_shape, grid_origin,
-               sorted_source, sorted_body, sorted_position, sorted_velocity,
-               sorted_angular_velocity):
-    """Uniform grid of cell size ``cell_size`` = 2r by counting sort (§2.2.4, Fig. 8).
+def build_grid(count, position, active, use_mask, cell_size,
+               item_key, item_source, cell_start, grid_shape, grid_origin, sorted_source):
+    """Uniform grid of cell size ``cell_size`` by counting sort (§2.2.4, Fig. 8).
 
-    Items are the body particles and the active static particles. The box is the
-    items' bounding box plus one cell of padding, so in the usual case no
-    neighbour index wraps. Its cell count is capped by ``cell_start.size - 1``:
-    when the box would need more cells (a few particles far away, spilled rice
-    falling), the largest axis is halved until it fits and cell coordinates wrap
-    modulo the grid shape. Wrapping keeps detection exact (true neighbours are one
-    cell apart before and after wrapping, and every axis has >= 3 cells so the 27
-    wrapped cells are distinct); a far particle then merely shares a cell with
-    some near ones and fails their distance test.
+    Items are the rows ``i < count`` of ``position`` (N, 3) [m] (with
+    ``use_mask``, only those with ``active[i]``). The box is the items' bounding
+    box plus one cell of padding, so in the usual case no neighbour wraps. Its
+    cell count is capped by ``cell_start.size - 1``: when the box would need
+    more cells (a few particles far away: spilled rice falling), the largest axis
+    is halved until it fits and cell coordinates wrap modulo the grid shape.
+    Wrapping keeps detection exact: true neighbours are one cell apart before and
+    after wrapping, and with >= 3 cells per axis the 27 wrapped cells are
+    distinct; a far particle merely shares a cell with near ones and fails their
+    distance test. So far particles cost nothing extra and break nothing.
 
-    Outputs: ``grid_shape`` (3,) int64 [cells], ``grid_origin`` (3,) [m],
-    ``cell_start`` (cells + 1,), the sorted item arrays (first ``n`` rows).
-    Returns ``n``, the number of items in the grid.
+    Outputs: ``grid_shape`` (3,) [cells], ``grid_origin`` (3,) [m],
+    ``cell_start`` (cells + 1,): the items of cell c are
+    ``sorted_source[cell_start[c]:cell_start[c + 1]]``, in source order.
+    Returns the number of items.
     """
     lo0 = lo1 = lo2 = np.inf
     hi0 = hi1 = hi2 = -np.inf
-    for p in range(particle_count):
-        x = particle_position[p, 0]
-        y = particle_position[p, 1]
-        z = particle_position[p, 2]
+    n = 0
+    for i in range(count):
+        if use_mask and not active[i]:
+            continue
+        x = position[i, 0]
+        y = position[i, 1]
+        z = position[i, 2]
         lo0 = min(lo0, x)
         hi0 = max(hi0, x)
         lo1 = min(lo1, y)
         hi1 = max(hi1, y)
         lo2 = min(lo2, z)
         hi2 = max(hi2, z)
-    n = particle_count
-    for s in range(static_count):
-        if static_active[s]:
-            x = static_position[s, 0]
-            y = static_position[s, 1]
-            z = static_position[s, 2]
-            lo0 = min(lo0, x)
-            hi0 = max(hi0, x)
-            lo1 = min(lo1, y)
-            hi1 = max(hi1, y)
-            lo2 = min(lo2, z)
-            hi2 = max(hi2, z)
-            n += 1
+        item_source[n] = i
+        n += 1
     if n == 0:
-        grid_shape[0] = grid_shape[1] = grid_shape[2] = 3
-        cell_start[: 27 + 1] = 0
-        return 0
+        lo0 = lo1 = lo2 = hi0 = hi1 = hi2 = 0.0
     inv_cell = 1.0 / cell_size
     cell_cap = cell_start.shape[0] - 1
     # +3: one padding cell each side and the partial cell at the top
@@ -186,104 +175,166 @@ def build_grid(particle_count, particle_position, particle_velocity, particle_bo
     grid_origin[1] = oy
     grid_origin[2] = oz
     cells = nx * ny * nz
-
-    # keys; items are numbered body particles first, then active statics in order
-    for p in range(particle_count):
-        cx = _cell_coordinate(particle_position[p, 0], ox, inv_cell, nx)
-        cy = _cell_coordinate(particle_position[p, 1], oy, inv_cell, ny)
-        cz = _cell_coordinate(particle_position[p, 2], oz, inv_cell, nz)
-        item_key[p] = cx + nx * (cy + ny * cz)
-    k = particle_count
-    for s in range(static_count):
-        if static_active[s]:
-            cx = _cell_coordinate(static_position[s, 0], ox, inv_cell, nx)
-            cy = _cell_coordinate(static_position[s, 1], oy, inv_cell, ny)
-            cz = _cell_coordinate(static_position[s, 2], oz, inv_cell, nz)
-            item_key[k] = cx + nx * (cy + ny * cz)
-            k += 1
-
+    for k in range(n):
+        i = item_source[k]
+        cx = _cell_coordinate(position[i, 0], ox, inv_cell, nx)
+        cy = _cell_coordinate(position[i, 1], oy, inv_cell, ny)
+        cz = _cell_coordinate(position[i, 2], oz, inv_cell, nz)
+        item_key[k] = cx + nx * (cy + ny * cz)
     # counting sort: counts, inclusive prefix (cell ends), then a reverse scatter
-    # that decrements the ends into starts and keeps items in order inside a cell
+    # that decrements the ends into starts and keeps source order inside a cell
     for c in range(cells + 1):
         cell_start[c] = 0
-    for i in range(n):
-        cell_start[item_key[i]] += 1
+    for k in range(n):
+        cell_start[item_key[k]] += 1
     acc = 0
     for c in range(cells):
         acc += cell_start[c]
         cell_start[c] = acc
     cell_start[cells] = n
-    s = static_count - 1
-    for i in range(n - 1, -1, -1):
-        if i >= particle_count:
-            while not static_active[s]:
-                s -= 1
-            src = -(s + 1)
-            s -= 1
-        else:
-            src = i
-        key = item_key[i]
+    for k in range(n - 1, -1, -1):
+        key = item_key[k]
         cell_start[key] -= 1
-        j = cell_start[key]
-        sorted_source[j] = src
-        if src >= 0:
-            b = particle_body[src]
-            sorted_body[j] = b
-            for d in range(3):
-                sorted_position[j, d] = particle_position[src, d]
-                sorted_velocity[j, d] = particle_velocity[src, d]
-                sorted_angular_velocity[j, d] = body_angular_velocity[b, d]
-        else:
-            sorted_body[j] = -1
-            for d in range(3):
-                sorted_position[j, d] = static_position[-src - 1, d]
-                sorted_velocity[j, d] = static_velocity[-src - 1, d]
-                sorted_angular_velocity[j, d] = 0.0
+        sorted_source[cell_start[key]] = item_source[k]
     return n
+
+
+@njit(cache=True)
+def gather_body_items(n, sorted_source, particle_body, particle_position, particle_velocity,
+                      body_angular_velocity, sorted_body, sorted_position, sorted_velocity,
+                      sorted_angular_velocity):
+    """Copy the body particles' state into grid order, so neighbour loops read memory
+    in sequence."""
+    for j in range(n):
+        p = sorted_source[j]
+        b = particle_body[p]
+        sorted_body[j] = b
+        for d in range(3):
+            sorted_position[j, d] = particle_position[p, d]
+            sorted_velocity[j, d] = particle_velocity[p, d]
+            sorted_angular_velocity[j, d] = body_angular_velocity[b, d]
+
+
+@njit(cache=True)
+def gather_static_items(n, sorted_source, static_position, static_velocity,
+                        sorted_position, sorted_velocity):
+    """Copy the active statics' state into grid order."""
+    for j in range(n):
+        s = sorted_source[j]
+        for d in range(3):
+            sorted_position[j, d] = static_position[s, d]
+            sorted_velocity[j, d] = static_velocity[s, d]
 
 
 # ----------------------------------------------------------------------------- contacts
 
 
 @njit(cache=True)
-def _contacts_of_item(a, sorted_source, sorted_body, sorted_position, sorted_velocity,
-                      sorted_angular_velocity, cell_start, grid_shape, grid_origin,
+def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx, wjy, wjz,
+                q, p, cur, old_count, hist_partner, hist_shear, hist_sliding,
+                radius, k_n, k_s, eta, mu_s, mu_k, dt):
+    """Force on particle i from partner j (id ``q``) at x_j - x_i = (dx, dy, dz),
+    d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39).
+
+    Returns (F (3), lever x F (3), new shear spring (3), sliding).
+    Every operation is odd under exchanging i and j, so the two evaluations of a
+    body-body pair give exactly opposite forces and shear springs: Newton's third
+    law holds bitwise.
+    """
+    diam = 2.0 * radius
+    d = math.sqrt(d2)
+    # n_ij = (x_j - x_i)/|x_j - x_i| (30); overlap delta = 2r - d
+    nrx = dx / d
+    nry = dy / d
+    nrz = dz / d
+    delta = diam - d
+    # contact point midway: lever arms +-(x_j - x_i)/2
+    lx = 0.5 * dx
+    ly = 0.5 * dy
+    lz = 0.5 * dz
+    # contact-point velocities u_i, u_j (38); w = u_i - u_j
+    rwx = (vix + (wiy * lz - wiz * ly)) - (vjx + (wjy * (-lz) - wjz * (-ly)))
+    rwy = (viy + (wiz * lx - wix * lz)) - (vjy + (wjz * (-lx) - wjx * (-lz)))
+    rwz = (viz + (wix * ly - wiy * lx)) - (vjz + (wjx * (-ly) - wjy * (-lx)))
+    wn = rwx * nrx + rwy * nry + rwz * nrz
+    wtx = rwx - wn * nrx
+    wty = rwy - wn * nry
+    wtz = rwz - wn * nrz
+    # normal spring (30) plus the normal part of the damping (38); not clipped at 0
+    fn = k_n * delta
+    Fx = -(fn + eta * wn) * nrx
+    Fy = -(fn + eta * wn) * nry
+    Fz = -(fn + eta * wn) * nrz
+    # shear spring from the contact history, matched by partner id (32)
+    sx = sy = sz = 0.0
+    was_sliding = False
+    for h in range(old_count):
+        if hist_partner[cur, p, h] == q:
+            sx = hist_shear[cur, p, h, 0]
+            sy = hist_shear[cur, p, h, 1]
+            sz = hist_shear[cur, p, h, 2]
+            was_sliding = hist_sliding[cur, p, h] != 0
+            break
+    # [c_ij]_s: projected on the current tangent plane, then advanced by w_t dt
+    sn = sx * nrx + sy * nry + sz * nrz
+    sx = sx - sn * nrx + wtx * dt
+    sy = sy - sn * nry + wty * dt
+    sz = sz - sn * nrz + wtz * dt
+    # trial shear force: restoring spring (33) plus the tangential damping (38)
+    ftx = -k_s * sx - eta * wtx
+    fty = -k_s * sy - eta * wty
+    ftz = -k_s * sz - eta * wtz
+    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    # Coulomb (35)-(37): a sticking contact slips above mu_s |F_n|, a slipping one
+    # keeps slipping while above mu_k |F_n| (else a steady slide would stick-slip)
+    sliding = ft > (mu_k * fn if was_sliding else mu_s * fn)
+    if sliding:
+        scale = mu_k * fn / ft
+        ftx *= scale
+        fty *= scale
+        ftz *= scale
+        if k_s > 0.0:
+            # cut the spring back so that spring + damping is exactly the cap
+            sx = -(ftx + eta * wtx) / k_s
+            sy = -(fty + eta * wty) / k_s
+            sz = -(ftz + eta * wtz) / k_s
+    Fx += ftx
+    Fy += fty
+    Fz += ftz
+    return (Fx, Fy, Fz, ly * Fz - lz * Fy, lz * Fx - lx * Fz, lx * Fy - ly * Fx,
+            sx, sy, sz, sliding)
+
+
+@njit(cache=True)
+def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
+                      body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
+                      body_grid_shape, body_grid_origin,
+                      static_source, static_sorted_position, static_sorted_velocity,
+                      static_cell_start, static_grid_shape, static_grid_origin,
+                      static_cell_size,
                       radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
                       hist_count, hist_partner, hist_shear, hist_sliding,
                       particle_force, particle_torque):
-    """Contact force and torque on the body particle at sorted position ``a`` (eqs. 29-39).
+    """Contact force and torque on the body particle at grid position ``a``.
 
-    Each body particle gathers its own force from all partners, so a body-body
-    pair is evaluated twice, once from each side. Every operation is odd under
-    exchanging i and j, so the two evaluations give exactly opposite forces and
-    exactly opposite shear springs: Newton's third law holds bitwise.
-
-    Reads the contact history of the particle from buffer ``cur`` and writes the
-    new one to ``1 - cur``. Returns (body-body contacts, body-static contacts,
-    contacts that found no free history slot).
+    Each body particle gathers its own force from all its partners (a body-body
+    pair is evaluated once from each side), so threads never write to the same
+    particle. Reads the particle's contact history from buffer ``cur`` and writes
+    the new one to ``1 - cur``. Returns (body-body contacts, body-static
+    contacts, contacts that found no free history slot).
     """
-    p = sorted_source[a]
-    if p < 0:
-        return 0, 0, 0
-    my_body = sorted_body[a]
-    xi = sorted_position[a, 0]
-    yi = sorted_position[a, 1]
-    zi = sorted_position[a, 2]
-    vix = sorted_velocity[a, 0]
-    viy = sorted_velocity[a, 1]
-    viz = sorted_velocity[a, 2]
-    wix = sorted_angular_velocity[a, 0]
-    wiy = sorted_angular_velocity[a, 1]
-    wiz = sorted_angular_velocity[a, 2]
-    nx = grid_shape[0]
-    ny = grid_shape[1]
-    nz = grid_shape[2]
-    cell_size = 2.0 * radius
-    inv_cell = 1.0 / cell_size
-    diam2 = cell_size * cell_size
-    cx = _cell_coordinate(xi, grid_origin[0], inv_cell, nx)
-    cy = _cell_coordinate(yi, grid_origin[1], inv_cell, ny)
-    cz = _cell_coordinate(zi, grid_origin[2], inv_cell, nz)
+    p = body_source[a]
+    my_body = body_sorted_body[a]
+    xi = body_sorted_position[a, 0]
+    yi = body_sorted_position[a, 1]
+    zi = body_sorted_position[a, 2]
+    vix = body_sorted_velocity[a, 0]
+    viy = body_sorted_velocity[a, 1]
+    viz = body_sorted_velocity[a, 2]
+    wix = body_sorted_angular_velocity[a, 0]
+    wiy = body_sorted_angular_velocity[a, 1]
+    wiz = body_sorted_angular_velocity[a, 2]
+    diam2 = 4.0 * radius * radius
     capacity = hist_partner.shape[2]
     nxt = 1 - cur
     old_count = hist_count[cur, p]
@@ -293,13 +344,20 @@ def _contacts_of_item(a, sorted_source, sorted_body, sorted_position, sorted_vel
     overflow = 0
     fx = fy = fz = 0.0
     tx = ty = tz = 0.0
-    # an x-row of three cells is one contiguous range of the sorted items unless it wraps
+    # body-body contacts: the body particles' grid, cells 2r
+    nx = body_grid_shape[0]
+    ny = body_grid_shape[1]
+    nz = body_grid_shape[2]
+    inv_cell = 0.5 / radius
+    cx = _cell_coordinate(xi, body_grid_origin[0], inv_cell, nx)
+    cy = _cell_coordinate(yi, body_grid_origin[1], inv_cell, ny)
+    cz = _cell_coordinate(zi, body_grid_origin[2], inv_cell, nz)
+    # an x-row of three cells is one contiguous range of items unless it wraps
     nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
-    for dz in range(-1, 2):
-        wz_ = (cz + dz) % nz
-        for dy in range(-1, 2):
-            wy_ = (cy + dy) % ny
-            base = nx * (wy_ + ny * wz_)
+    for ddz in range(-1, 2):
+        wz_ = (cz + ddz) % nz
+        for ddy in range(-1, 2):
+            base = nx * ((cy + ddy) % ny + ny * wz_)
             for seg in range(nseg):
                 if nseg == 1:
                     c0 = base + cx - 1
@@ -307,100 +365,87 @@ def _contacts_of_item(a, sorted_source, sorted_body, sorted_position, sorted_vel
                 else:
                     c0 = base + (cx + seg - 1) % nx
                     c1 = c0 + 1
-                for bidx in range(cell_start[c0], cell_start[c1]):
-                    if sorted_body[bidx] == my_body:
-                        continue  # itself, or a particle of its own rigid body
-                    dx = sorted_position[bidx, 0] - xi
-                    dy_ = sorted_position[bidx, 1] - yi
-                    dz_ = sorted_position[bidx, 2] - zi
-                    d2 = dx * dx + dy_ * dy_ + dz_ * dz_
+                for j in range(body_cell_start[c0], body_cell_start[c1]):
+                    if body_sorted_body[j] == my_body:
+                        continue  # itself, or a sphere of its own rigid body
+                    dx = body_sorted_position[j, 0] - xi
+                    dy = body_sorted_position[j, 1] - yi
+                    dz = body_sorted_position[j, 2] - zi
+                    d2 = dx * dx + dy * dy + dz * dz
                     if d2 > diam2 or d2 == 0.0:
-                        continue  # apart (d > 2r), or coincident with no normal
-                    d = math.sqrt(d2)
-                    # n_ij = (x_j - x_i)/|x_j - x_i| (30); delta = 2r - d
-                    nrx = dx / d
-                    nry = dy_ / d
-                    nrz = dz_ / d
-                    delta = cell_size - d
-                    # contact point midway: lever arms +-(x_j - x_i)/2
-                    lx = 0.5 * dx
-                    ly = 0.5 * dy_
-                    lz = 0.5 * dz_
-                    wjx = sorted_angular_velocity[bidx, 0]
-                    wjy = sorted_angular_velocity[bidx, 1]
-                    wjz = sorted_angular_velocity[bidx, 2]
-                    # contact-point velocities u_i, u_j (38); w = u_i - u_j
-                    uix = vix + (wiy * lz - wiz * ly)
-                    uiy = viy + (wiz * lx - wix * lz)
-                    uiz = viz + (wix * ly - wiy * lx)
-                    ujx = sorted_velocity[bidx, 0] + (wjy * (-lz) - wjz * (-ly))
-                    ujy = sorted_velocity[bidx, 1] + (wjz * (-lx) - wjx * (-lz))
-                    ujz = sorted_velocity[bidx, 2] + (wjx * (-ly) - wjy * (-lx))
-                    rwx = uix - ujx
-                    rwy = uiy - ujy
-                    rwz = uiz - ujz
-                    wn = rwx * nrx + rwy * nry + rwz * nrz
-                    wtx = rwx - wn * nrx
-                    wty = rwy - wn * nry
-                    wtz = rwz - wn * nrz
-                    # normal spring (30) and the normal part of the damping (38)
-                    fn = k_n * delta
-                    Fx = -(fn + eta * wn) * nrx
-                    Fy = -(fn + eta * wn) * nry
-                    Fz = -(fn + eta * wn) * nrz
-                    # shear spring: history lookup by partner id (32)
-                    q = sorted_source[bidx]
-                    sx = sy = sz = 0.0
-                    was_sliding = False
-                    for h in range(old_count):
-                        if hist_partner[cur, p, h] == q:
-                            sx = hist_shear[cur, p, h, 0]
-                            sy = hist_shear[cur, p, h, 1]
-                            sz = hist_shear[cur, p, h, 2]
-                            was_sliding = hist_sliding[cur, p, h] != 0
-                            break
-                    # [c_ij]_s: projected on the current tangent plane, then advanced
-                    sn = sx * nrx + sy * nry + sz * nrz
-                    sx = sx - sn * nrx + wtx * dt
-                    sy = sy - sn * nry + wty * dt
-                    sz = sz - sn * nrz + wtz * dt
-                    # trial shear force: spring (33) plus the tangential damping (38)
-                    ftx = -k_s * sx - eta * wtx
-                    fty = -k_s * sy - eta * wty
-                    ftz = -k_s * sz - eta * wtz
-                    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
-                    # Coulomb (35)-(37): a sticking contact slips above mu_s |F_n|, a
-                    # slipping one keeps slipping while above mu_k |F_n|
-                    sliding = ft > (mu_k * fn if was_sliding else mu_s * fn)
-                    if sliding:
-                        scale = mu_k * fn / ft
-                        ftx *= scale
-                        fty *= scale
-                        ftz *= scale
-                        if k_s > 0.0:
-                            # cut the spring back so spring + damping = the cap
-                            sx = -(ftx + eta * wtx) / k_s
-                            sy = -(fty + eta * wty) / k_s
-                            sz = -(ftz + eta * wtz) / k_s
-                    Fx += ftx
-                    Fy += fty
-                    Fz += ftz
-                    fx += Fx
-                    fy += Fy
-                    fz += Fz
-                    tx += ly * Fz - lz * Fy
-                    ty += lz * Fx - lx * Fz
-                    tz += lx * Fy - ly * Fx
-                    if q >= 0:
-                        body_contacts += 1
-                    else:
-                        static_contacts += 1
+                        continue  # apart (d > 2r), or coincident: no normal
+                    q = body_source[j]
+                    r = _pair_force(
+                        dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz,
+                        body_sorted_velocity[j, 0], body_sorted_velocity[j, 1],
+                        body_sorted_velocity[j, 2], body_sorted_angular_velocity[j, 0],
+                        body_sorted_angular_velocity[j, 1], body_sorted_angular_velocity[j, 2],
+                        q, p, cur, old_count, hist_partner, hist_shear, hist_sliding,
+                        radius, k_n, k_s, eta, mu_s, mu_k, dt)
+                    body_contacts += 1
+                    fx += r[0]
+                    fy += r[1]
+                    fz += r[2]
+                    tx += r[3]
+                    ty += r[4]
+                    tz += r[5]
                     if new_count < capacity:
                         hist_partner[nxt, p, new_count] = q
-                        hist_shear[nxt, p, new_count, 0] = sx
-                        hist_shear[nxt, p, new_count, 1] = sy
-                        hist_shear[nxt, p, new_count, 2] = sz
-                        hist_sliding[nxt, p, new_count] = 1 if sliding else 0
+                        hist_shear[nxt, p, new_count, 0] = r[6]
+                        hist_shear[nxt, p, new_count, 1] = r[7]
+                        hist_shear[nxt, p, new_count, 2] = r[8]
+                        hist_sliding[nxt, p, new_count] = 1 if r[9] else 0
+                        new_count += 1
+                    else:
+                        overflow += 1
+    # body-static contacts: the statics' grid, cells 2r + their largest travel
+    nx = static_grid_shape[0]
+    ny = static_grid_shape[1]
+    nz = static_grid_shape[2]
+    inv_cell = 1.0 / static_cell_size
+    cx = _cell_coordinate(xi, static_grid_origin[0], inv_cell, nx)
+    cy = _cell_coordinate(yi, static_grid_origin[1], inv_cell, ny)
+    cz = _cell_coordinate(zi, static_grid_origin[2], inv_cell, nz)
+    # an x-row of three cells is one contiguous range of items unless it wraps
+    nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
+    for ddz in range(-1, 2):
+        wz_ = (cz + ddz) % nz
+        for ddy in range(-1, 2):
+            base = nx * ((cy + ddy) % ny + ny * wz_)
+            for seg in range(nseg):
+                if nseg == 1:
+                    c0 = base + cx - 1
+                    c1 = base + cx + 2
+                else:
+                    c0 = base + (cx + seg - 1) % nx
+                    c1 = c0 + 1
+                for j in range(static_cell_start[c0], static_cell_start[c1]):
+                    dx = static_sorted_position[j, 0] - xi
+                    dy = static_sorted_position[j, 1] - yi
+                    dz = static_sorted_position[j, 2] - zi
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 > diam2 or d2 == 0.0:
+                        continue
+                    q = -(static_source[j] + 1)
+                    r = _pair_force(
+                        dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz,
+                        static_sorted_velocity[j, 0], static_sorted_velocity[j, 1],
+                        static_sorted_velocity[j, 2], 0.0, 0.0, 0.0,
+                        q, p, cur, old_count, hist_partner, hist_shear, hist_sliding,
+                        radius, k_n, k_s, eta, mu_s, mu_k, dt)
+                    static_contacts += 1
+                    fx += r[0]
+                    fy += r[1]
+                    fz += r[2]
+                    tx += r[3]
+                    ty += r[4]
+                    tz += r[5]
+                    if new_count < capacity:
+                        hist_partner[nxt, p, new_count] = q
+                        hist_shear[nxt, p, new_count, 0] = r[6]
+                        hist_shear[nxt, p, new_count, 1] = r[7]
+                        hist_shear[nxt, p, new_count, 2] = r[8]
+                        hist_sliding[nxt, p, new_count] = 1 if r[9] else 0
                         new_count += 1
                     else:
                         overflow += 1
@@ -415,21 +460,26 @@ def _contacts_of_item(a, sorted_source, sorted_body, sorted_position, sorted_vel
 
 
 @njit(cache=True)
-def contact_stage_serial(item_count, sorted_source, sorted_body, sorted_position,
-                         sorted_velocity, sorted_angular_velocity, cell_start, grid_shape,
-                         grid_origin, radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+def contact_stage_serial(particle_count, body_source, body_sorted_body, body_sorted_position,
+                         body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
+                         body_grid_shape, body_grid_origin, static_source,
+                         static_sorted_position, static_sorted_velocity, static_cell_start,
+                         static_grid_shape, static_grid_origin, static_cell_size,
+                         radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
                          hist_count, hist_partner, hist_shear, hist_sliding,
                          particle_force, particle_torque):
     """Contact forces of all body particles, serial. Returns (bb, bs, overflow) counts."""
     bb = 0
     bs = 0
     ov = 0
-    for a in range(item_count):
+    for a in range(particle_count):
         c0, c1, c2 = _contacts_of_item(
-            a, sorted_source, sorted_body, sorted_position, sorted_velocity,
-            sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n, k_s,
-            eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear, hist_sliding,
-            particle_force, particle_torque)
+            a, body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
+            body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
+            static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
+            static_grid_shape, static_grid_origin, static_cell_size,
+            radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+            hist_count, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
         bb += c0
         bs += c1
         ov += c2
@@ -437,21 +487,26 @@ def contact_stage_serial(item_count, sorted_source, sorted_body, sorted_position
 
 
 @njit(cache=True, parallel=True)
-def contact_stage_parallel(item_count, sorted_source, sorted_body, sorted_position,
-                           sorted_velocity, sorted_angular_velocity, cell_start, grid_shape,
-                           grid_origin, radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_sorted_position,
+                           body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
+                           body_grid_shape, body_grid_origin, static_source,
+                           static_sorted_position, static_sorted_velocity, static_cell_start,
+                           static_grid_shape, static_grid_origin, static_cell_size,
+                           radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
                            hist_count, hist_partner, hist_shear, hist_sliding,
                            particle_force, particle_torque):
-    """Contact forces of all body particles, ``prange`` over grid items."""
+    """Contact forces of all body particles, ``prange`` over grid order."""
     bb = 0
     bs = 0
     ov = 0
-    for a in prange(item_count):
+    for a in prange(particle_count):
         c0, c1, c2 = _contacts_of_item(
-            a, sorted_source, sorted_body, sorted_position, sorted_velocity,
-            sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n, k_s,
-            eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear, hist_sliding,
-            particle_force, particle_torque)
+            a, body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
+            body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
+            static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
+            static_grid_shape, static_grid_origin, static_cell_size,
+            radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
+            hist_count, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
         bb += c0
         bs += c1
         ov += c2
@@ -616,53 +671,95 @@ def integrate_stage_parallel(body_count, dt, gx, gy, gz, particle_force, particl
 
 
 @njit(cache=True)
-def advance_statics(static_count, dt, static_velocity, static_position):
-    """Kinematic statics: x += v dt, so a caller-set velocity is also the motion."""
+def advance_statics(static_count, static_items, dt, static_velocity, static_position,
+                    static_sorted_velocity, static_sorted_position):
+    """Kinematic statics: x += v dt, the same arithmetic on the grid's copy."""
     for s in range(static_count):
         for d in range(3):
             static_position[s, d] += static_velocity[s, d] * dt
+    for j in range(static_items):
+        for d in range(3):
+            static_sorted_position[j, d] += static_sorted_velocity[j, d] * dt
 
 
 # ----------------------------------------------------------------------------- step
 
 
 @njit(cache=True)
-def _step(parallel, substeps, dt, radius, k_n, k_s, eta, mu_s, mu_k, gravity,
-          body_count, particle_count, static_count,
-          particle_offset, particle_body, body_particle_start, body_mass, body_inertia_inv,
-          static_active, static_velocity,
-          item_key, cell_start, grid_shape, grid_origin, sorted_source, sorted_body,
-          sorted_position, sorted_velocity, sorted_angular_velocity,
-          cur, hist_count, hist_partner, hist_shear, hist_sliding,
-          particle_force, particle_torque,
-          body_position, body_momentum, body_angular_momentum, body_orientation,
-          body_velocity, body_angular_velocity, particle_position, particle_velocity,
-          static_position, counters):
+def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_n, k_s, eta, mu_s, mu_k,
+                gravity, body_count, particle_count, static_count,
+                particle_offset, particle_body, body_particle_start, body_mass,
+                body_inertia_inv, static_active, static_velocity,
+                body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
+                body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
+                body_sorted_angular_velocity,
+                static_key, static_item, static_cell_start, static_grid_shape,
+                static_grid_origin, static_grid_size, static_source, static_sorted_position,
+                static_sorted_velocity,
+                cur, hist_count, hist_partner, hist_shear, hist_sliding,
+                particle_force, particle_torque,
+                body_position, body_momentum, body_angular_momentum, body_orientation,
+                body_velocity, body_angular_velocity, particle_position, particle_velocity,
+                static_position, counters):
+    """``substeps`` steps of dt. Returns the live history buffer index.
+
+    The statics' grid is built once per call, with cells 2r plus the farthest any
+    active static moves in this call, so it stays exact while they move; it is
+    reused across calls while ``rebuild_static`` is False (statics unchanged and at
+    rest); ``statics_move`` False skips moving them (all velocities zero). The body particles' grid is rebuilt every sub-step.
+    counters (5,): out [grid items, contacts, overflows, non-finite bodies] and
+    in/out [static items].
+    """
     gx = gravity[0]
     gy = gravity[1]
     gz = gravity[2]
-    items = 0
+    if rebuild_static:
+        vmax2 = 0.0
+        for s in range(static_count):
+            if static_active[s]:
+                v2 = (static_velocity[s, 0] ** 2 + static_velocity[s, 1] ** 2
+                      + static_velocity[s, 2] ** 2)
+                vmax2 = max(vmax2, v2)
+        margin = math.sqrt(vmax2) * dt * substeps
+        # the margin is rounded up so the kinematic updates' rounding cannot beat it
+        static_grid_size[0] = 2.0 * radius + margin * (1.0 + 1e-9) + 1e-12 * radius
+        static_items = build_grid(static_count, static_position, static_active, True,
+                                  static_grid_size[0], static_key, static_item,
+                                  static_cell_start, static_grid_shape, static_grid_origin,
+                                  static_source)
+        gather_static_items(static_items, static_source, static_position, static_velocity,
+                            static_sorted_position, static_sorted_velocity)
+        counters[4] = static_items
+    else:
+        static_items = counters[4]
     bb = bs = ov = bad = 0
     overflow_total = 0
     for _ in range(substeps):
-        items = build_grid(particle_count, particle_position, particle_velocity, particle_body,
-                           body_angular_velocity, static_count, static_position,
-                           static_velocity, static_active, 2.0 * radius,
-                           item_key, cell_start, grid_shape, grid_origin,
-                           sorted_source, sorted_body, sorted_position, sorted_velocity,
-                           sorted_angular_velocity)
+        build_grid(particle_count, particle_position, static_active, False, 2.0 * radius,
+                   body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
+                   body_source)
+        gather_body_items(particle_count, body_source, particle_body, particle_position,
+                          particle_velocity, body_angular_velocity, body_sorted_body,
+                          body_sorted_position, body_sorted_velocity,
+                          body_sorted_angular_velocity)
         if parallel:
             bb, bs, ov = contact_stage_parallel(
-                items, sorted_source, sorted_body, sorted_position, sorted_velocity,
-                sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n,
-                k_s, eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear,
-                hist_sliding, particle_force, particle_torque)
+                particle_count, body_source, body_sorted_body, body_sorted_position,
+                body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
+                body_grid_shape, body_grid_origin, static_source, static_sorted_position,
+                static_sorted_velocity, static_cell_start, static_grid_shape,
+                static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
+                dt, cur, hist_count, hist_partner, hist_shear, hist_sliding, particle_force,
+                particle_torque)
         else:
             bb, bs, ov = contact_stage_serial(
-                items, sorted_source, sorted_body, sorted_position, sorted_velocity,
-                sorted_angular_velocity, cell_start, grid_shape, grid_origin, radius, k_n,
-                k_s, eta, mu_s, mu_k, dt, cur, hist_count, hist_partner, hist_shear,
-                hist_sliding, particle_force, particle_torque)
+                particle_count, body_source, body_sorted_body, body_sorted_position,
+                body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
+                body_grid_shape, body_grid_origin, static_source, static_sorted_position,
+                static_sorted_velocity, static_cell_start, static_grid_shape,
+                static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
+                dt, cur, hist_count, hist_partner, hist_shear, hist_sliding, particle_force,
+                particle_torque)
         overflow_total += ov
         cur = 1 - cur
         if parallel:
@@ -677,14 +774,13 @@ def _step(parallel, substeps, dt, radius, k_n, k_s, eta, mu_s, mu_k, gravity,
                 body_particle_start, body_mass, body_inertia_inv, body_position, body_momentum,
                 body_angular_momentum, body_orientation, body_velocity, body_angular_velocity,
                 particle_position, particle_velocity)
-        advance_statics(static_count, dt, static_velocity, static_position)
+        if statics_move:
+            advance_statics(static_count, static_items, dt, static_velocity, static_position,
+                            static_sorted_velocity, static_sorted_position)
         if bad:
             break
-    counters[0] = items
+    counters[0] = particle_count + static_items
     counters[1] = bb // 2 + bs  # body-body pairs are seen from both sides
     counters[2] = overflow_total
     counters[3] = bad
     return cur
-
-
-step_kernel = _step

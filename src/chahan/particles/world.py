@@ -17,7 +17,7 @@ import numpy as np
 
 from . import kernels
 
-__all__ = ["ParticleParams", "World"]
+__all__ = ["ParticleParams", "ParticleState", "World", "safe_dt", "check_dt"]
 
 _SPHERE_INERTIA = 0.4  # I = (2/5) m r^2 of a solid sphere about its centre
 
@@ -143,23 +143,158 @@ def _grown(a: np.ndarray, rows: int, fill=0) -> np.ndarray:
     return out
 
 
+def _grown_axis1(a: np.ndarray, rows: int) -> np.ndarray:
+    out = np.zeros((a.shape[0], rows) + a.shape[2:], dtype=a.dtype)
+    out[:, : a.shape[1]] = a
+    return out
+
+
+_BODY_FIELDS = {  # name: (trailing shape, dtype, fill)
+    "body_id": ((), np.int64, -1),
+    "body_mass": ((), np.float64, 1.0),
+    "body_sphere_mass": ((), np.float64, 1.0),
+    "body_inertia": ((3, 3), np.float64, 0.0),
+    "body_inertia_inv": ((3, 3), np.float64, 0.0),
+    "body_position": ((3,), np.float64, 0.0),
+    "body_momentum": ((3,), np.float64, 0.0),
+    "body_angular_momentum": ((3,), np.float64, 0.0),
+    "body_orientation": ((4,), np.float64, 0.0),
+    "body_velocity": ((3,), np.float64, 0.0),
+    "body_angular_velocity": ((3,), np.float64, 0.0),
+}
+_PARTICLE_FIELDS = {
+    "particle_offset": ((3,), np.float64),
+    "particle_body": ((), np.int64),
+    "particle_position": ((3,), np.float64),
+    "particle_velocity": ((3,), np.float64),
+    "particle_force": ((3,), np.float64),
+    "particle_torque": ((3,), np.float64),
+}
+_STATIC_FIELDS = {
+    "static_position": ((3,), np.float64),
+    "static_velocity": ((3,), np.float64),
+    "static_active": ((), np.bool_),
+}
+
+
+class ParticleState:
+    """The arrays of a :class:`World` (what changes in time), with capacity rows.
+
+    Only the first ``body_count`` / ``particle_count`` / ``static_count`` rows are
+    live. Bodies (slot-indexed): ``body_mass`` (B,) [kg], ``body_inertia`` and
+    ``body_inertia_inv`` (B, 3, 3) body frame (27) [kg m^2], ``body_position`` (B, 3)
+    [m], ``body_momentum`` P (B, 3) [kg m/s], ``body_angular_momentum`` L (B, 3)
+    [kg m^2/s] about the centre of mass, ``body_orientation`` q (B, 4), derived
+    ``body_velocity`` (B, 3) [m/s] and ``body_angular_velocity`` (B, 3) [rad/s];
+    ``body_particle_start`` (B + 1,) so body b owns particles [start[b], start[b+1]).
+    Particles: ``particle_offset`` (P, 3) [m] in the body frame, ``particle_body``
+    (P,) slot, derived ``particle_position``/``particle_velocity`` (P, 3), and the
+    last sub-step's contact ``particle_force`` (P, 3) [N] and ``particle_torque``
+    (P, 3) [N m] about the particle centre. Contact history, double-buffered
+    (leading axis 2, ``current`` the live one): ``hist_count`` (2, P),
+    ``hist_partner`` (2, P, C), ``hist_shear`` (2, P, C, 3) [m], ``hist_sliding``
+    (2, P, C). Statics: ``static_position``, ``static_velocity`` (S, 3),
+    ``static_active`` (S,). Contact grids (one of the body particles, rebuilt
+    every sub-step; one of the active statics, rebuilt when they changed or move):
+    ``*_cell_start``, ``*_grid_shape``, ``*_grid_origin``, ``*_source`` and the
+    ``*_sorted_*`` copies in cell order.
+    """
+
+    def __init__(self, capacity: int):
+        self.capacity = capacity
+        self.body_count = 0
+        self.particle_count = 0
+        self.static_count = 0
+        self.current = 0
+        for name, (shape, dtype, fill) in _BODY_FIELDS.items():
+            setattr(self, name, np.full((16,) + shape, fill, dtype=dtype))
+        self.body_orientation[:, 0] = 1.0
+        self.body_particle_start = np.zeros(17, dtype=np.int64)
+        for name, (shape, dtype) in _PARTICLE_FIELDS.items():
+            setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
+        self.hist_count = np.zeros((2, 64), dtype=np.int32)
+        self.hist_partner = np.zeros((2, 64, capacity), dtype=np.int32)
+        self.hist_shear = np.zeros((2, 64, capacity, 3))
+        self.hist_sliding = np.zeros((2, 64, capacity), dtype=np.uint8)
+        for name, (shape, dtype) in _STATIC_FIELDS.items():
+            setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
+        self._allocate_grid()
+
+    def _allocate_grid(self) -> None:
+        # 4 cells per item: a settled pile fills about one cell per sphere, so only
+        # loose or spread-out configurations reach the cap and wrap
+        P = self.particle_offset.shape[0]
+        S = self.static_position.shape[0]
+        self.body_key = np.zeros(P, dtype=np.int64)
+        self.body_item = np.zeros(P, dtype=np.int64)
+        self.body_cell_start = np.zeros(max(4 * P, 64) + 1, dtype=np.int64)
+        self.body_grid_shape = np.full(3, 3, dtype=np.int64)
+        self.body_grid_origin = np.zeros(3)
+        self.body_source = np.zeros(P, dtype=np.int64)
+        self.body_sorted_body = np.zeros(P, dtype=np.int64)
+        self.body_sorted_position = np.zeros((P, 3))
+        self.body_sorted_velocity = np.zeros((P, 3))
+        self.body_sorted_angular_velocity = np.zeros((P, 3))
+        self.static_key = np.zeros(S, dtype=np.int64)
+        self.static_item = np.zeros(S, dtype=np.int64)
+        self.static_cell_start = np.zeros(max(4 * S, 64) + 1, dtype=np.int64)
+        self.static_grid_shape = np.full(3, 3, dtype=np.int64)
+        self.static_grid_origin = np.zeros(3)
+        self.static_grid_size = np.ones(1)
+        self.static_source = np.zeros(S, dtype=np.int64)
+        self.static_sorted_position = np.zeros((S, 3))
+        self.static_sorted_velocity = np.zeros((S, 3))
+
+    def reserve(self, bodies: int, particles: int, statics: int) -> bool:
+        """Grow (by doubling) to hold the given counts; True if any array moved."""
+        moved = False
+        cap = self.body_mass.shape[0]
+        if bodies > cap:
+            new = max(bodies, 2 * cap)
+            for name, (_, _, fill) in _BODY_FIELDS.items():
+                setattr(self, name, _grown(getattr(self, name), new, fill))
+            self.body_orientation[self.body_count:, 0] = 1.0
+            start = np.full(new + 1, self.particle_count, dtype=np.int64)
+            start[: self.body_count + 1] = self.body_particle_start[: self.body_count + 1]
+            self.body_particle_start = start
+            moved = True
+        grid = False
+        cap = self.particle_offset.shape[0]
+        if particles > cap:
+            new = max(particles, 2 * cap)
+            for name in _PARTICLE_FIELDS:
+                setattr(self, name, _grown(getattr(self, name), new))
+            for name in ("hist_count", "hist_partner", "hist_shear", "hist_sliding"):
+                setattr(self, name, _grown_axis1(getattr(self, name), new))
+            grid = True
+        cap = self.static_position.shape[0]
+        if statics > cap:
+            new = max(statics, 2 * cap)
+            for name in _STATIC_FIELDS:
+                setattr(self, name, _grown(getattr(self, name), new))
+            grid = True
+        if grid:
+            self._allocate_grid()
+        return moved or grid
+
+
 class World:
     """Rigid bodies of equal spheres plus static particles, in one frame.
 
     Parameters [units]: radius [m], k_n [N/m], k_s [N/m], eta [N s/m], mu_s, mu_k,
-    density [kg/m^3], gravity (3,) [m/s^2], dt [s] (one integration step; see
-    :func:`safe_dt`), contact_capacity (contacts remembered per body particle;
-    more are still pushed apart but get no shear spring that sub-step, and are
-    counted by :meth:`contact_overflow_count`), parallel (True: ``prange``
-    kernels on numba's threads; False: serial; None: parallel from
-    ``parallel_threshold`` grid items on).
+    density [kg/m^3], gravity (3,) [m/s^2], dt [s] (one integration step, checked
+    against :func:`safe_dt`), contact_capacity (contacts remembered per body
+    particle; see :meth:`contact_overflow_count`), parallel (True: ``prange``
+    kernels on numba's threads, ``numba.set_num_threads``; False: serial; None:
+    parallel from ``World.parallel_threshold`` body particles on).
 
-    Determinism: every particle's force and every body's update is computed by
-    one thread in a fixed order, so a run is bitwise identical for any number of
+    Determinism: each particle's force and each body's update is computed by one
+    thread, in a fixed order, so a run is bitwise identical for any number of
     threads and for ``parallel`` True or False.
 
     Body ids are ints that stay valid, and keep naming the same body, when other
-    bodies are removed. Static ids are ints 0..S-1 in the order added.
+    bodies are removed. Bulk accessors return rows in slot order, which
+    :meth:`body_ids` gives. Static ids are ints 0..S-1 in the order added.
     """
 
     parallel_threshold = 8000
@@ -167,7 +302,7 @@ class World:
     def __init__(self, radius, k_n, k_s, eta, mu_s, mu_k, density, gravity=(0.0, -9.81, 0.0),
                  dt=None, contact_capacity=16, parallel=None):
         if dt is None:
-            raise ValueError("dt must be given (the integration step [s])")
+            raise ValueError("dt must be given: the integration step [s]")
         self.params = ParticleParams(radius=radius, k_n=k_n, k_s=k_s, eta=eta, mu_s=mu_s,
                                      mu_k=mu_k, density=density, dt=dt,
                                      contact_capacity=contact_capacity)
@@ -176,124 +311,46 @@ class World:
         self.parallel = parallel
         self._gravity = np.zeros(3)
         self.set_gravity(gravity)
-
-        self.body_count = 0
-        self.particle_count = 0
-        self.static_count = 0
+        self.state = ParticleState(self.params.contact_capacity)
         self._next_body_id = 0
         self._slot_of_id = np.full(16, -1, dtype=np.int64)
-        self._hist_cur = 0
-        self._counters = np.zeros(4, dtype=np.int64)
-        self._allocate_bodies(16)
-        self._allocate_particles(64)
-        self._allocate_statics(64)
-        self._allocate_grid()
-
-    # ------------------------------------------------------------------ allocation
-
-    def _allocate_bodies(self, cap: int) -> None:
-        old = getattr(self, "body_mass", None)
-        if old is None:
-            self.body_id = np.full(cap, -1, dtype=np.int64)
-            self.body_mass = np.ones(cap)
-            self.body_sphere_mass = np.ones(cap)
-            self.body_inertia = np.zeros((cap, 3, 3))
-            self.body_inertia_inv = np.zeros((cap, 3, 3))
-            self.body_particle_start = np.zeros(cap + 1, dtype=np.int64)
-            self.body_position = np.zeros((cap, 3))
-            self.body_momentum = np.zeros((cap, 3))
-            self.body_angular_momentum = np.zeros((cap, 3))
-            self.body_orientation = np.zeros((cap, 4))
-            self.body_orientation[:, 0] = 1.0
-            self.body_velocity = np.zeros((cap, 3))
-            self.body_angular_velocity = np.zeros((cap, 3))
-        else:
-            for name in ("body_id", "body_mass", "body_sphere_mass", "body_inertia",
-                         "body_inertia_inv", "body_position", "body_momentum",
-                         "body_angular_momentum", "body_orientation", "body_velocity",
-                         "body_angular_velocity"):
-                fill = -1 if name == "body_id" else (1 if name in ("body_mass", "body_sphere_mass") else 0)
-                setattr(self, name, _grown(getattr(self, name), cap, fill))
-            start = np.full(cap + 1, self.particle_count, dtype=np.int64)
-            start[: self.body_count + 1] = self.body_particle_start[: self.body_count + 1]
-            self.body_particle_start = start
+        # grid items, contacts, overflows, non-finite bodies, static grid items
+        self._counters = np.zeros(5, dtype=np.int64)
         self._kargs = None
+        self._static_dirty = True   # the statics' grid must be rebuilt
+        self._static_moving = False  # some static has a non-zero velocity
 
-    def _allocate_particles(self, cap: int) -> None:
-        C = self.params.contact_capacity
-        old = getattr(self, "particle_offset", None)
-        n = 0 if old is None else self.particle_count
-        new = {
-            "particle_offset": np.zeros((cap, 3)),
-            "particle_body": np.zeros(cap, dtype=np.int64),
-            "particle_position": np.zeros((cap, 3)),
-            "particle_velocity": np.zeros((cap, 3)),
-            "particle_force": np.zeros((cap, 3)),
-            "particle_torque": np.zeros((cap, 3)),
-        }
-        hist = {
-            "hist_count": np.zeros((2, cap), dtype=np.int32),
-            "hist_partner": np.zeros((2, cap, C), dtype=np.int32),
-            "hist_shear": np.zeros((2, cap, C, 3)),
-            "hist_sliding": np.zeros((2, cap, C), dtype=np.uint8),
-        }
-        if old is not None:
-            for name, a in new.items():
-                a[:n] = getattr(self, name)[:n]
-            for name, a in hist.items():
-                a[:, :n] = getattr(self, name)[:, :n]
-        for name, a in {**new, **hist}.items():
-            setattr(self, name, a)
-        self._kargs = None
+    # ------------------------------------------------------------------ counts
 
-    def _allocate_statics(self, cap: int) -> None:
-        old = getattr(self, "static_position", None)
-        n = 0 if old is None else self.static_count
-        new = {
-            "static_position": np.zeros((cap, 3)),
-            "static_velocity": np.zeros((cap, 3)),
-            "static_active": np.zeros(cap, dtype=np.bool_),
-        }
-        if old is not None:
-            for name, a in new.items():
-                a[:n] = getattr(self, name)[:n]
-        for name, a in new.items():
-            setattr(self, name, a)
-        self._kargs = None
+    @property
+    def body_count(self) -> int:
+        return self.state.body_count
 
-    def _allocate_grid(self) -> None:
-        items = self.particle_offset.shape[0] + self.static_position.shape[0]
-        self.item_key = np.zeros(items, dtype=np.int64)
-        # 4 cells per item: a settled pile fills ~1 cell per sphere, so only loose or
-        # spread-out configurations reach the cap and wrap
-        self.cell_start = np.zeros(max(4 * items, 64) + 1, dtype=np.int64)
-        self.grid_shape = np.full(3, 3, dtype=np.int64)
-        self.grid_origin = np.zeros(3)
-        self.sorted_source = np.zeros(items, dtype=np.int64)
-        self.sorted_body = np.zeros(items, dtype=np.int64)
-        self.sorted_position = np.zeros((items, 3))
-        self.sorted_velocity = np.zeros((items, 3))
-        self.sorted_angular_velocity = np.zeros((items, 3))
-        self._kargs = None
+    @property
+    def particle_count(self) -> int:
+        """Body particles P (statics not included)."""
+        return self.state.particle_count
 
-    def _ensure_capacity(self, bodies: int, particles: int, statics: int) -> None:
-        grow_grid = False
-        if bodies > self.body_mass.shape[0]:
-            self._allocate_bodies(max(bodies, 2 * self.body_mass.shape[0]))
-        if particles > self.particle_offset.shape[0]:
-            self._allocate_particles(max(particles, 2 * self.particle_offset.shape[0]))
-            grow_grid = True
-        if statics > self.static_position.shape[0]:
-            self._allocate_statics(max(statics, 2 * self.static_position.shape[0]))
-            grow_grid = True
-        if grow_grid:
-            self._allocate_grid()
+    @property
+    def static_count(self) -> int:
+        return self.state.static_count
+
+    @property
+    def time_step(self) -> float:
+        """dt [s]."""
+        return self.params.dt
 
     # ------------------------------------------------------------------ control
 
     def set_gravity(self, gravity) -> None:
-        """Set the gravity (3,) [m/s^2]; in the pan frame, the apparent gravity."""
-        self._gravity[:] = _finite_array("gravity", gravity, (3,))
+        """Set gravity (3,) [m/s^2]; in the pan frame, the apparent gravity. Cheap: call
+        it every model step."""
+        g = np.asarray(gravity, dtype=np.float64)
+        if g.shape != (3,):
+            raise ValueError(f"gravity must have shape (3,), got {g.shape}")
+        if not np.isfinite(g).all():
+            raise ValueError("gravity must be finite (no NaN or inf)")
+        self._gravity[:] = g
 
     @property
     def gravity(self) -> np.ndarray:
@@ -307,18 +364,18 @@ class World:
                  density=None) -> int:
         """Add a rigid body of ``len(offsets)`` spheres; returns its id.
 
-        offsets (n, 3) [m]: sphere centres in the body frame. The engine puts the
-        body frame's origin at the centre of mass: if the mean of ``offsets`` is
-        not zero the offsets are shifted by it, so that the spheres still land
-        where the caller placed them (at position + R offsets) and
-        :meth:`body_position` then reports the centre of mass, not ``position``.
-        position (3,) [m]: where the origin of ``offsets`` goes. velocity (3,)
-        [m/s]: of the centre of mass. angular_velocity (3,) [rad/s], world frame.
-        orientation (4,): quaternion (s, x, y, z), normalised here (19)(20).
-        density [kg/m^3]: this body's spheres' density (default: the world's).
+        offsets (n, 3) [m]: sphere centres in the body frame, meant relative to the
+        centre of mass. If their mean is not zero the engine shifts them by it (all
+        spheres weigh the same), so the spheres still land where the caller put
+        them, at position + R offsets, and :meth:`body_position` reports the centre
+        of mass, not ``position``. position (3,) [m]: where the origin of
+        ``offsets`` goes. velocity (3,) [m/s]: of the centre of mass.
+        angular_velocity (3,) [rad/s], world frame. orientation (4,): quaternion
+        (s, x, y, z) (19)(20), normalised here. density [kg/m^3]: this body's
+        spheres (default: the world's); checked against the dt rule.
 
         Inertia (27) sums the spheres as point masses plus each sphere's own
-        (2/5) m r^2, which keeps I invertible for one sphere and for a row of them.
+        (2/5) m r^2, which keeps I invertible for one sphere or a row of them.
         """
         off = _finite_array("offsets", offsets, (-1, 3))
         if off.shape[0] < 1:
@@ -327,7 +384,7 @@ class World:
         vel = _finite_array("velocity", velocity, (3,))
         omega = _finite_array("angular_velocity", angular_velocity, (3,))
         q = _finite_array("orientation", orientation, (4,))
-        qn = np.linalg.norm(q)
+        qn = float(np.linalg.norm(q))
         if qn < 1e-12:
             raise ValueError("orientation must be a non-zero quaternion (s, x, y, z)")
         q = q / qn
@@ -348,139 +405,141 @@ class World:
         inertia_inv = np.linalg.inv(inertia)
         inertia_inv = 0.5 * (inertia_inv + inertia_inv.T)
 
-        b = self.body_count
-        P0 = self.particle_count
-        self._ensure_capacity(b + 1, P0 + n, self.static_count)
+        st = self.state
+        b = st.body_count
+        p0 = st.particle_count
+        if st.reserve(b + 1, p0 + n, st.static_count):
+            self._kargs = None
         bid = self._next_body_id
         self._next_body_id += 1
         if bid >= self._slot_of_id.shape[0]:
             self._slot_of_id = _grown(self._slot_of_id, 2 * self._slot_of_id.shape[0], -1)
         self._slot_of_id[bid] = b
-        self.body_id[b] = bid
-        self.body_mass[b] = n * m
-        self.body_sphere_mass[b] = m
-        self.body_inertia[b] = inertia
-        self.body_inertia_inv[b] = inertia_inv
-        self.body_position[b] = pos + R @ centre
-        self.body_momentum[b] = n * m * vel
-        self.body_orientation[b] = q
-        self.body_angular_momentum[b] = R @ inertia @ R.T @ omega
-        self.body_particle_start[b] = P0
-        self.body_particle_start[b + 1:] = P0 + n
-        self.particle_offset[P0:P0 + n] = off
-        self.particle_body[P0:P0 + n] = b
-        self.hist_count[:, P0:P0 + n] = 0
-        self.body_count = b + 1
-        self.particle_count = P0 + n
+        st.body_id[b] = bid
+        st.body_mass[b] = n * m
+        st.body_sphere_mass[b] = m
+        st.body_inertia[b] = inertia
+        st.body_inertia_inv[b] = inertia_inv
+        st.body_position[b] = pos + R @ centre
+        st.body_momentum[b] = n * m * vel
+        st.body_orientation[b] = q
+        st.body_angular_momentum[b] = R @ inertia @ R.T @ omega
+        st.body_particle_start[b] = p0
+        st.body_particle_start[b + 1:] = p0 + n
+        st.particle_offset[p0:p0 + n] = off
+        st.particle_body[p0:p0 + n] = b
+        st.hist_count[:, p0:p0 + n] = 0
+        st.body_count = b + 1
+        st.particle_count = p0 + n
         self._kargs = None
         self._refresh(np.array([b], dtype=np.int64))
         return bid
 
     def remove_body(self, body: int) -> None:
-        """Remove body ``body``; the other ids stay valid. Contacts with it are forgotten."""
+        """Remove body ``body``; other ids stay valid. Contacts with it are forgotten."""
         self.remove_bodies([body])
 
     def remove_bodies(self, bodies) -> None:
-        """Remove the bodies ``bodies`` (K,) of ids at once (one compaction)."""
+        """Remove the bodies of ids ``bodies`` (K,) in one compaction (O(P) numpy)."""
         slots = self._slots(bodies)
-        B, P = self.body_count, self.particle_count
+        st = self.state
+        B, P = st.body_count, st.particle_count
         keep_body = np.ones(B, dtype=bool)
         keep_body[slots] = False
-        counts = np.diff(self.body_particle_start[: B + 1])
+        counts = np.diff(st.body_particle_start[: B + 1])
         keep_particle = np.repeat(keep_body, counts)
-        new_index = np.full(P, -1, dtype=np.int64)
-        new_index[keep_particle] = np.arange(int(keep_particle.sum()))
-        new_slot = np.full(B, -1, dtype=np.int64)
-        new_slot[keep_body] = np.arange(int(keep_body.sum()))
-
-        for name in ("body_id", "body_mass", "body_sphere_mass", "body_inertia",
-                     "body_inertia_inv", "body_position", "body_momentum",
-                     "body_angular_momentum", "body_orientation", "body_velocity",
-                     "body_angular_velocity"):
-            a = getattr(self, name)
-            kept = a[:B][keep_body]
-            a[: kept.shape[0]] = kept
         nb = int(keep_body.sum())
         np_ = int(keep_particle.sum())
-        start = np.concatenate([[0], np.cumsum(counts[keep_body])])
-        self.body_particle_start[: nb + 1] = start
-        self.body_particle_start[nb + 1:] = np_
-        for name in ("particle_offset", "particle_position", "particle_velocity",
-                     "particle_force", "particle_torque"):
-            a = getattr(self, name)
-            a[:np_] = a[:P][keep_particle]
-        self.particle_body[:np_] = new_slot[self.particle_body[:P][keep_particle]]
+        new_index = np.full(max(P, 1), -1, dtype=np.int64)
+        new_index[:P][keep_particle] = np.arange(np_)
+        new_slot = np.full(max(B, 1), -1, dtype=np.int64)
+        new_slot[:B][keep_body] = np.arange(nb)
 
-        # contact history: drop the removed particles' rows, renumber partners,
-        # forget contacts with removed particles, keep each list packed
-        c = self._hist_cur
+        for name in _BODY_FIELDS:
+            a = getattr(st, name)
+            a[:nb] = a[:B][keep_body]
+        st.body_particle_start[: nb + 1] = np.concatenate([[0], np.cumsum(counts[keep_body])])
+        st.body_particle_start[nb + 1:] = np_
+        for name in _PARTICLE_FIELDS:
+            a = getattr(st, name)
+            a[:np_] = a[:P][keep_particle]
+        st.particle_body[:np_] = new_slot[st.particle_body[:np_]]
+
+        # contact history: drop the removed particles' rows, renumber the partners,
+        # forget contacts with removed particles, keep every list packed
+        c = st.current
         C = self.params.contact_capacity
-        count = self.hist_count[c, :P][keep_particle]
-        partner = self.hist_partner[c, :P][keep_particle].astype(np.int64)
-        shear = self.hist_shear[c, :P][keep_particle]
-        sliding = self.hist_sliding[c, :P][keep_particle]
+        count = st.hist_count[c, :P][keep_particle]
+        partner = st.hist_partner[c, :P][keep_particle].astype(np.int64)
+        shear = st.hist_shear[c, :P][keep_particle]
+        sliding = st.hist_sliding[c, :P][keep_particle]
         used = np.arange(C)[None, :] < count[:, None]
-        renum = np.where(partner >= 0, new_index[np.clip(partner, 0, P - 1)], partner)
+        renum = np.where(partner >= 0, new_index[np.clip(partner, 0, max(P - 1, 0))], partner)
         valid = used & ((partner < 0) | (renum >= 0))
         order = np.argsort(~valid, axis=1, kind="stable")
-        self.hist_partner[c, :np_] = np.take_along_axis(renum, order, 1).astype(np.int32)
-        self.hist_shear[c, :np_] = np.take_along_axis(shear, order[:, :, None], 1)
-        self.hist_sliding[c, :np_] = np.take_along_axis(sliding, order, 1)
-        self.hist_count[c, :np_] = valid.sum(axis=1)
+        st.hist_partner[c, :np_] = np.take_along_axis(renum, order, 1).astype(np.int32)
+        st.hist_shear[c, :np_] = np.take_along_axis(shear, order[:, :, None], 1)
+        st.hist_sliding[c, :np_] = np.take_along_axis(sliding, order, 1)
+        st.hist_count[c, :np_] = valid.sum(axis=1)
 
-        self._slot_of_id[self.body_id[slots_ids := slots]] = -1 if False else self._slot_of_id[self.body_id[slots_ids]]
-        removed_ids = self.body_id[:B][~keep_body].copy() if False else None
-        self.body_count = nb
-        self.particle_count = np_
+        st.body_count = nb
+        st.particle_count = np_
         self._slot_of_id[:] = -1
-        self._slot_of_id[self.body_id[:nb]] = np.arange(nb)
+        self._slot_of_id[st.body_id[:nb]] = np.arange(nb)
         self._kargs = None
 
     def _slots(self, bodies) -> np.ndarray:
         ids = np.asarray(bodies)
+        if ids.size == 0:
+            return np.zeros(0, dtype=np.int64)
         if ids.dtype.kind not in "iu":
             raise ValueError(f"body ids must be integers, got {bodies!r}")
         ids = ids.astype(np.int64).reshape(-1)
-        bad = (ids < 0) | (ids >= self._next_body_id)
+        ok = (ids >= 0) & (ids < self._next_body_id)
         slots = np.full(ids.shape, -1, dtype=np.int64)
-        slots[~bad] = self._slot_of_id[ids[~bad]]
+        slots[ok] = self._slot_of_id[ids[ok]]
         if np.any(slots < 0):
             raise ValueError(f"no body with id {int(ids[slots < 0][0])}")
         return slots
 
     def _slot(self, body) -> int:
-        b = int(body) if isinstance(body, (int, np.integer)) else -1
-        if b < 0 or b >= self._next_body_id or self._slot_of_id[b] < 0:
+        if not isinstance(body, (int, np.integer)) or body < 0 or body >= self._next_body_id \
+                or self._slot_of_id[body] < 0:
             raise ValueError(f"no body with id {body!r}")
-        return int(self._slot_of_id[b])
+        return int(self._slot_of_id[body])
 
     # ------------------------------------------------------------------ statics
 
     def add_static(self, points, velocities=None, active=True) -> np.ndarray:
         """Add static particles; returns their ids (n,) int64.
 
-        points (n, 3) [m]; velocities (n, 3) [m/s] or None (at rest). Statics have
-        infinite mass: contacts do not move them. They are kinematic: each
-        sub-step moves them by velocity dt, and the velocity enters the damping and
-        shear spring of their contacts. active: bool or (n,) mask, see
-        :meth:`set_static_active`.
+        points (n, 3) [m]; velocities (n, 3) [m/s] or None (at rest); active: a
+        bool or an (n,) mask (:meth:`set_static_active`). Statics have infinite
+        mass: contacts do not move them. They are kinematic: each sub-step moves
+        them by velocity * dt, and their velocity enters the damping and the shear
+        spring of their contacts.
         """
         pts = _finite_array("points", points, (-1, 3))
         n = pts.shape[0]
-        vel = np.zeros((n, 3)) if velocities is None else _finite_array("velocities", velocities, (n, 3))
+        vel = (np.zeros((n, 3)) if velocities is None
+               else _finite_array("velocities", velocities, (n, 3)))
         act = np.broadcast_to(np.asarray(active, dtype=bool), (n,))
-        s0 = self.static_count
-        self._ensure_capacity(self.body_count, self.particle_count, s0 + n)
-        self.static_position[s0:s0 + n] = pts
-        self.static_velocity[s0:s0 + n] = vel
-        self.static_active[s0:s0 + n] = act
-        self.static_count = s0 + n
+        st = self.state
+        s0 = st.static_count
+        if st.reserve(st.body_count, st.particle_count, s0 + n):
+            self._kargs = None
+        st.static_position[s0:s0 + n] = pts
+        st.static_velocity[s0:s0 + n] = vel
+        st.static_active[s0:s0 + n] = act
+        st.static_count = s0 + n
         self._kargs = None
+        self._static_moving = bool(np.any(st.static_velocity[: st.static_count] != 0.0))
         return np.arange(s0, s0 + n, dtype=np.int64)
 
     def set_static(self, ids, points, velocities=None, active=None) -> None:
-        """Set the positions (n, 3) [m], velocities (n, 3) [m/s] (None: zero) and
-        optionally the active mask (n,) of the statics ``ids`` (n,) int array."""
+        """Set positions (n, 3) [m] and velocities (n, 3) [m/s] (None: zero) of the
+        statics ``ids`` (n,) int array, and optionally their active mask (n,)."""
+        st = self.state
         idx = self._static_ids(ids)
         pts = np.asarray(points, dtype=np.float64)
         if pts.shape != (idx.shape[0], 3):
@@ -488,162 +547,310 @@ class World:
         if not np.isfinite(pts).all():
             raise ValueError("points must be finite (no NaN or inf)")
         if velocities is None:
-            self.static_velocity[idx] = 0.0
+            st.static_velocity[idx] = 0.0
         else:
             vel = np.asarray(velocities, dtype=np.float64)
             if vel.shape != pts.shape:
                 raise ValueError(f"velocities must have shape {pts.shape}, got {vel.shape}")
             if not np.isfinite(vel).all():
                 raise ValueError("velocities must be finite (no NaN or inf)")
-            self.static_velocity[idx] = vel
-        self.static_position[idx] = pts
+            st.static_velocity[idx] = vel
+        st.static_position[idx] = pts
         if active is not None:
-            self.set_static_active(idx, active)
+            st.static_active[idx] = np.broadcast_to(np.asarray(active, dtype=bool), idx.shape)
+        self._static_dirty = True
+        self._static_moving = bool(np.any(st.static_velocity[: st.static_count] != 0.0))
 
     def set_static_active(self, ids, mask) -> None:
-        """Choose which statics ``ids`` (n,) take part in contacts: mask (n,) bool or
-        a bool. Inactive statics are not put in the contact grid at all; contacts
-        with them are forgotten."""
+        """Choose which statics ``ids`` (n,) take part in contacts: ``mask`` (n,) or a
+        bool. Inactive statics are not put into the contact grid at all (SPEC §4
+        step 8, eq. 47); contacts with them are forgotten."""
         idx = self._static_ids(ids)
-        self.static_active[idx] = np.broadcast_to(np.asarray(mask, dtype=bool), idx.shape)
+        self.state.static_active[idx] = np.broadcast_to(np.asarray(mask, dtype=bool), idx.shape)
+        self._static_dirty = True
 
     def _static_ids(self, ids) -> np.ndarray:
         idx = np.asarray(ids)
+        if idx.size == 0:
+            return np.zeros(0, dtype=np.int64)
         if idx.dtype.kind not in "iu":
             raise ValueError("static ids must be an integer array")
         idx = idx.reshape(-1)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.static_count):
-            raise ValueError(f"static ids must lie in [0, {self.static_count})")
+        if idx.min() < 0 or idx.max() >= self.state.static_count:
+            raise ValueError(f"static ids must lie in [0, {self.state.static_count})")
         return idx
 
     def static_positions(self) -> np.ndarray:
-        """(S, 3) [m] static positions (copy)."""
-        return self.static_position[: self.static_count].copy()
+        """(S, 3) [m] (copy)."""
+        return self.state.static_position[: self.state.static_count].copy()
 
     def static_velocities(self) -> np.ndarray:
-        """(S, 3) [m/s] static velocities (copy)."""
-        return self.static_velocity[: self.static_count].copy()
+        """(S, 3) [m/s] (copy)."""
+        return self.state.static_velocity[: self.state.static_count].copy()
 
-    def static_active_mask(self) -> np.ndarray:
+    def static_active(self) -> np.ndarray:
         """(S,) bool: which statics take part in contacts (copy)."""
-        return self.static_active[: self.static_count].copy()
+        return self.state.static_active[: self.state.static_count].copy()
 
     # ------------------------------------------------------------------ step
 
     def _kernel_args(self):
         if self._kargs is None:
-            p = self.params
+            p, st = self.params, self.state
             self._kargs = (
                 p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, self._gravity,
-                self.body_count, self.particle_count, self.static_count,
-                self.particle_offset, self.particle_body, self.body_particle_start,
-                self.body_mass, self.body_inertia_inv, self.static_active,
-                self.static_velocity, self.item_key, self.cell_start, self.grid_shape,
-                self.grid_origin, self.sorted_source, self.sorted_body, self.sorted_position,
-                self.sorted_velocity, self.sorted_angular_velocity,
-            )
-            self._kargs_hist = (self.hist_count, self.hist_partner, self.hist_shear,
-                                self.hist_sliding, self.particle_force, self.particle_torque,
-                                self.body_position, self.body_momentum,
-                                self.body_angular_momentum, self.body_orientation,
-                                self.body_velocity, self.body_angular_velocity,
-                                self.particle_position, self.particle_velocity,
-                                self.static_position, self._counters)
+                st.body_count, st.particle_count, st.static_count,
+                st.particle_offset, st.particle_body, st.body_particle_start,
+                st.body_mass, st.body_inertia_inv, st.static_active, st.static_velocity,
+                st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
+                st.body_grid_origin, st.body_source, st.body_sorted_body,
+                st.body_sorted_position, st.body_sorted_velocity,
+                st.body_sorted_angular_velocity,
+                st.static_key, st.static_item, st.static_cell_start, st.static_grid_shape,
+                st.static_grid_origin, st.static_grid_size, st.static_source,
+                st.static_sorted_position, st.static_sorted_velocity)
+            self._kargs_out = (
+                st.hist_count, st.hist_partner, st.hist_shear, st.hist_sliding,
+                st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
+                st.body_angular_momentum, st.body_orientation, st.body_velocity,
+                st.body_angular_velocity, st.particle_position, st.particle_velocity,
+                st.static_position, self._counters)
+            self._static_dirty = True
         return self._kargs
 
     def step(self, substeps: int = 1) -> None:
-        """Advance ``substeps`` integration steps of dt, all inside one kernel call.
+        """Advance ``substeps`` integration steps of dt (k dt in all) in one kernel call.
 
-        Per sub-step: contact grid (§2.2.4), contact forces (29)-(39), body update
-        (11)-(28), statics moved by their velocity.
+        Each sub-step: contact grid (§2.2.4), contact forces (29)-(39), bodies
+        (11)-(28), statics moved by velocity * dt.
         """
-        k = int(substeps)
-        if k != substeps or k < 1:
+        if substeps.__class__ is not int:
+            if not isinstance(substeps, (int, np.integer)):
+                raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+            substeps = int(substeps)
+        if substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        args = self._kernel_args()
+        args = self._kargs if self._kargs is not None else self._kernel_args()
+        st = self.state
         par = self.parallel
         if par is None:
-            par = self.particle_count + self.static_count >= self.parallel_threshold
-        self._hist_cur = kernels.step_kernel(par, k, *args, self._hist_cur, *self._kargs_hist)
+            par = st.particle_count >= self.parallel_threshold
+        rebuild = self._static_dirty or self._static_moving
+        st.current = kernels.step_kernel(par, substeps, rebuild, self._static_moving, *args,
+                                         st.current,
+                                         *self._kargs_out)
+        self._static_dirty = False
         if self._counters[3]:
-            raise FloatingPointError("particle state stopped being finite; dt too large for "
-                                     "the forces in play?")
+            raise FloatingPointError("particle state stopped being finite (dt too large for "
+                                     "the forces in play?)")
 
-    # ------------------------------------------------------------------ state setters
+    # ------------------------------------------------------------------ diagnostics
+
+    def contact_count(self) -> int:
+        """Contacts (pairs with d <= 2r) in the last sub-step: body-body + body-static."""
+        return int(self._counters[1])
+
+    def grid_particle_count(self) -> int:
+        """Particles put into the contact grid in the last sub-step, body particles plus
+        active statics: the thesis's Table 1 "particles in contact tests"."""
+        return int(self._counters[0])
+
+    def contact_overflow_count(self) -> int:
+        """Contacts over all sub-steps of the last :meth:`step` that found no free
+        history slot (``contact_capacity``): they were pushed apart and damped, but
+        their shear spring restarted from zero. 0 in a healthy run."""
+        return int(self._counters[2])
+
+    def kinetic_energy(self) -> float:
+        """Sum of (1/2) M v^2 + (1/2) omega . L over bodies [J]."""
+        st = self.state
+        n = st.body_count
+        return float(0.5 * np.sum(st.body_momentum[:n] * st.body_velocity[:n])
+                     + 0.5 * np.sum(st.body_angular_momentum[:n] * st.body_angular_velocity[:n]))
+
+    def contacts(self):
+        """The live contact history: (particle (K,), partner (K,), shear (K, 3) [m],
+        sliding (K,) bool). ``partner`` >= 0 is a body particle, -(s+1) static ``s``.
+        A body-body contact appears once from each side, with opposite shear."""
+        st = self.state
+        P, c = st.particle_count, st.current
+        C = self.params.contact_capacity
+        count = st.hist_count[c, :P]
+        used = np.arange(C)[None, :] < count[:, None]
+        particle = np.nonzero(used)[0]
+        return (particle, st.hist_partner[c, :P][used].astype(np.int64),
+                st.hist_shear[c, :P][used].copy(), st.hist_sliding[c, :P][used].astype(bool))
+
+    def particle_forces(self):
+        """Contact force (P, 3) [N] on each body particle, and torque (P, 3) [N m] about
+        its centre, from the last sub-step (copies)."""
+        st = self.state
+        P = st.particle_count
+        return st.particle_force[:P].copy(), st.particle_torque[:P].copy()
+
+    # ------------------------------------------------------------------ setters
 
     def _refresh(self, slots: np.ndarray) -> None:
-        kernels.refresh_bodies(slots, self.body_position, self.body_momentum,
-                               self.body_angular_momentum, self.body_orientation,
-                               self.body_mass, self.body_inertia_inv, self.body_particle_start,
-                               self.particle_offset, self.body_velocity,
-                               self.body_angular_velocity, self.particle_position,
-                               self.particle_velocity)
+        st = self.state
+        kernels.refresh_bodies(slots, st.body_position, st.body_momentum,
+                               st.body_angular_momentum, st.body_orientation, st.body_mass,
+                               st.body_inertia_inv, st.body_particle_start, st.particle_offset,
+                               st.body_velocity, st.body_angular_velocity,
+                               st.particle_position, st.particle_velocity)
 
     def set_body_positions(self, bodies, positions) -> None:
-        """Move the centres of mass of ``bodies`` (K,) to ``positions`` (K, 3) [m]."""
+        """Move the centres of mass of ``bodies`` (K,) ids to ``positions`` (K, 3) [m]."""
         slots = self._slots(bodies)
-        self.body_position[slots] = _finite_array("positions", positions, (slots.shape[0], 3))
+        self.state.body_position[slots] = _finite_array("positions", positions,
+                                                        (slots.shape[0], 3))
         self._refresh(slots)
 
     def set_body_velocities(self, bodies, velocities) -> None:
-        """Set the centre-of-mass velocities (K, 3) [m/s] of ``bodies`` (K,)."""
+        """Set the centre-of-mass velocities (K, 3) [m/s] of ``bodies`` (K,) ids."""
         slots = self._slots(bodies)
         v = _finite_array("velocities", velocities, (slots.shape[0], 3))
-        self.body_momentum[slots] = self.body_mass[slots, None] * v
+        self.state.body_momentum[slots] = self.state.body_mass[slots, None] * v
         self._refresh(slots)
 
     def set_body_angular_velocities(self, bodies, angular_velocities) -> None:
-        """Set the world-frame angular velocities (K, 3) [rad/s] of ``bodies`` (K,)."""
+        """Set the world-frame angular velocities (K, 3) [rad/s] of ``bodies`` (K,) ids
+        (L = R I(0) R^T omega)."""
+        st = self.state
         slots = self._slots(bodies)
         w = _finite_array("angular_velocities", angular_velocities, (slots.shape[0], 3))
-        for i, b in enumerate(slots):
-            R = _rotation(self.body_orientation[b])
-            self.body_angular_momentum[b] = R @ self.body_inertia[b] @ (R.T @ w[i])
+        R = _rotations(st.body_orientation[slots])
+        wb = np.einsum("kji,kj->ki", R, w)
+        Lb = np.einsum("kij,kj->ki", st.body_inertia[slots], wb)
+        st.body_angular_momentum[slots] = np.einsum("kij,kj->ki", R, Lb)
         self._refresh(slots)
 
     def set_body_orientations(self, bodies, orientations) -> None:
-        """Set the quaternions (K, 4) (s, x, y, z) of ``bodies`` (K,), normalised here.
-        The angular momentum is kept, so the angular velocity follows the new pose."""
+        """Set the quaternions (K, 4) (s, x, y, z) of ``bodies`` (K,) ids, normalised
+        here. The angular momentum L is kept (so omega follows the new pose)."""
         slots = self._slots(bodies)
         q = _finite_array("orientations", orientations, (slots.shape[0], 4))
         norm = np.linalg.norm(q, axis=1, keepdims=True)
         if np.any(norm < 1e-12):
-            raise ValueError("orientations must be non-zero quaternions")
-        self.body_orientation[slots] = q / norm
+            raise ValueError("orientations must be non-zero quaternions (s, x, y, z)")
+        self.state.body_orientation[slots] = q / norm
         self._refresh(slots)
 
     def set_body_position(self, body, position) -> None:
-        """Move body ``body``'s centre of mass to ``position`` (3,) [m]."""
-        self.set_body_positions([self._slot_id(body)], np.reshape(_finite_array("position", position, (3,)), (1, 3)))
+        """Move the centre of mass of body ``body`` to ``position`` (3,) [m]."""
+        self._slot(body)
+        self.set_body_positions([body], [_finite_array("position", position, (3,))])
 
     def set_body_velocity(self, body, velocity) -> None:
-        """Set body ``body``'s centre-of-mass velocity (3,) [m/s]."""
-        self.set_body_velocities([self._slot_id(body)], np.reshape(_finite_array("velocity", velocity, (3,)), (1, 3)))
+        """Set the centre-of-mass velocity (3,) [m/s] of body ``body``."""
+        self._slot(body)
+        self.set_body_velocities([body], [_finite_array("velocity", velocity, (3,))])
 
     def set_body_angular_velocity(self, body, angular_velocity) -> None:
-        """Set body ``body``'s world-frame angular velocity (3,) [rad/s]."""
-        self.set_body_angular_velocities([self._slot_id(body)], np.reshape(
-            _finite_array("angular_velocity", angular_velocity, (3,)), (1, 3)))
+        """Set the world-frame angular velocity (3,) [rad/s] of body ``body``."""
+        self._slot(body)
+        self.set_body_angular_velocities(
+            [body], [_finite_array("angular_velocity", angular_velocity, (3,))])
 
     def set_body_orientation(self, body, orientation) -> None:
-        """Set body ``body``'s quaternion (4,) (s, x, y, z)."""
-        self.set_body_orientations([self._slot_id(body)], np.reshape(
-            _finite_array("orientation", orientation, (4,)), (1, 4)))
-
-    def _slot_id(self, body) -> int:
+        """Set the quaternion (4,) (s, x, y, z) of body ``body``."""
         self._slot(body)
-        return int(body)
+        self.set_body_orientations([body], [_finite_array("orientation", orientation, (4,))])
 
-    # ------------------------------------------------------------------ per-body accessors
+    # ------------------------------------------------------------------ accessors, one body
 
     def body_position(self, body) -> np.ndarray:
         """Centre of mass (3,) [m]."""
-        return self.body_position_arr(self._slot(body))
+        return self.state.body_position[self._slot(body)].copy()
 
-    def body_position_arr(self, slot):  # pragma: no cover - replaced below
-        raise NotImplementedError
+    def body_velocity(self, body) -> np.ndarray:
+        """Centre-of-mass velocity (3,) [m/s], v = P/M (11)."""
+        return self.state.body_velocity[self._slot(body)].copy()
+
+    def body_orientation(self, body) -> np.ndarray:
+        """Quaternion (4,) (s, x, y, z) (19)."""
+        return self.state.body_orientation[self._slot(body)].copy()
+
+    def body_angular_velocity(self, body) -> np.ndarray:
+        """World-frame angular velocity (3,) [rad/s], omega = I(t)^-1 L (12)(28)."""
+        return self.state.body_angular_velocity[self._slot(body)].copy()
+
+    def body_angular_momentum(self, body) -> np.ndarray:
+        """Angular momentum L (3,) [kg m^2/s] about the centre of mass, world frame."""
+        return self.state.body_angular_momentum[self._slot(body)].copy()
+
+    def body_momentum(self, body) -> np.ndarray:
+        """Momentum P (3,) [kg m/s]."""
+        return self.state.body_momentum[self._slot(body)].copy()
+
+    def body_mass(self, body) -> float:
+        """M [kg]."""
+        return float(self.state.body_mass[self._slot(body)])
+
+    def body_inertia(self, body) -> np.ndarray:
+        """Inertia tensor I(0) (3, 3) [kg m^2] in the body frame (27)."""
+        return self.state.body_inertia[self._slot(body)].copy()
+
+    def body_rotation(self, body) -> np.ndarray:
+        """Rotation matrix R (3, 3) of the body (25)."""
+        return _rotation(self.state.body_orientation[self._slot(body)])
+
+    def body_particles(self, body) -> np.ndarray:
+        """World positions (n, 3) [m] of the body's spheres, p_t = x + R p_0 (18)."""
+        st = self.state
+        b = self._slot(body)
+        return st.particle_position[st.body_particle_start[b]:st.body_particle_start[b + 1]].copy()
+
+    # ------------------------------------------------------------------ accessors, bulk
+
+    def body_ids(self) -> np.ndarray:
+        """(B,) ids of the live bodies, in the slot order of the bulk accessors."""
+        return self.state.body_id[: self.state.body_count].copy()
+
+    def body_positions(self) -> np.ndarray:
+        """(B, 3) [m] centres of mass (copy; rows as :meth:`body_ids`)."""
+        return self.state.body_position[: self.state.body_count].copy()
+
+    def body_velocities(self) -> np.ndarray:
+        """(B, 3) [m/s] (copy)."""
+        return self.state.body_velocity[: self.state.body_count].copy()
+
+    def body_orientations(self) -> np.ndarray:
+        """(B, 4) quaternions (s, x, y, z) (copy)."""
+        return self.state.body_orientation[: self.state.body_count].copy()
+
+    def body_angular_velocities(self) -> np.ndarray:
+        """(B, 3) [rad/s] world frame (copy)."""
+        return self.state.body_angular_velocity[: self.state.body_count].copy()
+
+    def body_masses(self) -> np.ndarray:
+        """(B,) [kg] (copy)."""
+        return self.state.body_mass[: self.state.body_count].copy()
+
+    def particle_positions(self) -> np.ndarray:
+        """(P, 3) [m] world positions of all body particles (copy), grouped by body in
+        slot order; :meth:`particle_bodies` gives each one's body id."""
+        return self.state.particle_position[: self.state.particle_count].copy()
+
+    def particle_velocities(self) -> np.ndarray:
+        """(P, 3) [m/s] velocities of all body particles' centres (copy)."""
+        return self.state.particle_velocity[: self.state.particle_count].copy()
+
+    def particle_bodies(self) -> np.ndarray:
+        """(P,) body id of each body particle."""
+        st = self.state
+        return st.body_id[st.particle_body[: st.particle_count]]
 
 
 def _rotation(q) -> np.ndarray:
     """R (3, 3) of the unit quaternion q = (s, x, y, z) (eq. 25)."""
     return np.array(kernels.rotation_from_quaternion(q[0], q[1], q[2], q[3])).reshape(3, 3)
+
+
+def _rotations(q: np.ndarray) -> np.ndarray:
+    """R (K, 3, 3) of unit quaternions q (K, 4) (eq. 25)."""
+    s, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - s * z), 2 * (x * z + s * y),
+        2 * (x * y + s * z), 1 - 2 * (x * x + z * z), 2 * (y * z - s * x),
+        2 * (x * z - s * y), 2 * (y * z + s * x), 1 - 2 * (x * x + y * y),
+    ], axis=1).reshape(-1, 3, 3)

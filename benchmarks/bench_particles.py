@@ -1,0 +1,193 @@
+"""Benchmark of chahan.particles: steps/s of settled spheres in a box of statics.
+
+For each size the engine (friction history on) is timed beside a plain
+frictionless spring-dashpot step written here as the reference: point spheres,
+the same contact grids, normal force -(k_n delta + eta d(delta)/dt) only, no
+history, no rotation. 1 thread runs the serial kernels, more threads the
+``prange`` ones (numba.set_num_threads).
+
+    python benchmarks/bench_particles.py                 # 1k, 10k, 100k; 1 and 2 threads
+    python benchmarks/bench_particles.py --quick         # 1k and 10k, fewer repeats
+    python benchmarks/bench_particles.py --threads 2 --sizes 100000
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from chahan.particles import World
+from chahan.particles import kernels
+
+R = 0.005
+RHO = 1000.0
+K_N = 1000.0
+M = RHO * 4.0 / 3.0 * math.pi * R ** 3
+ETA = 2 * 0.3 * math.sqrt(K_N * M)
+DT = 1e-4
+
+
+@njit(cache=True, parallel=True)
+def _frictionless_forces(n, source, sorted_position, sorted_velocity, cell_start, shape, origin,
+                         s_position, s_velocity, s_cell_start, s_shape, s_origin, s_cell,
+                         radius, k_n, eta, force):
+    diam2 = 4.0 * radius * radius
+    for a in prange(n):
+        p = source[a]
+        xi = sorted_position[a, 0]
+        yi = sorted_position[a, 1]
+        zi = sorted_position[a, 2]
+        fx = fy = fz = 0.0
+        for g in range(2):
+            if g == 0:
+                cs, sh, org, inv, pos, vel = (cell_start, shape, origin, 0.5 / radius,
+                                              sorted_position, sorted_velocity)
+            else:
+                cs, sh, org, inv, pos, vel = (s_cell_start, s_shape, s_origin, 1.0 / s_cell,
+                                              s_position, s_velocity)
+            nx, ny, nz = sh[0], sh[1], sh[2]
+            cx = int(math.floor((xi - org[0]) * inv)) % nx
+            cy = int(math.floor((yi - org[1]) * inv)) % ny
+            cz = int(math.floor((zi - org[2]) * inv)) % nz
+            for dz in range(-1, 2):
+                for dy in range(-1, 2):
+                    base = nx * ((cy + dy) % ny + ny * ((cz + dz) % nz))
+                    for dx in range(-1, 2):
+                        c = base + (cx + dx) % nx
+                        for j in range(cs[c], cs[c + 1]):
+                            if g == 0 and j == a:
+                                continue
+                            ddx = pos[j, 0] - xi
+                            ddy = pos[j, 1] - yi
+                            ddz = pos[j, 2] - zi
+                            d2 = ddx * ddx + ddy * ddy + ddz * ddz
+                            if d2 > diam2 or d2 == 0.0:
+                                continue
+                            d = math.sqrt(d2)
+                            nxv, nyv, nzv = ddx / d, ddy / d, ddz / d
+                            vn = ((sorted_velocity[a, 0] - vel[j, 0]) * nxv
+                                  + (sorted_velocity[a, 1] - vel[j, 1]) * nyv
+                                  + (sorted_velocity[a, 2] - vel[j, 2]) * nzv)
+                            f = k_n * (2.0 * radius - d) + eta * vn
+                            fx -= f * nxv
+                            fy -= f * nyv
+                            fz -= f * nzv
+        force[p, 0] = fx
+        force[p, 1] = fy
+        force[p, 2] = fz
+
+
+@njit(cache=True, parallel=True)
+def _frictionless_integrate(n, dt, g, m, force, position, velocity):
+    for p in prange(n):
+        for d in range(3):
+            velocity[p, d] += (force[p, d] / m + g[d]) * dt
+            position[p, d] += velocity[p, d] * dt
+
+
+def frictionless_steps(w: World, steps: int, position, velocity, force):
+    """The reference: ``steps`` frictionless spring-dashpot steps on w's spheres."""
+    st = w.state
+    n = st.particle_count
+    for _ in range(steps):
+        kernels.build_grid(n, position, st.static_active, False, 2 * R, st.body_key,
+                           st.body_item, st.body_cell_start, st.body_grid_shape,
+                           st.body_grid_origin, st.body_source)
+        _gather(n, st.body_source, position, velocity, st.body_sorted_position,
+                st.body_sorted_velocity)
+        _frictionless_forces(n, st.body_source, st.body_sorted_position,
+                             st.body_sorted_velocity, st.body_cell_start, st.body_grid_shape,
+                             st.body_grid_origin, st.static_sorted_position,
+                             st.static_sorted_velocity, st.static_cell_start,
+                             st.static_grid_shape, st.static_grid_origin,
+                             st.static_grid_size[0], R, K_N, ETA, force)
+        _frictionless_integrate(n, DT, w.gravity, M, force, position, velocity)
+
+
+@njit(cache=True, parallel=True)
+def _gather(n, source, position, velocity, sorted_position, sorted_velocity):
+    for j in prange(n):
+        p = source[j]
+        for d in range(3):
+            sorted_position[j, d] = position[p, d]
+            sorted_velocity[j, d] = velocity[p, d]
+
+
+def settled_box(n: int, parallel: bool) -> World:
+    """About ``n`` spheres on a cubic lattice with 0.5% overlap (6 contacts each) in a
+    box of statics r apart, relaxed under gravity: a settled pack."""
+    side = round(n ** (1 / 3))
+    ny = max(1, round(n / side ** 2))
+    w = World(radius=R, k_n=K_N, k_s=0.5 * K_N, eta=ETA, mu_s=0.5, mu_k=0.4, density=RHO,
+              dt=DT, contact_capacity=16, parallel=parallel)
+    a = 1.99 * R
+    xs = (np.arange(side) - (side - 1) / 2) * a
+    ys = np.arange(ny) * a
+    X, Y, Z = np.meshgrid(xs, ys, xs, indexing="ij")
+    centres = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
+    for c in centres:
+        w.add_body([[0.0, 0.0, 0.0]], c)
+    half = xs[-1] + a
+    g = np.arange(-half, half + 1e-12, R)
+    h = np.arange(0.0, ys[-1] + 2 * a, R)
+    A, B = np.meshgrid(g, g, indexing="ij")
+    walls = [np.stack([A.ravel(), np.full(A.size, -a), B.ravel()], 1)]
+    for c in (-half, half):
+        A, H = np.meshgrid(g, h, indexing="ij")
+        walls.append(np.stack([np.full(A.size, c), H.ravel(), A.ravel()], 1))
+        walls.append(np.stack([A.ravel(), H.ravel(), np.full(A.size, c)], 1))
+    w.add_static(np.concatenate(walls))
+    return w
+
+
+def timed(fn, steps: int, repeats: int) -> list[float]:
+    fn(max(1, steps // 4))  # warm-up (compilation is cached separately)
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn(steps)
+        rates.append(steps / (time.perf_counter() - t))
+    return rates
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--sizes", type=int, nargs="+", default=None)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="1k and 10k, 3 repeats")
+    args = ap.parse_args()
+    sizes = args.sizes or ([1000, 10000] if args.quick else [1000, 10000, 100000])
+    repeats = 3 if args.quick else args.repeats
+    print(f"numba {numba.__version__}, threading layer {numba.config.THREADING_LAYER}, "
+          f"{numba.config.NUMBA_NUM_THREADS} threads available, dt={DT} s")
+    print(f"{'spheres':>8} {'threads':>7} {'contacts':>9} {'engine steps/s':>22} "
+          f"{'frictionless steps/s':>22} {'ratio':>6}")
+    for n in sizes:
+        steps = max(5, int(2e6 / n))
+        for threads in args.threads:
+            numba.set_num_threads(threads)
+            w = settled_box(n, parallel=threads > 1)
+            w.step(200 if n <= 10000 else 20)  # relax and build the history
+            eng = timed(lambda k: w.step(k), steps, repeats)
+            st = w.state
+            P = st.particle_count
+            pos = st.particle_position[:P].copy()
+            vel = st.particle_velocity[:P].copy()
+            force = np.zeros_like(pos)
+            ref = timed(lambda k: frictionless_steps(w, k, pos, vel, force), steps, repeats)
+            e, r = statistics.median(eng), statistics.median(ref)
+            print(f"{P:>8} {threads:>7} {w.contact_count():>9} "
+                  f"{e:>12.1f} ({min(eng):.0f}-{max(eng):.0f}) "
+                  f"{r:>12.1f} ({min(ref):.0f}-{max(ref):.0f}) {e / r:>6.2f}", flush=True)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,272 @@
+"""The interactive app's state, independent of the window library: one simulation, one input
+device, the camera, the HUD and the keys. The window (``chahan.app.window``) feeds it events
+and wall time and asks it to draw; tests drive it directly.
+
+Keys (names as the window reports them): 1/2/3 switch the model live (the rice carries
+over), R resets, Space pauses, O toggles the model overlay, C resets the camera, H hides the
+help, F5 toggles recording, Escape quits. Arrows, W/A/S/D and the left-button drag go to the
+keyboard/mouse device through its :class:`~chahan.devices.keyboard.InputState`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from typing import Iterator
+
+import numpy as np
+
+from chahan.app.clock import StepClock
+from chahan.control import Control
+from chahan.devices.base import Device, DeviceLost
+from chahan.devices.keyboard import InputState, KeyboardDevice
+from chahan.errors import UserError
+from chahan.render.camera import OrbitCamera
+from chahan.render.frame import FrameView
+from chahan.render.renderer import OVERLAY_LEGEND
+from chahan.simulation import MODELS, Simulation
+
+__all__ = ["Session", "ScriptedDevice", "CONTROLS_HELP", "hud_volume_lines"]
+
+CONTROLS_HELP = ("arrows tilt · W/A/S/D push · left-drag tilt · right-drag orbit · wheel zoom · "
+                 "1/2/3 model · R reset · Space pause · O overlay · C camera · F5 record · H help · Esc quit")
+WHITE, GREY, YELLOW, RED, GREEN = (235, 235, 235), (170, 170, 170), (255, 220, 90), (255, 110, 90), (140, 230, 140)
+
+
+class ScriptedDevice(Device):
+    """Plays a trace's controls, one per step, looping (the demo before the user takes over)."""
+
+    kind = "scripted"
+
+    def __init__(self, trace, dt: float, name: str = "demo script"):
+        self.name = name
+        self._controls = list(trace.controls(dt))
+        self._k = 0
+
+    @property
+    def status(self) -> str:
+        return f"playing {self._k / max(1, len(self._controls)) * 100:.0f} %"
+
+    def poll(self, dt: float) -> Control:
+        c = self._controls[self._k % len(self._controls)]
+        self._k += 1
+        return c
+
+
+def hud_volume_lines(sim: Simulation) -> str:
+    v = sim.volumes()
+    lumps = sim.lumps()
+    spilled = sum(1 for lump in lumps if lump.get("state") == "spilled")
+    return (f"lumps {len(lumps)} ({spilled} spilled)   rice in pan {v['base'] * 1e6:6.1f} cm³   "
+            f"spilled {v['spilled'] * 1e6:5.1f} cm³")
+
+
+class Session:
+    """The app loop's state. ``update(elapsed)`` steps the simulation by the wall clock;
+    ``frame_view()`` is what to draw; ``hud_lines()`` what the HUD says."""
+
+    def __init__(self, sim: Simulation, device: Device, input_state: InputState | None = None,
+                 keyboard: KeyboardDevice | None = None, camera: OrbitCamera | None = None,
+                 handover: bool = False):
+        self.sim = sim
+        self.config = sim.config
+        self.input = input_state if input_state is not None else InputState()
+        self.keyboard = keyboard if keyboard is not None else KeyboardDevice(self.input)
+        self.device = device
+        self.camera = camera or OrbitCamera()
+        self.clock = StepClock(sim.config.sim.dt)
+        self.paused = False
+        self.overlay = False
+        self.show_help = True
+        self.quit = False
+        self.handover = handover          # the demo: give the pan to the user on the first input
+        self._handover_events = self.input.events
+        self.recorder = None
+        self._message = ""
+        self._message_until = 0.0
+        self._frame_times: deque[float] = deque(maxlen=120)
+        self.all_frame_times: list[float] = []   # [s] every frame's wall time, for the summary
+        self._step_times: deque[tuple[float, int]] = deque()
+        self._last_frame = None
+        self.frame_count = 0
+        self.steps_taken = 0
+
+    # --- messages --------------------------------------------------------------------
+    def say(self, text: str, seconds: float = 4.0) -> None:
+        self._message = text
+        self._message_until = time.perf_counter() + seconds
+
+    @property
+    def message(self) -> str:
+        return self._message if time.perf_counter() < self._message_until else ""
+
+    # --- input -----------------------------------------------------------------------
+    def on_key(self, name: str) -> None:
+        """A key went down (the window reports names: '1', 'r', 'space', 'escape', 'f5', 'left'...)."""
+        if name in ("1", "2", "3"):
+            self.switch_model(MODELS[int(name) - 1])
+        elif name == "r":
+            self.reset()
+        elif name == "space":
+            self.paused = not self.paused
+            self.clock.pause()
+            self.say("paused (Space resumes)" if self.paused else "running")
+        elif name == "o":
+            self.overlay = not self.overlay
+        elif name == "c":
+            self.camera.reset()
+        elif name == "h":
+            self.show_help = not self.show_help
+        elif name == "f5":
+            self.toggle_recording()
+        elif name == "escape":
+            self.quit = True
+
+    def switch_model(self, model: str) -> None:
+        """Switch live; the rice carries over (Simulation.set_model). A model that is not built
+        yet is reported on the HUD; the current one keeps running."""
+        try:
+            self.sim.set_model(model)
+        except UserError as err:
+            self.say(str(err), 6.0)
+            return
+        self.say(f"model: {model} (the rice carried over)")
+
+    def reset(self) -> None:
+        model = self.sim.model
+        try:
+            self.sim = Simulation(self.config, model)
+        except UserError as err:
+            self.say(str(err), 6.0)
+            return
+        self.clock.pause()
+        self.say("reset: fresh rice")
+
+    def toggle_recording(self) -> None:
+        if self.recorder is not None:
+            path = self.recorder.close()
+            self.recorder = None
+            self.say(f"recording saved: {path}" if path else "recording stopped")
+            return
+        try:
+            from chahan.devices.recording import Recorder
+        except ImportError:
+            self.say("recording (F5) is not built yet in this version")
+            return
+        try:
+            self.recorder = Recorder()
+        except (UserError, OSError) as err:
+            self.say(f"cannot record: {err}")
+            return
+        self.say("recording the controls (F5 stops)")
+
+    def _maybe_hand_over(self) -> None:
+        if self.handover and self.input.events != self._handover_events:
+            self.handover = False
+            self.keyboard.set_pose(self.sim.control)
+            self.device = self.keyboard
+            self.say("your pan now: arrows tilt, W/A/S/D push, drag tilts")
+
+    # --- time ------------------------------------------------------------------------
+    def poll(self) -> Control:
+        dt = self.config.sim.dt
+        try:
+            return self.device.poll(dt)
+        except DeviceLost as err:
+            lost = self.device
+            self.device = self.keyboard
+            self.keyboard.set_pose(self.sim.control)
+            try:
+                lost.close()
+            except Exception:  # noqa: BLE001 - a lost device may fail to close; the keyboard goes on
+                pass
+            self.say(f"{lost.name} lost ({err}); the keyboard has the pan", 8.0)
+            return self.keyboard.poll(dt)
+
+    def update(self, elapsed: float) -> int:
+        """Advance by ``elapsed`` [s] of wall time; returns the steps taken."""
+        now = time.perf_counter()
+        if self._last_frame is not None:
+            self._frame_times.append(now - self._last_frame)
+            self.all_frame_times.append(now - self._last_frame)
+        self._last_frame = now
+        self.frame_count += 1
+        self._maybe_hand_over()
+        steps = 0 if self.paused else self.clock.advance(elapsed)
+        for _ in range(steps):
+            control = self.poll()
+            self.sim.step(control)
+            if self.recorder is not None:
+                self.recorder.add(self.sim.time, control)
+        self.steps_taken += steps
+        self._step_times.append((now, steps))
+        while self._step_times and now - self._step_times[0][0] > 1.0:
+            self._step_times.popleft()
+        return steps
+
+    def steps(self, count: int) -> None:
+        """Take ``count`` steps regardless of the clock (headless rendering)."""
+        for _ in range(count):
+            self.sim.step(self.poll())
+        self.steps_taken += count
+
+    # --- what to show ----------------------------------------------------------------
+    def frame_view(self) -> FrameView:
+        offset = getattr(self.device, "offset", None)
+        return FrameView.from_simulation(self.sim, pan_offset=offset, overlay=self.overlay)
+
+    @property
+    def fps(self) -> float:
+        if len(self._frame_times) < 2:
+            return 0.0
+        return len(self._frame_times) / sum(self._frame_times)
+
+    @property
+    def steps_per_second(self) -> float:
+        if len(self._step_times) < 2:
+            return 0.0
+        span = self._step_times[-1][0] - self._step_times[0][0]
+        return sum(s for _, s in list(self._step_times)[1:]) / span if span > 0 else 0.0
+
+    def hud_lines(self) -> list[tuple[str, tuple[int, int, int]]]:
+        sim = self.sim
+        beta, _ = sim.control.tilt(self.config.sim.gravity)
+        frame_ms = 1000.0 / self.fps if self.fps > 0 else 0.0
+        lines = [(f"chahan · model {sim.model} · n = {sim.grid.rings} ({sim.grid.vertex_count} vertices)", WHITE),
+                 (f"FPS {self.fps:5.1f} ({frame_ms:4.1f} ms)   simulation {self.steps_per_second:5.1f} steps/s "
+                  f"(dt {self.config.sim.dt * 1000:.1f} ms)   t {sim.time:6.1f} s   tilt {math.degrees(beta):4.1f}°", WHITE)]
+        if self.paused:
+            lines.append(("PAUSED", YELLOW))
+        elif self.clock.behind:
+            lines.append((f"this machine cannot keep up: the simulation runs at "
+                          f"{self.clock.real_time_fraction * 100:.0f} % of real time", RED))
+        lines.append((hud_volume_lines(sim), WHITE))
+        status = getattr(self.device, "status", "ok")
+        lines.append((f"input: {self.device.name} ({status})" + ("   ● REC" if self.recorder else ""), GREEN))
+        if self.message:
+            lines.append((self.message, YELLOW))
+        if self.show_help:
+            lines.append((CONTROLS_HELP, GREY))
+        return lines
+
+    def legend_lines(self) -> list[tuple[str, tuple[int, int, int]]]:
+        out = [("model overlay (O)", WHITE)]
+        for text, rgba in OVERLAY_LEGEND:
+            out.append(("■ " + text, tuple(int(255 * c) for c in rgba[:3])))
+        ov = self.sim.overlay()
+        out.append((f"travel a {ov['travel'] * 1000:5.1f} mm  bump b {ov['bump'] * 1000:4.2f} mm"
+                    f"  noise condition {'yes' if ov['noise_condition'] else 'no'}", WHITE))
+        counts = self.sim.counts()
+        if counts.get("surface_particles"):
+            out.append((f"surface particles {counts['surface_particles']}, in contact tests "
+                        f"{counts['surface_particles_in_contact_tests']}", WHITE))
+        return out
+
+    def frame_time_summary(self) -> dict[str, float]:
+        t = np.array(self.all_frame_times) * 1000.0
+        if len(t) == 0:
+            return {"frames": self.frame_count}
+        return {"frames": self.frame_count, "mean_ms": float(t.mean()), "median_ms": float(np.median(t)),
+                "p95_ms": float(np.percentile(t, 95)), "max_ms": float(t.max()), "fps": float(1000.0 / t.mean()),
+                "steps": self.steps_taken, "dropped_s": self.clock.dropped}

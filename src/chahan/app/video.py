@@ -1,0 +1,175 @@
+"""Headless rendering of a trace: MP4 (imageio + the ffmpeg of imageio-ffmpeg) or PNG frames.
+
+Deterministic: video frame ``k`` shows the state after ``round(k / fps / dt)`` model steps,
+whatever the machine's speed. ``side_by_side`` draws the three models on the same input in
+one frame, each panel labelled (the visual form of the thesis's 4.4 comparison).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from chahan.app.session import GREY, WHITE, YELLOW, hud_volume_lines
+from chahan.errors import UserError
+from chahan.render.camera import OrbitCamera
+from chahan.render.frame import FrameView
+from chahan.render.hud import Hud
+from chahan.render.offscreen import Offscreen
+from chahan.render.renderer import OVERLAY_LEGEND, Renderer
+from chahan.render.settings import RenderSettings
+from chahan.simulation import MODELS, Simulation
+
+__all__ = ["check_output", "render_trace", "FrameSink"]
+
+
+def check_output(out: str) -> tuple[str, Path]:
+    """('mp4', path) or ('png', folder) for ``--out``; UserError for anything else."""
+    p = Path(out)
+    if p.suffix.lower() == ".mp4":
+        if not p.parent.exists():
+            raise UserError(f"--out '{p}': folder '{p.parent}' does not exist")
+        return "mp4", p
+    if p.suffix:
+        raise UserError(f"--out '{p}': give FILE.mp4 (a video) or a folder for PNG frames, not '{p.suffix}'")
+    if p.exists() and not p.is_dir():
+        raise UserError(f"--out '{p}' is a file; give FILE.mp4 or a folder for PNG frames")
+    if not p.parent.exists():
+        raise UserError(f"--out '{p}': folder '{p.parent}' does not exist")
+    return "png", p
+
+
+class FrameSink:
+    """Writes frames to an MP4 or to numbered PNGs in a folder."""
+
+    def __init__(self, kind: str, path: Path, fps: float):
+        self.kind, self.path, self.count = kind, path, 0
+        if kind == "mp4":
+            import imageio.v2 as imageio
+
+            self._writer = imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7,
+                                              macro_block_size=8, ffmpeg_log_level="error",
+                                              output_params=["-pix_fmt", "yuv420p"])
+        else:
+            path.mkdir(parents=True, exist_ok=True)
+            self._writer = None
+
+    def write(self, image: np.ndarray) -> None:
+        if self._writer is not None:
+            self._writer.append_data(image)
+        else:
+            from PIL import Image
+
+            Image.fromarray(image).save(self.path / f"frame-{self.count:05d}.png", optimize=False)
+        self.count += 1
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+
+def _panels(width: int, height: int, count: int) -> list[tuple[int, int, int, int]]:
+    w = width // count
+    return [(k * w, 0, w, height) for k in range(count)]
+
+
+def render_trace(config, trace, out: str, model: str = "proposed", seconds: float | None = None,
+                 fps: float = 30.0, settings: RenderSettings | None = None, side_by_side: bool = False,
+                 overlay: bool = False, progress: bool = False, label: str = "render",
+                 snapshots: dict[float, Path] | None = None,
+                 camera: OrbitCamera | None = None) -> dict:
+    """Render ``trace`` to ``out`` (FILE.mp4 or a folder). Returns a summary dict.
+
+    snapshots: {time [s]: PNG path}: also save the frame nearest each time there.
+    """
+    kind, path = check_output(out)
+    settings = settings or RenderSettings()
+    dt = config.sim.dt
+    seconds = trace.duration if seconds is None else seconds
+    controls = list(trace.controls(dt, seconds))
+    models = list(MODELS) if side_by_side else [model]
+    sims: list[Simulation | None] = []
+    missing: dict[str, str] = {}
+    for m in models:
+        try:
+            sims.append(Simulation(config, m))
+        except UserError as err:
+            if not side_by_side:
+                raise
+            sims.append(None)
+            missing[m] = str(err)
+    frame_count = max(1, int(math.floor(seconds * fps + 1e-9)))
+    camera = camera or OrbitCamera()
+    sink = FrameSink(kind, path, fps)
+    snapshots = dict(snapshots or {})
+    frame_count = max(1, int(math.floor(seconds * fps + 1e-9)))
+    # Frame k shows the state at (k + 1) / fps.
+    snap_frames = {min(frame_count - 1, max(0, int(round(t * fps)) - 1)): p for t, p in snapshots.items()}
+    with Offscreen(settings.width, settings.height, settings.samples) as off:
+        grid = next(s for s in sims if s is not None).grid if any(sims) else Simulation(config).grid
+        renderer = Renderer(off.ctx, grid, config.pan.radius, config.pan.wall_height, settings)
+        hud = Hud(off.ctx, settings.hud_font_size)
+        panels = _panels(settings.width, settings.height, len(models))
+        bar = tqdm(total=frame_count, desc=label, unit="frame", disable=not progress, leave=False)
+        steps_done = 0
+        try:
+            for k in range(frame_count):
+                target = min(len(controls), int(round((k + 1) / fps / dt)))
+                for control in controls[steps_done:target]:
+                    for sim in sims:
+                        if sim is not None:
+                            sim.step(control)
+                steps_done = target
+                off.begin()
+                off.ctx.clear(0.0, 0.0, 0.0, 1.0)
+                for m, sim, viewport in zip(models, sims, panels):
+                    _draw_panel(renderer, hud, camera, sim, m, viewport, overlay, missing.get(m), settings,
+                                side_by_side, steps_done * dt)
+                image = off.read()
+                if not np.isfinite(image).all():  # uint8 cannot hold NaN; kept for float targets
+                    raise RuntimeError("non-finite pixels")
+                sink.write(image)
+                if k in snap_frames:
+                    from PIL import Image
+
+                    Image.fromarray(image).save(snap_frames[k])
+                bar.update(1)
+        finally:
+            bar.close()
+            sink.close()
+    return {"frames": sink.count, "kind": kind, "path": str(path), "seconds": steps_done * dt,
+            "models": models, "missing": missing}
+
+
+def _draw_panel(renderer, hud, camera, sim, model, viewport, overlay, missing, settings, labelled, t) -> None:
+    x, y, w, h = viewport
+    if sim is None:
+        frame = FrameView(heights=np.zeros(renderer.grid.vertex_count))
+    else:
+        frame = FrameView.from_simulation(sim, overlay=overlay)
+    renderer.draw(frame, camera, viewport, overlay=overlay)
+    if not settings.hud:
+        return
+    lines = [(f"{model}" + (f"   t {t:5.1f} s" if sim is not None else ""), WHITE)]
+    if sim is None:
+        lines.append(("not built yet in this version", YELLOW))
+    else:
+        beta, _ = sim.control.tilt(sim.config.sim.gravity)
+        lines.append((f"tilt {math.degrees(beta):4.1f}°", GREY))
+        lines.append((hud_volume_lines(sim) if not labelled else _short_volumes(sim), GREY))
+    key = f"panel-{x}"
+    hud.set(key, lines)
+    hud.draw(key, viewport, "top-left")
+    if overlay and sim is not None:
+        legend = [(("■ " + text), tuple(int(255 * c) for c in rgba[:3])) for text, rgba in OVERLAY_LEGEND]
+        hud.set(f"legend-{x}", legend)
+        hud.draw(f"legend-{x}", viewport, "top-right")
+
+
+def _short_volumes(sim) -> str:
+    v = sim.volumes()
+    return f"lumps {len(sim.lumps())}  spilled {v['spilled'] * 1e6:4.1f} cm³"

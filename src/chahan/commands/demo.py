@@ -1,0 +1,97 @@
+"""``chahan demo``: the 20 s scripted demo (tilting, sloshing, a spill).
+
+With a display it opens the window on the demo and hands you the pan at your first key or
+mouse input. Without one it renders the demo to chahan-demo.mp4 and a few PNG frames in the
+current folder and says where they are.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from chahan.commands.common import add_config_options, config_from_args, is_terminal, positive_float, positive_int
+from chahan.errors import UserError
+from chahan.simulation import MODELS
+
+SNAPSHOT_TIMES = (2.0, 6.0, 11.0, 17.0)  # [s] into the demo
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="the scripted demo: a window, or a video where there is no display",
+                       description=__doc__)
+    p.add_argument("--model", choices=MODELS, default=None,
+                   help="which model (default proposed+noise, else conventional while it is not built)")
+    p.add_argument("--headless", action="store_true", help="render the video even where there is a display")
+    p.add_argument("--out-dir", default=".", metavar="DIR", help="where the headless video and PNGs go (default .)")
+    p.add_argument("--frames", type=positive_int, metavar="N", help="window: run N frames and exit")
+    p.add_argument("--seconds", type=positive_float, metavar="S", help="headless: render only the first S seconds")
+    add_config_options(p)
+    p.set_defaults(func=run)
+
+
+def pick_model(config, wanted: str | None) -> tuple[str, str]:
+    """The model to show and a note when the default had to fall back."""
+    from chahan.simulation import Simulation
+
+    if wanted is not None:
+        return wanted, ""
+    try:
+        Simulation(config, "proposed+noise")
+        return "proposed+noise", ""
+    except UserError:
+        return "conventional", "(the proposed model is not built yet in this version: showing conventional)"
+
+
+def run(args) -> int:
+    from chahan.app.window import has_display
+    from chahan.traces import scenario
+
+    config = config_from_args(args)
+    model, note = pick_model(config, args.model)
+    trace = scenario("demo")
+    if has_display() and not args.headless:
+        try:
+            return _window(args, config, model, trace, note)
+        except UserError as err:
+            if "cannot open a window" not in str(err):
+                raise
+            print(f"chahan demo: {err}; rendering the video instead")
+    return _headless(args, config, model, trace, note)
+
+
+def _window(args, config, model, trace, note) -> int:
+    from chahan.app.session import ScriptedDevice, Session
+    from chahan.app.window import run_window
+    from chahan.commands.play import print_summary
+    from chahan.devices.keyboard import KeyboardDevice
+    from chahan.render.settings import RenderSettings
+    from chahan.simulation import Simulation
+
+    sim = Simulation(config, model)
+    keyboard = KeyboardDevice()
+    session = Session(sim, ScriptedDevice(trace, config.sim.dt), keyboard.state, keyboard, handover=True)
+    session.say(f"demo: press any key or drag to take the pan {note}", 10.0)
+    run_window(session, RenderSettings(samples=0), frames=args.frames, caption="chahan demo")
+    if args.frames:
+        print_summary(session)
+    return 0
+
+
+def _headless(args, config, model, trace, note) -> int:
+    from chahan.app.video import render_trace
+
+    folder = Path(args.out_dir)
+    if not folder.is_dir():
+        raise UserError(f"--out-dir '{folder}' is not a folder")
+    video = folder / "chahan-demo.mp4"
+    snaps = {t: folder / f"chahan-demo-{k + 1}.png" for k, t in enumerate(SNAPSHOT_TIMES)}
+    if note:
+        print(f"chahan demo: {note}")
+    print(f"chahan demo: no display; rendering the {trace.duration:.0f} s demo ({model}) to {video}")
+    seconds = trace.duration if args.seconds is None else min(args.seconds, trace.duration)
+    snaps = {t: p for t, p in snaps.items() if t <= seconds} or {seconds: folder / "chahan-demo-1.png"}
+    summary = render_trace(config, trace, str(video), model=model, fps=30.0, progress=is_terminal(),
+                           label="demo", snapshots=snaps, seconds=seconds)
+    print(f"video: {video.resolve()} ({summary['frames']} frames, {summary['seconds']:.1f} s)")
+    print("frames: " + ", ".join(str(p.resolve()) for p in snaps.values() if p.exists()))
+    return 0

@@ -1,0 +1,98 @@
+"""``chahan play``: the pan in a window; you hold it (keyboard, mouse or a controller).
+
+The model advances at its fixed dt by the wall clock, whatever the frame rate; the HUD says
+when the machine cannot keep up. Keys: arrows tilt, W/A/S/D push, left-drag tilts, right-drag
+orbits, wheel zooms, 1/2/3 switch the model live, R resets, Space pauses, O the overlay,
+F5 records, Esc quits.
+"""
+
+from __future__ import annotations
+
+import json
+
+from chahan.commands.common import add_config_options, add_model_option, config_from_args, positive_int
+from chahan.errors import UserError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("play", help="the pan in a window, in your hands", description=__doc__)
+    add_model_option(p, default="proposed")
+    p.add_argument("--device", default="keyboard", metavar="DEVICE",
+                   help="keyboard (default), mouse, or a controller (see `chahan devices`)")
+    p.add_argument("--frames", type=positive_int, metavar="N",
+                   help="run N frames, print a frame-time summary and exit (tests, benchmarks)")
+    p.add_argument("--fps", type=float, default=None, metavar="F",
+                   help="frame-rate cap (default: the display's refresh rate; 0: uncapped)")
+    p.add_argument("--size", default=None, metavar="WxH", help="window size (default 1280x720)")
+    p.add_argument("--samples", type=int, default=0, choices=(0, 2, 4, 8),
+                   help="MSAA samples (default 0: llvmpipe pays for every sample)")
+    p.add_argument("--overlay", action="store_true", help="start with the model overlay on (O toggles)")
+    p.add_argument("--json", metavar="OUT", help="with --frames: write the summary as JSON here")
+    add_config_options(p)
+    p.set_defaults(func=run)
+
+
+def open_input(spec: str, keyboard):
+    """The device for ``--device``: the keyboard/mouse here, anything else through
+    ``chahan.devices.open_device`` (the controllers)."""
+    from chahan.devices.keyboard import MouseDevice
+
+    if spec == "keyboard":
+        return keyboard
+    if spec == "mouse":
+        return MouseDevice(keyboard.state)
+    try:
+        from chahan.devices import open_device
+    except ImportError:
+        raise UserError(f"--device {spec!r}: that device is not built yet in this version; "
+                        "use --device keyboard or --device mouse") from None
+    return open_device(spec, keyboard=keyboard)
+
+
+def make_settings(args):
+    from chahan.render.settings import RenderSettings, parse_size
+
+    size = (1280, 720)
+    if args.size:
+        try:
+            size = parse_size(args.size)
+        except ValueError as err:
+            raise UserError(f"--size: {err}") from None
+    return RenderSettings(width=size[0], height=size[1], samples=args.samples)
+
+
+def print_summary(session, json_path=None) -> None:
+    s = session.frame_time_summary()
+    if "mean_ms" not in s:
+        print(f"{s['frames']} frames")
+        return
+    print(f"{s['frames']} frames: frame time mean {s['mean_ms']:.2f} ms, median {s['median_ms']:.2f} ms, "
+          f"p95 {s['p95_ms']:.2f} ms, max {s['max_ms']:.2f} ms ({s['fps']:.1f} FPS); "
+          f"{s['steps']} model steps, {s['dropped_s']:.2f} s of wall time not simulated")
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(s, f, indent=1)
+
+
+def run(args) -> int:
+    from chahan.app.session import Session
+    from chahan.app.window import has_display, run_window
+    from chahan.devices.keyboard import KeyboardDevice
+    from chahan.simulation import Simulation
+
+    if args.fps is not None and args.fps < 0:
+        raise UserError(f"--fps {args.fps:g} must be >= 0")
+    settings = make_settings(args)
+    if not has_display():
+        raise UserError("`chahan play` needs a display (DISPLAY is not set); try `xvfb-run -a chahan play`, "
+                        "or `chahan render`/`chahan demo` for a video")
+    config = config_from_args(args)
+    sim = Simulation(config, args.model)
+    keyboard = KeyboardDevice()
+    device = open_input(args.device, keyboard)
+    session = Session(sim, device, keyboard.state, keyboard)
+    session.overlay = args.overlay
+    run_window(session, settings, frames=args.frames, fps=args.fps, caption=f"chahan play · {args.model}")
+    if args.frames:
+        print_summary(session, args.json)
+    return 0

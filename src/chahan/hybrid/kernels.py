@@ -1,0 +1,163 @@
+"""numba kernels of the proposed model's grid <-> lump conversions and display (SPEC 4).
+
+``query`` stands for the six arrays of :meth:`chahan.geometry.RingGrid.query_buffers`;
+``scratch`` is a preallocated int64 buffer for the radius queries. Heights [m], areas
+[m^2], volumes [m^3], positions (x, z) [m] in the pan frame. ``reference.py`` holds the
+brute-force numpy versions the tests compare against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from chahan.geometry.kernels import query_disc
+
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+@njit(cache=True)
+def _nearest_vertex(px, pz, positions):
+    best = 0
+    best_d = 1e300
+    for i in range(positions.shape[0]):
+        dx = positions[i, 0] - px
+        dz = positions[i, 1] - pz
+        d = dx * dx + dz * dz
+        if d < best_d:
+            best_d = d
+            best = i
+    return best
+
+
+@njit(cache=True)
+def _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch):
+    """Vertices within ``radius``, or the nearest vertex when there are none (a lump
+    beyond the rim still has somewhere to put its rice)."""
+    count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                       scratch)
+    if count == 0:
+        scratch[0] = _nearest_vertex(px, pz, positions)
+        count = 1
+    return count
+
+
+@njit(cache=True)
+def extract_lump(composite, areas, px, pz, radius, spacing, volume_max, floor, positions, bucket_start,
+                 bucket_items, origin, bucket_size, bucket_dim, scratch):
+    """Grid -> lump at one generation point (42); returns the volume taken [m^3].
+
+    Each composite vertex i within ``radius`` loses the volume
+    ``M_i = (1/sqrt(2 pi)) exp(-d_i^2 / 2) V_max / n`` (d_i in grid spacings, n the
+    vertices within the radius), i.e. the height ``M_i / A_i``, but at most what it holds
+    above ``floor`` [m] (0 on the scan line; the wall height for overflow).
+    """
+    count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                       scratch)
+    taken = 0.0
+    if count == 0:
+        return taken
+    for k in range(count):
+        i = scratch[k]
+        dx = (positions[i, 0] - px) / spacing
+        dz = (positions[i, 1] - pz) / spacing
+        want = _INV_SQRT_2PI * math.exp(-0.5 * (dx * dx + dz * dz)) * volume_max / count
+        have = (composite[i] - floor) * areas[i]
+        if have <= 0.0:
+            continue
+        got = want if want < have else have
+        composite[i] -= got / areas[i]
+        if composite[i] < 0.0:
+            composite[i] = 0.0
+        taken += got
+    return taken
+
+
+@njit(cache=True)
+def deposit_lump(composite, areas, px, pz, radius, volume, positions, bucket_start, bucket_items, origin,
+                 bucket_size, bucket_dim, scratch):
+    """Lump -> grid (46): the vertices within ``radius`` gain the height ``v / sum A``."""
+    count = _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch)
+    area = 0.0
+    for k in range(count):
+        area += areas[scratch[k]]
+    rise = volume / area
+    for k in range(count):
+        composite[scratch[k]] += rise
+
+
+@njit(cache=True)
+def volume_within(heights, areas, px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size,
+                  bucket_dim, scratch):
+    """sum f_j A_j over the vertices within ``radius`` [m^3] (the 3.8 return test)."""
+    count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                       scratch)
+    total = 0.0
+    for k in range(count):
+        j = scratch[k]
+        total += heights[j] * areas[j]
+    return total
+
+
+@njit(cache=True)
+def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, positions, bucket_start, bucket_items,
+                     origin, bucket_size, bucket_dim, scratch):
+    """Display grid (48)-(50): each lump adds ``H_j = H_j1 + H_j2`` to the vertices within
+    ``radius`` of it, carrying exactly its volume.
+
+    ``H_j1 = h (1/sqrt(2 pi)) exp(-(d/h)^2 / 2)`` [m] (a bump of fixed shape, SPEC 4.9
+    Decision); ``H_j2 = (v - sum H_j1 A_j) / sum A_j`` (an even layer with the rest); when
+    ``v < sum H_j1 A_j`` the bump is scaled to carry exactly ``v`` and ``H_j2 = 0``.
+    lump_xz: (L, 2); lump_volume: (L,).
+    """
+    for m in range(lump_xz.shape[0]):
+        v = lump_volume[m]
+        if v <= 0.0:
+            continue
+        px = lump_xz[m, 0]
+        pz = lump_xz[m, 1]
+        count = _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                      scratch)
+        bump_volume = 0.0
+        area = 0.0
+        for k in range(count):
+            j = scratch[k]
+            dx = (positions[j, 0] - px) / spacing
+            dz = (positions[j, 1] - pz) / spacing
+            bump_volume += spacing * _INV_SQRT_2PI * math.exp(-0.5 * (dx * dx + dz * dz)) * areas[j]
+            area += areas[j]
+        if v < bump_volume:
+            scale = v / bump_volume
+            layer = 0.0
+        else:
+            scale = 1.0
+            layer = (v - bump_volume) / area
+        for k in range(count):
+            j = scratch[k]
+            dx = (positions[j, 0] - px) / spacing
+            dz = (positions[j, 1] - pz) / spacing
+            display[j] += scale * spacing * _INV_SQRT_2PI * math.exp(-0.5 * (dx * dx + dz * dz)) + layer
+
+
+@njit(cache=True)
+def warped_volume(previous, current, areas, occupied_height, distance, positions, bucket_start, bucket_items, origin,
+                  bucket_size, bucket_dim, scratch):
+    """The warp metric (issue 4): volume that appeared this step at vertices farther than
+    ``distance`` from every vertex that held rice (height > occupied_height) the step before."""
+    total = 0.0
+    for i in range(current.shape[0]):
+        gain = current[i] - previous[i]
+        if gain <= 0.0 or current[i] <= occupied_height:
+            continue
+        count = query_disc(positions[i, 0], positions[i, 1], distance, positions, bucket_start, bucket_items,
+                           origin, bucket_size, bucket_dim, scratch)
+        near = False
+        for k in range(count):
+            if previous[scratch[k]] > occupied_height:
+                near = True
+                break
+        if not near:
+            total += gain * areas[i]
+    return total

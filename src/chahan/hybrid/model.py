@@ -1,0 +1,613 @@
+"""The proposed model (SPEC 4, thesis 3): the heightfield plus particle lumps cut out of it.
+
+The base grid F carries the whole mass in the pan and moves by the conventional model. A
+share of it travels as *lumps*: rigid bodies of a few particles (the engine of
+``chahan.particles``), cut out of the composite grid along a scan line when the noise
+condition holds, moved by contacts with each other and with the rice's surface particles,
+returned to the grid when the rice has arrived, or spilled over the rim. What is drawn is the
+display grid: the composite grid plus a bump of rice around every lump in the pan.
+
+:meth:`HybridModel.step` runs SPEC 4's stages in order, one method a stage:
+
+    1. input            -> the apparent gravity (done by the Simulation)
+    2. conventional     -> F, G, D, S and the noise condition            (SPEC 2)
+    3. composite grid   C = ((V - v') / V) F                            (40)
+    4. surface particles on C and the pan wall, velocity = height rate  (3.5)
+    5. grid -> lumps    along the scan line through G                   (41)(42), 3.6.2
+                        and where rice stands above the downhill wall   (our second condition, 5)
+    6. lump motion      contacts, drift, confinement, spill             (43)-(45)
+    7. lumps -> grid    lowest tag first, carry-over, residue, reset    (46), 3.8
+    8. partition        only the downhill surface in contacts           (47)
+    9. display grid     C + a bump per lump                             (48)-(50)
+
+Invariant, every step, to rounding: display volume = base volume = initial - spilled.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from chahan.config import Config
+from chahan.geometry import RingGrid
+from chahan import heightfield
+from chahan.hybrid import kernels as K
+from chahan.particles import World
+from chahan.particles.world import safe_dt
+
+__all__ = ["HybridModel", "lump_offsets"]
+
+IN_PAN = "in_pan"
+SPILLED = "spilled"
+_MAX_LANDED_POINTS = 20000
+
+
+def lump_offsets(count: int, radius: float) -> np.ndarray:
+    """Particle centres (count, 3) [m] of a lump, touching spheres about their centroid:
+    a row of up to 3 (the thesis's 'rectangle of 2 particles'), 2x2, 2x3, 2x2x2."""
+    d = 2.0 * radius
+    layouts = {
+        1: [(0, 0, 0)], 2: [(0, 0, 0), (1, 0, 0)], 3: [(0, 0, 0), (1, 0, 0), (2, 0, 0)],
+        4: [(0, 0, 0), (1, 0, 0), (0, 0, 1), (1, 0, 1)],
+        5: [(0, 0, 0), (1, 0, 0), (0, 0, 1), (1, 0, 1), (0.5, 0.8, 0.5)],
+        6: [(i, 0, j) for j in range(2) for i in range(3)],
+        7: [(i, 0, j) for j in range(2) for i in range(3)] + [(1, 0.8, 0.5)],
+        8: [(i, k, j) for k in range(2) for j in range(2) for i in range(2)],
+    }
+    p = np.array(layouts[count], dtype=float) * d
+    return p - p.mean(axis=0)
+
+
+def _yaw_quaternion(direction_xz) -> tuple[float, float, float, float]:
+    """Quaternion (s, x, y, z) turning the body x axis onto (dx, 0, dz)."""
+    phi = math.atan2(-direction_xz[1], direction_xz[0])
+    return (math.cos(0.5 * phi), 0.0, math.sin(0.5 * phi), 0.0)
+
+
+class HybridModel:
+    """State and stages of the proposed model for one pan (pan frame, SI units).
+
+    Lumps in the pan live in ``world`` (a :class:`chahan.particles.World`); their
+    metadata arrays (``lump_id``, ``lump_volume`` [m^3], ``lump_tag``) are kept in the
+    engine's slot order. Spilled lumps fly in the world frame (``spill_*`` arrays).
+    """
+
+    def __init__(self, config: Config, grid: RingGrid, params: heightfield.ConventionalParams,
+                 base: heightfield.Heightfield, noise: bool):
+        self.config = config
+        self.grid = grid
+        self.params = params
+        self.base = base
+        self.noise = bool(noise)
+        c, pc, pp = config, config.particles, config.proposed
+        self.dt = c.sim.dt
+        self.g = c.sim.gravity
+        r = pc.radius_factor * grid.spacing
+        self.particle_radius = r
+        mass = c.rice.density * 4.0 / 3.0 * math.pi * r**3
+        k_n = pc.stiffness * mass * self.g / r
+        k_s = pc.shear_stiffness_ratio * k_n
+        eta = 2.0 * pc.damping_ratio * math.sqrt(k_n * mass / 2.0)
+        limit = safe_dt(mass, k_n, k_s, eta)
+        self.substeps = max(1, math.ceil(self.dt / (0.95 * limit)))
+        self.world = World(radius=r, k_n=k_n, k_s=k_s, eta=eta, mu_s=pc.mu_static, mu_k=pc.mu_kinetic,
+                           density=c.rice.density, gravity=(0.0, -self.g, 0.0), dt=self.dt / self.substeps,
+                           parallel=False)
+        self.conversion_radius = pp.conversion_radius
+        self.inner_radius = pp.inner_radius_fraction * grid.radius
+        self.wall_height = c.pan.wall_height
+        self._offsets = lump_offsets(pp.lump_particles, r)
+        self._scratch = np.empty(max(grid.max_in_disc(max(self.conversion_radius, c.metrics.warp_distance)), 64),
+                                 dtype=np.int64)
+        self._query = grid.query_buffers()
+        self._build_surface_particles()
+        n = grid.vertex_count
+        self.composite = np.zeros(n)
+        self._previous_composite = None
+        self.display_heights = np.zeros(n)
+        # lumps in the pan, in the engine's slot order
+        self.lump_body = np.zeros(0, dtype=np.int64)
+        self.lump_id = np.zeros(0, dtype=np.int64)
+        self.lump_volume = np.zeros(0)
+        self.lump_tag = np.zeros(0, dtype=np.int64)
+        self._lump_drift = np.zeros((0, 3))
+        # spilled lumps, world frame
+        self.spill_id = np.zeros(0, dtype=np.int64)
+        self.spill_volume = np.zeros(0)
+        self.spill_tag = np.zeros(0, dtype=np.int64)
+        self.spill_particles = np.zeros((0, len(self._offsets), 3))
+        self.spill_velocity = np.zeros((0, 3))
+        self.spill_landed = np.zeros(0)  # seconds resting on the counter; < 0 flying
+        self.landed_rice = np.zeros((0, 3))
+        self.spill_exits = np.zeros((0, 2))  # pan-frame (x, z) where each spilled lump left, for reports
+        self._next_lump_id = 0
+        self.spilled_volume = 0.0
+        self.spilled_lumps = 0
+        # tags and conditions (3.6.2, 3.8)
+        self._previous_noise = False
+        self._spawn_tag = 0
+        self._steps_since_noise = 10**9
+        self._still_steps = 0
+        self._previous_centroid = None
+        self._scan = None
+        self._generation_points = np.zeros((0, 2))
+        self.step_counts = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0}
+        self.totals = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0, "tag_resets": 0}
+        self.composite_grid()
+        self.update_display()
+
+    # ------------------------------------------------------------------ setup
+    def _build_surface_particles(self) -> None:
+        """One static particle per vertex on the composite surface, plus rings of them on the
+        pan wall up to Y_S (3.5): the vertices' follow the rice, the wall's stay put."""
+        grid, r = self.grid, self.particle_radius
+        n = grid.vertex_count
+        rows = max(1, int(round(self.wall_height / (2.0 * r))))
+        ring_radius = grid.radius + r
+        per_row = max(6, int(math.ceil(2.0 * math.pi * ring_radius / (2.0 * r))))
+        wall = []
+        for k in range(rows):
+            y = min(r + 2.0 * r * k, self.wall_height - r) if rows > 1 else self.wall_height / 2
+            phase = 0.5 * (k % 2)
+            angles = 2.0 * math.pi * (np.arange(per_row) + phase) / per_row
+            wall.append(np.column_stack([ring_radius * np.cos(angles), np.full(per_row, y),
+                                         ring_radius * np.sin(angles)]))
+        wall = np.concatenate(wall)
+        points = np.zeros((n + len(wall), 3))
+        points[:n, 0] = grid.positions[:, 0]
+        points[:n, 2] = grid.positions[:, 1]
+        points[:n, 1] = -r
+        points[n:] = wall
+        self.surface_points = points
+        self.surface_velocities = np.zeros_like(points)
+        xz = points[:, [0, 2]]
+        norm = np.hypot(xz[:, 0], xz[:, 1])
+        self._surface_direction = np.where(norm[:, None] > 0, xz / np.maximum(norm, 1e-300)[:, None], 0.0)
+        self.surface_active = np.zeros(len(points), dtype=bool)
+        self.surface_ids = self.world.add_static(points, self.surface_velocities, active=False)
+        self.wall_count = len(wall)
+
+    # ------------------------------------------------------------------ the step
+    def step(self, control, gravity) -> None:
+        """One step of SPEC 4; ``gravity`` is the apparent gravity (3,) [m/s^2], pan frame."""
+        self.step_counts = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0}
+        self.control = control
+        self.conventional_step(gravity)                      # 2
+        d = self.base.diagnostics()
+        self.volume_before_spill = self.base.target_volume
+        self.composite_grid()                                # 3, (40)
+        self.surface_particles(d.downhill)                   # 4 and 8, (47)
+        reset = self.tag_reset(d.noise_condition)            # 3.8 last paragraph
+        if d.noise_condition and not reset:
+            self.grid_to_lumps(d)                            # 5, (41)(42)
+        else:
+            self._generation_points = np.zeros((0, 2))
+        if self.config.proposed.overflow:
+            self.overflow_to_lumps(d)                        # 5, the thesis's missing spawn condition
+        self.lump_motion(gravity, d)                         # 6, (43)-(45)
+        self.move_spilled(control)                           # 6, the world frame; 8: leaving the space
+        self.lumps_to_grid(d)                                # 7, (46)
+        self.update_display()                                # 9, (48)-(50)
+        self._previous_noise = d.noise_condition
+
+    def conventional_step(self, gravity) -> None:
+        """Stage 2: the conventional model on the base grid F (SPEC 2), this model's noise."""
+        heightfield.step(self.params, self.grid, self.base, gravity, noise_enabled=self.noise)
+
+    def composite_grid(self) -> None:
+        """Stage 3, eq. (40): C = ((V - v') / V) F, v' the lumps' volume in the pan. C is
+        written from F and never back into it."""
+        volume = self.base.target_volume
+        in_lumps = float(self.lump_volume.sum())
+        scale = (volume - in_lumps) / volume if volume > 0 else 0.0
+        self._previous_composite = self.composite.copy() if self._previous_composite is not None else None
+        np.multiply(self.base.heights, max(scale, 0.0), out=self.composite)
+        if self._previous_composite is None:
+            self._previous_composite = self.composite.copy()
+
+    def surface_particles(self, downhill) -> None:
+        """Stages 4 and 8: the vertex particles sit just under C (their tops on the rice
+        surface, or on the pan bottom where C = 0) and move at the height's rate of change
+        (SPEC 4.4 Decision), so a rising pile pushes lumps up; only those with
+        (P/|P|).S >= U take part in contacts (47)."""
+        n = self.grid.vertex_count
+        r = self.particle_radius
+        self.surface_points[:n, 1] = self._previous_composite - r
+        self.surface_velocities[:n, 1] = (self.composite - self._previous_composite) / self.dt
+        s = np.array(downhill)
+        self.surface_active = (self._surface_direction @ s) >= self.config.proposed.contact_cos
+        self.world.set_static(self.surface_ids, self.surface_points, self.surface_velocities,
+                              active=self.surface_active)
+
+    def tag_reset(self, noise_now: bool) -> bool:
+        """3.8: noise now after ``quiet_steps`` steps without it: every tag becomes 0, and this
+        step makes no lumps."""
+        reset = noise_now and self._steps_since_noise >= self.config.proposed.quiet_steps
+        if reset:
+            self.lump_tag[:] = 0
+            self.totals["tag_resets"] += 1
+            self._spawn_tag = 0
+        self._steps_since_noise = 0 if noise_now else self._steps_since_noise + 1
+        return reset
+
+    def scan_line(self, d) -> tuple[np.ndarray, np.ndarray] | None:
+        """(41): the chord through G parallel to the deformation surface's axis (perpendicular
+        to S), clipped to the pan's circle; None when it misses it."""
+        g = np.array(d.centroid)
+        t = np.array([-d.downhill[1], d.downhill[0]])
+        radius = self.grid.radius
+        b = float(g @ t)
+        disc = b * b - float(g @ g) + radius * radius
+        if disc <= 0:
+            return None
+        root = math.sqrt(disc)
+        return g + (-b - root) * t, g + (-b + root) * t
+
+    def grid_to_lumps(self, d) -> None:
+        """Stage 5 (3.6): at the points dividing the scan line 1 : I-1, 2 : I-2, ... with
+        I = floor(L / 2r), cut a lump out of the composite grid by (42)."""
+        pp = self.config.proposed
+        self._spawn_tag = min(self._spawn_tag + 1, pp.max_tag) if self._previous_noise else 0
+        chord = self.scan_line(d)
+        self._scan = chord
+        if chord is None:
+            self._generation_points = np.zeros((0, 2))
+            return
+        a, b = chord
+        length = float(np.linalg.norm(b - a))
+        count = int(length // (2.0 * self.conversion_radius))
+        if count < 2:
+            self._generation_points = np.zeros((0, 2))
+            return
+        fractions = np.arange(1, count) / count
+        points = a[None, :] + fractions[:, None] * (b - a)[None, :]
+        self._generation_points = points
+        direction = (b - a) / length
+        for p in points:
+            if len(self.lump_id) + len(self.spill_id) >= pp.max_lumps:
+                break
+            self._cut_lump(p, direction, self._spawn_tag)
+
+    def overflow_to_lumps(self, d) -> None:
+        """The second spawn condition the thesis asks for (5: "an over-full pan does not spill
+        until it is tilted"): where the composite rice on the downhill part of the rim band
+        stands above the wall (C > Y_S), cut lumps there by (42) from the rice above the wall
+        only, highest first, with the
+        largest tag (material for spills, never returned), moving downhill at
+        ``overflow_speed``. They then leave by the spill rule (44) like any lump."""
+        pp = self.config.proposed
+        band = self.params.rim_band
+        downhill = (self.params.rim_direction @ np.array(d.downhill)) >= pp.contact_cos
+        heights = self.composite[band]
+        over = np.nonzero(downhill & (heights > self.wall_height))[0]
+        if len(over) == 0:
+            return
+        order = over[np.argsort(-heights[over])][:pp.overflow_lumps_per_step]
+        s = np.array(d.downhill)
+        velocity = np.array([s[0], 0.0, s[1]]) * pp.overflow_speed
+        for k in order:
+            if len(self.lump_id) + len(self.spill_id) >= pp.max_lumps:
+                break
+            vertex = band[k]
+            if self.composite[vertex] <= self.wall_height:
+                continue  # an earlier cut this step took it
+            self._cut_lump(self.grid.positions[vertex], (-s[1], s[0]), pp.max_tag, velocity, floor=self.wall_height)
+
+    def _cut_lump(self, point, direction, tag, velocity=(0.0, 0.0, 0.0), floor=0.0) -> None:
+        grid, r = self.grid, self.particle_radius
+        taken = K.extract_lump(self.composite, grid.areas, float(point[0]), float(point[1]), self.conversion_radius,
+                               grid.spacing, self.config.proposed.lump_volume_max, floor, *self._query,
+                               self._scratch)
+        if taken <= 0.0:
+            return
+        nearest = int(np.argmin((grid.positions[:, 0] - point[0]) ** 2 + (grid.positions[:, 1] - point[1]) ** 2))
+        q = _yaw_quaternion(direction)
+        rot = _rotation_y(q)
+        centre = np.array([point[0], self.composite[nearest] + r, point[1]])
+        # Lift the new lump clear of lumps already there, by at most two layers; a spot
+        # buried deeper keeps its rice in the grid (never an overlap, never a tower).
+        existing = self.world.particle_positions()
+        for _ in range(3):
+            mine = centre + self._offsets @ rot.T
+            if len(existing) == 0 or np.min(np.linalg.norm(existing[None, :, :] - mine[:, None, :], axis=2)) >= 1.98 * r:
+                break
+            centre[1] += 2.0 * r
+        else:
+            K.deposit_lump(self.composite, grid.areas, float(point[0]), float(point[1]), self.conversion_radius,
+                           taken, *self._query, self._scratch)
+            return
+        body = self.world.add_body(self._offsets, centre, velocity=velocity, orientation=q)
+        self.lump_body = np.append(self.lump_body, body)
+        self.lump_id = np.append(self.lump_id, self._next_lump_id)
+        self._next_lump_id += 1
+        self.lump_volume = np.append(self.lump_volume, taken)
+        self.lump_tag = np.append(self.lump_tag, tag)
+        self._lump_drift = np.vstack([self._lump_drift, np.zeros((1, 3))])
+        self.step_counts["grid_to_lump"] += 1
+        self.totals["grid_to_lump"] += 1
+
+    def lump_motion(self, gravity, d) -> None:
+        """Stage 6: contacts give each lump its velocity H_n; lumps within R' also move with
+        the bulk, v = H_n + (G_n - G_{n-1}) T_v (43) (a carried velocity that does not build
+        up: it is taken off again after the step); the pan bottom and wall keep the lumps in;
+        a lump beyond R' and at or above Y_S spills (44), and the pan loses its volume (45)."""
+        g = np.array(d.centroid)
+        moved = np.zeros(3)
+        if self._previous_centroid is not None:
+            delta = g - self._previous_centroid
+            moved = np.array([delta[0], 0.0, delta[1]]) * self.config.proposed.drift_gain
+            speed = float(np.hypot(*delta)) / self.dt
+            self._still_steps = self._still_steps + 1 if speed < self.config.proposed.stop_speed else 0
+        self._previous_centroid = g
+        self.world.set_gravity(gravity)
+        if len(self.lump_body) == 0:
+            return
+        positions = self.world.body_positions()
+        inner = np.hypot(positions[:, 0], positions[:, 2]) < self.inner_radius
+        drift = np.where(inner[:, None], moved[None, :], 0.0)
+        own = self.world.body_velocities() - self._lump_drift
+        self.world.set_body_velocities(self.lump_body, own + drift)
+        self._lump_drift = drift
+        self.world.step(self.substeps)
+        self._confine()
+        self._spill()
+
+    def _confine(self) -> None:
+        """Keep every lump on the pan bottom (y >= r) and inside the wall below Y_S; the
+        surface particles do this where they take part, this holds where they do not."""
+        r = self.particle_radius
+        particles = self.world.particle_positions()
+        slot = np.repeat(np.arange(len(self.lump_body)), len(self._offsets))
+        lift = np.zeros(len(self.lump_body))
+        np.maximum.at(lift, slot, r - particles[:, 1])
+        radial = np.hypot(particles[:, 0], particles[:, 2])
+        below_rim = particles[:, 1] < self.wall_height
+        inward = np.where(below_rim, radial - (self.grid.radius - r), 0.0)
+        push = np.zeros(len(self.lump_body))
+        np.maximum.at(push, slot, inward)
+        fix = (lift > 0) | (push > 0)
+        if not fix.any():
+            return
+        positions = self.world.body_positions()
+        velocities = self.world.body_velocities()
+        out = np.hypot(positions[:, 0], positions[:, 2])
+        unit = np.zeros_like(positions)
+        unit[:, 0] = positions[:, 0] / np.maximum(out, 1e-300)
+        unit[:, 2] = positions[:, 2] / np.maximum(out, 1e-300)
+        lift_v = lift > 0
+        positions[lift_v, 1] += lift[lift_v]
+        velocities[lift_v, 1] = np.maximum(velocities[lift_v, 1], 0.0)
+        # Kinetic friction of rice on the pan (mu'), as the surface particles would give.
+        g_normal = abs(float(self.world.gravity[1]))
+        sliding = np.hypot(velocities[:, 0], velocities[:, 2])
+        keep = np.where(sliding > 0, np.maximum(0.0, 1.0 - self.config.rice.mu_kinetic * g_normal * self.dt
+                                                 / np.maximum(sliding, 1e-300)), 0.0)
+        velocities[lift_v, 0] *= keep[lift_v]
+        velocities[lift_v, 2] *= keep[lift_v]
+        push_v = push > 0
+        positions[push_v] -= unit[push_v] * push[push_v, None]
+        outward = np.einsum("ij,ij->i", velocities, unit)
+        velocities[push_v] -= unit[push_v] * np.maximum(outward[push_v], 0.0)[:, None]
+        self.world.set_body_positions(self.lump_body[fix], positions[fix])
+        self.world.set_body_velocities(self.lump_body[fix], velocities[fix])
+
+    def _spill(self) -> None:
+        """(44): r' > R' and height >= Y_S -> the lump leaves the pan; (45) V' = V - v_i,
+        applied to F by a uniform rescale."""
+        positions = self.world.body_positions()
+        radial = np.hypot(positions[:, 0], positions[:, 2])
+        out = (radial > self.inner_radius) & (positions[:, 1] >= self.wall_height)
+        if not out.any():
+            return
+        rot = self.control.orientation
+        origin = np.array([0.0, self.config.pan.height_above_counter, 0.0])
+        particles = self.world.particle_positions().reshape(len(self.lump_body), len(self._offsets), 3)
+        velocities = self.world.body_velocities() - self._lump_drift
+        leaving = np.nonzero(out)[0]
+        volume = float(self.lump_volume[leaving].sum())
+        self.spill_id = np.append(self.spill_id, self.lump_id[leaving])
+        self.spill_volume = np.append(self.spill_volume, self.lump_volume[leaving])
+        self.spill_tag = np.append(self.spill_tag, self.lump_tag[leaving])
+        self.spill_particles = np.concatenate([self.spill_particles, particles[leaving] @ rot.T + origin])
+        self.spill_velocity = np.concatenate([self.spill_velocity, velocities[leaving] @ rot.T])
+        self.spill_landed = np.append(self.spill_landed, np.full(len(leaving), -1.0))
+        self.spill_exits = np.concatenate([self.spill_exits, positions[leaving][:, [0, 2]]])
+        self._remove_pan_lumps(out)
+        self.spilled_volume += volume
+        self.spilled_lumps += len(leaving)
+        self.step_counts["spilled"] += len(leaving)
+        self.totals["spilled"] += len(leaving)
+        old = self.base.target_volume
+        new = max(old - volume, 0.0)
+        self.base.target_volume = new
+        self.base.heights *= (new / old) if old > 0 else 0.0
+
+    def _remove_pan_lumps(self, mask) -> None:
+        self.world.remove_bodies(self.lump_body[mask])
+        keep = ~mask
+        self.lump_body = self.lump_body[keep]
+        self.lump_id = self.lump_id[keep]
+        self.lump_volume = self.lump_volume[keep]
+        self.lump_tag = self.lump_tag[keep]
+        self._lump_drift = self._lump_drift[keep]
+
+    def move_spilled(self, control) -> None:
+        """Spilled lumps fly under gravity in the world frame, land on the counter plane
+        (y = 0, within ``counter_half_size``) and rest there; one that has rested
+        ``landed_lifetime`` or has left the simulated space is removed (its rice stays in
+        the spilled volume, and landed rice stays drawn)."""
+        if len(self.spill_id) == 0:
+            return
+        pp, r, dt = self.config.proposed, self.particle_radius, self.dt
+        flying = self.spill_landed < 0
+        self.spill_velocity[flying, 1] -= self.g * dt
+        self.spill_particles[flying] += self.spill_velocity[flying, None, :] * dt
+        lowest = self.spill_particles[:, :, 1].min(axis=1)
+        centre = self.spill_particles.mean(axis=1)
+        on_counter = (np.abs(centre[:, 0]) <= pp.counter_half_size) & (np.abs(centre[:, 2]) <= pp.counter_half_size)
+        landing = flying & on_counter & (lowest < r)
+        self.spill_particles[landing, :, 1] += (r - lowest[landing])[:, None]
+        self.spill_velocity[landing] = 0.0
+        self.spill_landed[landing] = 0.0
+        self.spill_landed[~flying] += dt
+        gone = (self.spill_landed >= pp.landed_lifetime) | (lowest < -1.0) | \
+            (np.abs(centre[:, 0]) > 3.0) | (np.abs(centre[:, 2]) > 3.0)
+        if gone.any():
+            rested = gone & (self.spill_landed >= 0)
+            if rested.any():
+                self.landed_rice = np.concatenate([self.landed_rice, self.spill_particles[rested].reshape(-1, 3)])
+                self.landed_rice = self.landed_rice[-_MAX_LANDED_POINTS:]
+            keep = ~gone
+            for name in ("spill_id", "spill_volume", "spill_tag", "spill_particles", "spill_velocity",
+                         "spill_landed"):
+                setattr(self, name, getattr(self, name)[keep])
+
+    def rice_has_arrived(self, d) -> bool:
+        """3.8's trigger: the deformation surface has left the pan (|D| > R) or, SPEC's
+        Decision, the base centroid has been still for ``stop_steps`` steps."""
+        return math.hypot(*d.surface_centre) > self.grid.radius or \
+            self._still_steps >= self.config.proposed.stop_steps
+
+    def lumps_to_grid(self, d) -> None:
+        """Stage 7 (3.8): of the lumps with tag < t only those with the lowest tag are tested;
+        one converts when the base grid holds more than its volume within r of it
+        (sum y_j A_j > v_i), adding v_i over the composite vertices there (46); one that fails
+        gets tag + 1 (at most T_tag). Lumps with tag >= t stay: the material for spills."""
+        if len(self.lump_body) == 0 or not self.rice_has_arrived(d):
+            return
+        pp = self.config.proposed
+        candidates = self.lump_tag < pp.residual_tag
+        if not candidates.any():
+            return
+        lowest = self.lump_tag[candidates].min()
+        tested = np.nonzero(candidates & (self.lump_tag == lowest))[0]
+        positions = self.world.body_positions()
+        grid = self.grid
+        convert = np.zeros(len(self.lump_body), dtype=bool)
+        for k in tested:
+            x, z = float(positions[k, 0]), float(positions[k, 2])
+            held = K.volume_within(self.base.heights, grid.areas, x, z, self.conversion_radius, *self._query,
+                                   self._scratch)
+            if held > self.lump_volume[k]:
+                K.deposit_lump(self.composite, grid.areas, x, z, self.conversion_radius, float(self.lump_volume[k]),
+                               *self._query, self._scratch)
+                convert[k] = True
+            else:
+                self.lump_tag[k] = min(self.lump_tag[k] + 1, pp.max_tag)
+        if convert.any():
+            self._remove_pan_lumps(convert)
+            n = int(convert.sum())
+            self.step_counts["lump_to_grid"] += n
+            self.totals["lump_to_grid"] += n
+
+    def update_display(self) -> None:
+        """Stage 9, (48)-(50): the display grid is C plus a bump of each lump's volume."""
+        grid = self.grid
+        np.copyto(self.display_heights, self.composite)
+        if len(self.lump_body):
+            positions = self.world.body_positions()
+            K.add_lump_display(self.display_heights, grid.areas, np.ascontiguousarray(positions[:, [0, 2]]),
+                               self.lump_volume, self.conversion_radius, grid.spacing, *self._query, self._scratch)
+
+    # ------------------------------------------------------------------ switching
+    def set_noise(self, noise: bool) -> None:
+        self.noise = bool(noise)
+
+    def dissolve_into_base(self) -> None:
+        """Leaving the proposed model: F already holds the lumps' rice, so the lumps simply go
+        (the display becomes F) and spilled lumps in flight stay spilled."""
+        if len(self.lump_body):
+            self._remove_pan_lumps(np.ones(len(self.lump_body), dtype=bool))
+
+    # ------------------------------------------------------------------ reading
+    def volumes(self, base: float) -> dict[str, float]:
+        areas = self.grid.areas
+        return {
+            "base": base,
+            "display": float(self.display_heights @ areas),
+            "composite": float(self.composite @ areas),
+            "lumps": float(self.lump_volume.sum()),
+            "spilled": self.config.rice.volume - self.base.target_volume,
+            "spilled_in_flight": float(self.spill_volume.sum()),
+            "initial": self.config.rice.volume,
+        }
+
+    def lumps(self) -> list[dict[str, Any]]:
+        rot = self.control.orientation if hasattr(self, "control") else np.eye(3)
+        origin = np.array([0.0, self.config.pan.height_above_counter, 0.0])
+        out = []
+        if len(self.lump_body):
+            pan = self.world.particle_positions().reshape(len(self.lump_body), len(self._offsets), 3)
+            for k in range(len(self.lump_body)):
+                out.append({"id": int(self.lump_id[k]), "positions": pan[k] @ rot.T + origin,
+                            "pan_positions": pan[k].copy(), "volume": float(self.lump_volume[k]),
+                            "tag": int(self.lump_tag[k]), "state": IN_PAN})
+        for k in range(len(self.spill_id)):
+            world = self.spill_particles[k].copy()
+            out.append({"id": int(self.spill_id[k]), "positions": world, "pan_positions": (world - origin) @ rot,
+                        "volume": float(self.spill_volume[k]), "tag": int(self.spill_tag[k]), "state": SPILLED})
+        return out
+
+    def counts(self) -> dict[str, int]:
+        return {
+            "surface_particles": len(self.surface_points),
+            "surface_particles_in_contact_tests": int(self.surface_active.sum()),
+            "particles_in_contact_tests": self.world.grid_particle_count(),
+            "lumps": len(self.lump_body),
+            "lumps_spilled": len(self.spill_id),
+            "grid_to_lump": self.step_counts["grid_to_lump"],
+            "lump_to_grid": self.step_counts["lump_to_grid"],
+            "spilled_this_step": self.step_counts["spilled"],
+        }
+
+    def overlay(self) -> dict[str, Any]:
+        scan = self._scan
+        return {
+            "surface_particles": self.surface_points.copy(),
+            "surface_active": self.surface_active.copy(),
+            "scan_line": None if scan is None else (tuple(scan[0]), tuple(scan[1])),
+            "generation_points": self._generation_points.copy(),
+            "landed_rice": self.landed_rice.copy(),
+            "particle_radius": self.particle_radius,
+        }
+
+    def report_sample(self) -> dict[str, Any]:
+        tags = np.bincount(self.lump_tag, minlength=1) if len(self.lump_tag) else np.zeros(1, dtype=np.int64)
+        counts = self.counts()
+        return {
+            "lumps": {"in_pan": counts["lumps"], "spilled_in_flight": counts["lumps_spilled"],
+                      "volume": float(self.lump_volume.sum()), "tags": [int(t) for t in tags]},
+            "spilled": {"volume": self.spilled_volume, "lumps": self.spilled_lumps},
+            "surface_particles": {"total": counts["surface_particles"],
+                                  "in_contact_tests": counts["surface_particles_in_contact_tests"],
+                                  "all_particles_in_contact_tests": counts["particles_in_contact_tests"]},
+            "conversions_total": {"grid_to_lump": self.totals["grid_to_lump"],
+                                  "lump_to_grid": self.totals["lump_to_grid"]},
+        }
+
+    def report_totals(self) -> dict[str, Any]:
+        return {"lumps_created": self.totals["grid_to_lump"], "lumps_returned": self.totals["lump_to_grid"],
+                "lumps_spilled": self.totals["spilled"], "tag_resets": self.totals["tag_resets"],
+                "spilled_volume": self.spilled_volume, "substeps": self.substeps,
+                "particle_radius": self.particle_radius}
+
+    def summary_lines(self) -> list[str]:
+        return [f"lumps: {self.totals['grid_to_lump']} made, {self.totals['lump_to_grid']} returned, "
+                f"{self.totals['spilled']} spilled, {len(self.lump_body)} in the pan now; "
+                f"{self.substeps} particle sub-steps a step, r = {self.particle_radius * 1e3:.1f} mm"]
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        pan = self.world.particle_positions()
+        return {"lump_id": self.lump_id.copy(), "lump_volume": self.lump_volume.copy(),
+                "lump_tag": self.lump_tag.copy(), "lump_particles": pan,
+                "spill_id": self.spill_id.copy(), "spill_particles": self.spill_particles.copy(),
+                "composite_heights": self.composite.copy()}
+
+
+def _rotation_y(q) -> np.ndarray:
+    s, y = q[0], q[2]
+    c = 1.0 - 2.0 * y * y
+    sn = 2.0 * s * y
+    return np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])

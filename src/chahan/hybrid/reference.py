@@ -1,0 +1,61 @@
+"""Brute-force numpy versions of ``hybrid.kernels``: every vertex's distance computed
+directly, no bucket grid. The tests' oracle."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+def disc(positions, p, radius, nearest_if_empty=False):
+    d2 = (positions[:, 0] - p[0]) ** 2 + (positions[:, 1] - p[1]) ** 2
+    inside = np.nonzero(d2 <= radius * radius)[0]
+    if len(inside) == 0 and nearest_if_empty:
+        inside = np.array([int(np.argmin(d2))])
+    return inside, np.sqrt(d2[inside])
+
+
+def extract_lump(composite, areas, positions, p, radius, spacing, volume_max, floor=0.0):
+    c = composite.copy()
+    idx, d = disc(positions, p, radius)
+    if len(idx) == 0:
+        return c, 0.0
+    want = _INV_SQRT_2PI * np.exp(-0.5 * (d / spacing) ** 2) * volume_max / len(idx)
+    got = np.minimum(want, np.maximum(c[idx] - floor, 0.0) * areas[idx])
+    c[idx] = np.maximum(c[idx] - got / areas[idx], 0.0)
+    return c, float(got.sum())
+
+
+def deposit_lump(composite, areas, positions, p, radius, volume):
+    c = composite.copy()
+    idx, _ = disc(positions, p, radius, nearest_if_empty=True)
+    c[idx] += volume / areas[idx].sum()
+    return c
+
+
+def add_lump_display(display, areas, positions, lump_xz, lump_volume, radius, spacing):
+    out = display.copy()
+    for p, v in zip(lump_xz, lump_volume):
+        if v <= 0:
+            continue
+        idx, d = disc(positions, p, radius, nearest_if_empty=True)
+        h1 = spacing * _INV_SQRT_2PI * np.exp(-0.5 * (d / spacing) ** 2)
+        bump = float(h1 @ areas[idx])
+        if v < bump:
+            out[idx] += h1 * (v / bump)
+        else:
+            out[idx] += h1 + (v - bump) / areas[idx].sum()
+    return out
+
+
+def warped_volume(previous, current, areas, positions, occupied_height, distance):
+    total = 0.0
+    held = np.nonzero(previous > occupied_height)[0]
+    for i in np.nonzero((current - previous > 0) & (current > occupied_height))[0]:
+        d = np.hypot(*(positions[held] - positions[i]).T) if len(held) else np.array([np.inf])
+        if not np.any(d <= distance):
+            total += (current[i] - previous[i]) * areas[i]
+    return total

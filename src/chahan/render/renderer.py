@@ -1,0 +1,360 @@
+"""The scene: sky, counter and hob, the pan, the rice surface, the lumps and the model overlay.
+
+One :class:`Renderer` per GL context and grid. Static meshes are uploaded once; each frame
+uploads only what changes: the rice heights and normals (one dynamic VBO each, N vertices),
+the lump particles (instances) and, when shown, the overlay's points and lines.
+"""
+
+from __future__ import annotations
+
+import math
+
+import moderngl
+import numpy as np
+
+from chahan.render import shaders
+from chahan.render.camera import OrbitCamera
+from chahan.render.frame import FrameView
+from chahan.render.meshes import pan_mesh, sphere_mesh
+from chahan.render.settings import RenderSettings
+from chahan.render.textures import COUNTER_EXTENT, counter_albedo
+
+__all__ = ["Renderer", "surface_normals", "OVERLAY_LEGEND"]
+
+LIGHT_DIR = np.array([-0.45, 0.85, 0.35]) / np.linalg.norm([-0.45, 0.85, 0.35])
+_MAX_INSTANCES = 4096
+_MAX_SPRITES = 16384
+_MAX_LINE_VERTICES = 8192
+
+# Overlay colours (RGBA) and the legend the HUD shows for them.
+C_SURFACE = (0.45, 0.70, 1.0, 0.85)
+C_ACTIVE = (1.0, 0.30, 0.15, 1.0)
+C_CENTROID = (1.0, 0.92, 0.10, 1.0)
+C_SURFACE_CENTRE = (1.0, 0.25, 0.85, 1.0)
+C_DEFORMATION = (1.0, 0.35, 0.85, 0.9)
+C_SCAN = (0.15, 0.95, 0.95, 1.0)
+C_GENERATION = (0.35, 1.0, 0.35, 1.0)
+OVERLAY_LEGEND = [
+    ("surface particles", C_SURFACE), ("in contact tests", C_ACTIVE), ("centroid G, downhill S", C_CENTROID),
+    ("deformation surface (D)", C_DEFORMATION), ("scan line", C_SCAN), ("generation points", C_GENERATION),
+]
+
+
+def surface_normals(grid, heights: np.ndarray) -> np.ndarray:
+    """Per-vertex normals (N, 3) of the surface y = heights on the grid: area-weighted face normals."""
+    tri = grid.triangles
+    p = np.empty((len(heights), 3))
+    p[:, 0] = grid.positions[:, 0]
+    p[:, 1] = heights
+    p[:, 2] = grid.positions[:, 1]
+    a, b, c = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+    face = np.cross(b - a, c - a)  # (b-a)x(c-a) points +y: triangles are CCW seen from +y
+    n = np.zeros((len(heights), 3))
+    for k in range(3):
+        for j in range(3):
+            n[:, j] += np.bincount(tri[:, k], weights=face[:, j], minlength=len(heights))
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    return n
+
+
+class Renderer:
+    """Draws a :class:`FrameView` into the bound framebuffer's viewport."""
+
+    def __init__(self, ctx: moderngl.Context, grid, pan_radius: float, wall_height: float,
+                 settings: RenderSettings | None = None):
+        self.ctx = ctx
+        self.grid = grid
+        self.pan_radius = float(pan_radius)
+        self.wall_height = float(wall_height)
+        self.settings = settings or RenderSettings()
+        ctx.enable(moderngl.PROGRAM_POINT_SIZE)
+        prog = ctx.program
+        self.sky = prog(vertex_shader=shaders.SKY_VS, fragment_shader=shaders.SKY_FS)
+        self.sky_vao = ctx.vertex_array(self.sky, [])
+        self.counter = prog(vertex_shader=shaders.COUNTER_VS, fragment_shader=shaders.COUNTER_FS)
+        s = self.settings.counter_size / 2
+        quad = np.array([[-s, 0, -s], [s, 0, -s], [-s, 0, s], [s, 0, s]], dtype="f4")
+        self.counter_vbo = ctx.buffer(quad.tobytes())
+        self.counter_vao = ctx.vertex_array(self.counter, [(self.counter_vbo, "3f", "in_position")])
+        img = counter_albedo()
+        self.counter_tex = ctx.texture((img.shape[1], img.shape[0]), 3, img.tobytes())
+        self.counter_tex.build_mipmaps()
+        self.counter_tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        self.counter["extent"].value = COUNTER_EXTENT
+        self.counter["albedo_map"].value = 0
+        # The pan.
+        self.pan = prog(vertex_shader=shaders.PAN_VS, fragment_shader=shaders.PAN_FS)
+        mesh = pan_mesh(self.pan_radius, self.wall_height, self.settings.pan_segments)
+        self.pan_vbo = ctx.buffer(mesh.tobytes())
+        self.pan_vao = ctx.vertex_array(self.pan, [(self.pan_vbo, "3f 3f 1f", "in_position", "in_normal",
+                                                    "in_material")])
+        self.pan_triangle_count = len(mesh) // 3
+        # The rice surface: static (x, z) and indices, dynamic heights and normals.
+        self.rice = prog(vertex_shader=shaders.RICE_VS, fragment_shader=shaders.RICE_FS)
+        n = grid.vertex_count
+        self.xz_vbo = ctx.buffer(grid.positions.astype("f4").tobytes())
+        self.height_vbo = ctx.buffer(reserve=4 * n, dynamic=True)
+        self.normal_vbo = ctx.buffer(reserve=12 * n, dynamic=True)
+        self.rice_ibo = ctx.buffer(grid.triangles.astype("i4").tobytes())
+        self.rice_vao = ctx.vertex_array(self.rice, [(self.xz_vbo, "2f", "in_xz"), (self.height_vbo, "1f", "in_height"),
+                                                     (self.normal_vbo, "3f", "in_normal")], self.rice_ibo)
+        # Lump particles: an instanced icosphere.
+        self.sphere = prog(vertex_shader=shaders.SPHERE_VS, fragment_shader=shaders.SPHERE_FS)
+        sph = sphere_mesh(self.settings.sphere_subdivisions)
+        self.sphere_vbo = ctx.buffer(sph.tobytes())
+        self.instance_vbo = ctx.buffer(reserve=32 * _MAX_INSTANCES, dynamic=True)
+        self.sphere_vao = ctx.vertex_array(self.sphere, [
+            (self.sphere_vbo, "3f 3f 4x", "in_position", "in_normal"),
+            (self.instance_vbo, "4f 4f/i", "in_centre", "in_color")])
+        # Overlay: sprites and lines.
+        self.sprite = prog(vertex_shader=shaders.SPRITE_VS, fragment_shader=shaders.SPRITE_FS)
+        self.sprite_vbo = ctx.buffer(reserve=32 * _MAX_SPRITES, dynamic=True)
+        self.sprite_vao = ctx.vertex_array(self.sprite, [(self.sprite_vbo, "3f 4f 1f", "in_position", "in_color",
+                                                          "in_size")])
+        self.line = prog(vertex_shader=shaders.LINE_VS, fragment_shader=shaders.LINE_FS)
+        self.line_vbo = ctx.buffer(reserve=28 * _MAX_LINE_VERTICES, dynamic=True)
+        self.line_vao = ctx.vertex_array(self.line, [(self.line_vbo, "3f 4f", "in_position", "in_color")])
+        self.shadow = prog(vertex_shader=shaders.SHADOW_VS, fragment_shader=shaders.SHADOW_FS)
+        square = np.array([-1, -1, 1, -1, -1, 1, 1, 1], dtype="f4")
+        self.shadow_vbo = ctx.buffer(square.tobytes())
+        self.shadow_vao = ctx.vertex_array(self.shadow, [(self.shadow_vbo, "2f", "in_position")])
+        self.blit = prog(vertex_shader=shaders.BLIT_VS, fragment_shader=shaders.BLIT_FS)
+        self.blit_vao = ctx.vertex_array(self.blit, [])
+        self._backgrounds: dict = {}
+        self.background_renders = 0
+        for p in (self.counter, self.pan, self.rice, self.sphere):
+            p["light_dir"].value = tuple(LIGHT_DIR)
+        self.last_triangle_count = 0
+
+    # --- one frame -------------------------------------------------------------------
+    def draw(self, frame: FrameView, camera: OrbitCamera, viewport: tuple[int, int, int, int],
+             overlay: bool = False) -> None:
+        """Draw the scene into ``viewport`` (x, y, w, h) of the bound framebuffer."""
+        ctx = self.ctx
+        x, y, w, h = viewport
+        target = ctx.fbo
+        vp = camera.view_projection(w / h)
+        vp_t = tuple(vp.T.astype("f4").reshape(-1))
+        eye = tuple(camera.eye)
+        # The counter and the room do not move: drawn once per camera into a texture, copied after.
+        background = self._background(camera, vp, vp_t, eye, (w, h))
+        target.use()
+        ctx.viewport = viewport
+        ctx.scissor = viewport
+        ctx.clear(depth=1.0)
+        ctx.scissor = None
+        ctx.disable(moderngl.DEPTH_TEST)
+        bg_tex, bg_fbo = background
+        if (x, y) == (0, 0) and (w, h) == tuple(target.size):
+            ctx.copy_framebuffer(target, bg_fbo)  # a blit: ~0.3 ms where a textured quad costs ~4 ms
+            target.use()
+            ctx.viewport = viewport
+        else:
+            bg_tex.use(0)
+            self.blit["offset"].value = (x, y)
+            self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
+        self._draw_shadow(frame, vp_t)
+        model = frame.model_matrix()
+        model_t = tuple(model.T.astype("f4").reshape(-1))
+        triangles = 0
+        ctx.enable(moderngl.DEPTH_TEST)
+        # Rice surface.
+        heights = np.asarray(frame.heights, dtype=float)
+        if heights.shape != (self.grid.vertex_count,):
+            raise ValueError(f"heights have shape {heights.shape}; the grid has {self.grid.vertex_count} vertices")
+        self.height_vbo.write(heights.astype("f4").tobytes())
+        self.normal_vbo.write(surface_normals(self.grid, heights).astype("f4").tobytes())
+        r = self.rice
+        r["model"].value = model_t
+        r["view_projection"].value = vp_t
+        r["eye"].value = eye
+        r["pan_rotation"].value = tuple(frame.orientation.T.astype("f4").reshape(-1))
+        r["lift"].value = self.settings.rice_lift
+        r["min_height"].value = self.settings.rice_min_height
+        r["grain"].value = self.settings.grain_length
+        r["tint"].value = self.settings.rice_tint
+        self.rice_vao.render(moderngl.TRIANGLES)
+        triangles += len(self.grid.triangles)
+        # Pan, after the rice: the rice's depth spares the pan bottom's shading under it.
+        p = self.pan
+        p["model"].value = model_t
+        p["view_projection"].value = vp_t
+        p["eye"].value = eye
+        ctx.enable(moderngl.CULL_FACE)
+        self.pan_vao.render(moderngl.TRIANGLES)
+        ctx.disable(moderngl.CULL_FACE)
+        triangles += self.pan_triangle_count
+        # Lumps.
+        centres, spilled = frame.lump_particles()
+        if len(centres):
+            triangles += self._draw_lumps(centres, spilled, frame.particle_radius, vp_t, eye)
+        if overlay and frame.overlay is not None:
+            self._draw_overlay(frame, camera, vp_t, h)
+        self.last_triangle_count = triangles
+
+    def _background(self, camera, vp, vp_t, eye, size):
+        """The sky and counter for this camera and size, as a texture (re-drawn when either changes)."""
+        key = (size, tuple(np.round(vp.reshape(-1), 9)))
+        cached = self._backgrounds.get(size)
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        ctx = self.ctx
+        if cached is None:
+            tex = ctx.texture(size, 4)
+            # No depth attachment: a blit to the window's framebuffer fails when depth formats differ.
+            fbo = ctx.framebuffer(color_attachments=[tex])
+            if len(self._backgrounds) > 8:  # resizing windows: forget old sizes
+                for _, t, f in self._backgrounds.values():
+                    f.release(); t.release()
+                self._backgrounds.clear()
+        else:
+            _, tex, fbo = cached
+        fbo.use()
+        ctx.viewport = (0, 0, *size)
+        ctx.clear(0.0, 0.0, 0.0, 1.0)
+        ctx.disable(moderngl.DEPTH_TEST)
+        self.sky["inv_view_projection"].value = tuple(np.linalg.inv(vp).T.astype("f4").reshape(-1))
+        self.sky_vao.render(moderngl.TRIANGLES, vertices=3)
+        c = self.counter
+        c["view_projection"].value = vp_t
+        c["eye"].value = eye
+        self.counter_tex.use(0)
+        self.counter_vao.render(moderngl.TRIANGLE_STRIP)
+        self._backgrounds[size] = (key, tex, fbo)
+        self.background_renders += 1
+        return tex, fbo
+
+    def _draw_shadow(self, frame: FrameView, vp_t) -> None:
+        """A soft blob under the pan, softer the higher the pan is."""
+        ctx = self.ctx
+        sh = self.shadow
+        sh["view_projection"].value = vp_t
+        height = max(0.0, float(frame.pan_origin[1]))
+        soft = self.pan_radius * 0.35 + height * 0.4
+        sh["centre"].value = (float(frame.pan_origin[0]), 0.0, float(frame.pan_origin[2]))
+        sh["size"].value = self.pan_radius + soft + 0.01
+        sh["pan_radius"].value = self.pan_radius
+        sh["soft"].value = soft
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        self.shadow_vao.render(moderngl.TRIANGLE_STRIP)
+        ctx.disable(moderngl.BLEND)
+
+    def _draw_lumps(self, centres, spilled, radius, vp_t, eye) -> int:
+        count = min(len(centres), _MAX_INSTANCES)
+        inst = np.zeros((count, 8), dtype="f4")
+        inst[:, :3] = centres[:count]
+        inst[:, 3] = radius
+        cin, cout = np.array(self.settings.lump_color), np.array(self.settings.spilled_lump_color)
+        inst[:, 4:7] = np.where(spilled[:count, None], cout, cin)
+        inst[:, 7] = (np.arange(count) * 0.618034) % 1.0
+        self.instance_vbo.write(inst.tobytes())
+        s = self.sphere
+        s["view_projection"].value = vp_t
+        s["eye"].value = eye
+        self.sphere_vao.render(moderngl.TRIANGLES, instances=count)
+        return count * (self.sphere_vbo.size // 28 // 3)
+
+    # --- the model overlay (thesis Figs. 1-2, 13, 14) ----------------------------------
+    def surface_height_at(self, frame: FrameView, xz: np.ndarray) -> np.ndarray:
+        """Display height [m] at pan-frame points (K, 2): the nearest grid vertex's (ring, angle)."""
+        g = self.grid
+        xz = np.atleast_2d(np.asarray(xz, dtype=float))
+        r = np.hypot(xz[:, 0], xz[:, 1])
+        ring = np.clip(np.rint(r / g.spacing).astype(int), 0, g.rings)
+        m = np.maximum(6 * ring, 1)
+        ang = np.mod(np.arctan2(xz[:, 1], xz[:, 0]), 2 * math.pi)
+        j = np.mod(np.rint(ang / (2 * math.pi) * m).astype(int), m)
+        idx = np.where(ring == 0, 0, g.ring_start[ring] + j)
+        return np.asarray(frame.heights)[idx]
+
+    def _draw_overlay(self, frame: FrameView, camera: OrbitCamera, vp_t, viewport_h: int) -> None:
+        ov = frame.overlay
+        R = self.pan_radius
+        focal = viewport_h / (2 * math.tan(math.radians(camera.settings.fov_deg) / 2))
+        px_per_m = focal / max(camera.distance, 1e-3)
+        sprites, lines = [], []
+
+        def sprite(points_pan, color, size):
+            pts = frame.pan_to_world(points_pan)
+            sprites.append(np.c_[pts, np.tile(color, (len(pts), 1)), np.full(len(pts), size)])
+
+        def on_surface(xz, lift=0.0015):
+            xz = np.atleast_2d(np.asarray(xz, dtype=float))
+            return np.c_[xz[:, 0], self.surface_height_at(frame, xz) + lift, xz[:, 1]]
+
+        def polyline(points_pan, color):
+            pts = frame.pan_to_world(points_pan)
+            if len(pts) < 2:
+                return
+            seg = np.repeat(pts, 2, axis=0)[1:-1]
+            lines.append(np.c_[seg, np.tile(color, (len(seg), 1))])
+
+        sp = ov.get("surface_particles")
+        if sp is not None and len(sp):
+            sp = np.asarray(sp, dtype=float).reshape(-1, 3)
+            active = np.asarray(ov.get("surface_active", np.zeros(len(sp), bool)), dtype=bool)
+            size = max(2.0, 2 * frame.particle_radius * px_per_m * 0.5)
+            if (~active).any():
+                sprite(sp[~active], C_SURFACE, size)
+            if active.any():
+                sprite(sp[active], C_ACTIVE, size * 1.4)
+        g = np.asarray(ov.get("centroid", (0.0, 0.0)), dtype=float)
+        s = np.asarray(ov.get("downhill", (1.0, 0.0)), dtype=float)
+        d = np.asarray(ov.get("surface_centre", g), dtype=float)
+        a, b = float(ov.get("travel", 0.0)), float(ov.get("bump", 0.0))
+        tangent = np.array([-s[1], s[0]])
+        # The deformation surface: a half-elliptic cylinder across the pan, axis perpendicular to S through D.
+        if b > 0.0:
+            half = max(a, 0.25 * self.grid.spacing)
+            for u in np.linspace(-R, R, 13):
+                ls = np.linspace(-half, half, 17)
+                xz = d[None, :] + u * tangent[None, :] + ls[:, None] * s[None, :]
+                inside = np.hypot(xz[:, 0], xz[:, 1]) <= R
+                if inside.sum() < 2:
+                    continue
+                xz, ls = xz[inside], ls[inside]
+                pts = on_surface(xz, 0.0)
+                pts[:, 1] += self.settings.overlay_bump_scale * b * np.sqrt(np.maximum(0.0, 1 - (ls / half) ** 2))
+                polyline(pts, C_DEFORMATION)
+            for off in (-half, 0.0, half):
+                us = np.linspace(-R, R, 41)
+                xz = d[None, :] + us[:, None] * tangent[None, :] + off * s[None, :]
+                xz = xz[np.hypot(xz[:, 0], xz[:, 1]) <= R]
+                if len(xz) >= 2:
+                    pts = on_surface(xz)
+                    if off == 0.0:
+                        pts[:, 1] += self.settings.overlay_bump_scale * b
+                    polyline(pts, C_DEFORMATION)
+        # Centroid G with a stalk, D, and the downhill arrow S.
+        gp = on_surface(g)[0]
+        polyline(np.array([[gp[0], 0.0, gp[2]], gp + [0, 0.025, 0]]), C_CENTROID)
+        tip = g + 0.05 * s
+        polyline(on_surface(np.array([g, tip]), 0.004), C_CENTROID)
+        sprite(np.array([gp + [0, 0.025, 0]]), C_CENTROID, 11.0)
+        sprite(on_surface(d, 0.004), C_SURFACE_CENTRE, 9.0)
+        # Scan line and generation points (thesis Fig. 13).
+        scan = ov.get("scan_line")
+        if scan is not None:
+            p0, p1 = (np.asarray(q, dtype=float) for q in scan)
+            t = np.linspace(0.0, 1.0, 33)[:, None]
+            polyline(on_surface(p0[None, :] * (1 - t) + p1[None, :] * t, 0.003), C_SCAN)
+        gen = ov.get("generation_points")
+        if gen is not None and len(gen):
+            sprite(on_surface(np.asarray(gen, dtype=float).reshape(-1, 2), 0.004), C_GENERATION, 8.0)
+        ctx = self.ctx
+        ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        if lines:
+            data = np.concatenate(lines)[:_MAX_LINE_VERTICES].astype("f4")
+            self.line_vbo.write(data.tobytes())
+            self.line["view_projection"].value = vp_t
+            self.line_vao.render(moderngl.LINES, vertices=len(data))
+        if sprites:
+            data = np.concatenate(sprites)[:_MAX_SPRITES].astype("f4")
+            self.sprite_vbo.write(data.tobytes())
+            self.sprite["view_projection"].value = vp_t
+            self.sprite_vao.render(moderngl.POINTS, vertices=len(data))
+        ctx.disable(moderngl.BLEND)
+        ctx.enable(moderngl.DEPTH_TEST)

@@ -1,0 +1,350 @@
+"""GLSL 3.30 sources of the scene's programs. Lighting is shared: a warm key light, a cool
+fill and a hemisphere ambient (kitchen ceiling above, counter below), no shadow maps (too
+dear on llvmpipe); the pan casts a soft blob shadow on the counter instead."""
+
+LIGHTING = """
+uniform vec3 light_dir;     // toward the key light, world, unit
+uniform vec3 eye;
+vec3 hemisphere(vec3 n) {
+    return mix(vec3(0.30, 0.25, 0.21), vec3(0.62, 0.64, 0.70), 0.5 + 0.5 * n.y);
+}
+vec3 shade(vec3 albedo, vec3 n, vec3 p, float shininess, float spec_strength, float ao) {
+    vec3 v = normalize(eye - p);
+    float wrap = max(0.0, (dot(n, light_dir) + 0.25) / 1.25);
+    vec3 fill_dir = normalize(vec3(0.7, 0.35, -0.6));
+    float fill = max(0.0, dot(n, fill_dir));
+    vec3 h = normalize(light_dir + v);
+    float spec = pow(max(dot(n, h), 0.0), shininess) * spec_strength;
+    vec3 c = albedo * (vec3(1.05, 0.97, 0.86) * wrap + vec3(0.20, 0.24, 0.32) * fill + 0.55 * hemisphere(n) * ao);
+    return c + vec3(1.0, 0.96, 0.9) * spec * mix(0.4, 1.0, ao);
+}
+float hash21(vec2 p) { p = fract(p * vec2(123.34, 456.21)); p += dot(p, p + 45.32); return fract(p.x * p.y); }
+vec2 hash22(vec2 p) { float n = hash21(p); return vec2(n, hash21(p + n + 17.1)); }
+float hash31(vec3 p) { p = fract(p * 0.1031); p += dot(p, p.zyx + 31.32); return fract((p.x + p.y) * p.z); }
+"""
+
+SKY_VS = """
+#version 330
+out vec2 ndc;
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2) * 2.0 - 1.0;
+    ndc = p;
+    gl_Position = vec4(p, 0.9999, 1.0);
+}
+"""
+
+SKY_FS = """
+#version 330
+in vec2 ndc;
+out vec4 color;
+uniform mat4 inv_view_projection;
+void main() {
+    vec4 far = inv_view_projection * vec4(ndc, 1.0, 1.0);
+    vec4 near = inv_view_projection * vec4(ndc, -1.0, 1.0);
+    vec3 d = normalize(far.xyz / far.w - near.xyz / near.w);
+    float up = d.y;
+    // A warm kitchen: tiled wall toward the horizon, a soft bright ceiling above.
+    vec3 wall = vec3(0.80, 0.74, 0.66);
+    vec3 ceiling = vec3(0.93, 0.92, 0.90);
+    vec3 c = mix(wall, ceiling, smoothstep(0.05, 0.8, up));
+    float az = atan(d.x, d.z);
+    vec2 tile = vec2(az * 12.0, up * 14.0);
+    vec2 f = abs(fract(tile) - 0.5);
+    float grout = smoothstep(0.47, 0.495, max(f.x, f.y)) * (1.0 - smoothstep(0.1, 0.45, up));
+    c = mix(c, c * 0.82, grout);
+    c *= 1.0 - 0.25 * smoothstep(0.0, -0.3, up);
+    color = vec4(c, 1.0);
+}
+"""
+
+COUNTER_VS = """
+#version 330
+in vec3 in_position;
+uniform mat4 view_projection;
+out vec3 world;
+void main() { world = in_position; gl_Position = view_projection * vec4(in_position, 1.0); }
+"""
+
+COUNTER_FS = """
+#version 330
+in vec3 world;
+out vec4 color;
+uniform sampler2D albedo_map;   // counter_albedo(), COUNTER_EXTENT metres a side
+uniform float extent;
+""" + LIGHTING + """
+void main() {
+    vec2 uv = world.xz / extent + 0.5;
+    vec3 albedo = texture(albedo_map, uv).rgb;
+    float inside = step(0.0, uv.x) * step(uv.x, 1.0) * step(0.0, uv.y) * step(uv.y, 1.0);
+    albedo = mix(vec3(0.60, 0.57, 0.52), albedo, inside);
+    float flame = step(0.9, albedo.b) * step(albedo.r, 0.4);
+    vec3 c = flame > 0.5 ? albedo * 1.6 : shade(albedo, vec3(0.0, 1.0, 0.0), world, 40.0, 0.2, 1.0);
+    float fade = smoothstep(0.8, 2.5, length(world.xz));
+    color = vec4(mix(c, vec3(0.70, 0.65, 0.58), fade), 1.0);
+}
+"""
+
+PAN_VS = """
+#version 330
+in vec3 in_position;
+in vec3 in_normal;
+in float in_material;
+uniform mat4 model;
+uniform mat4 view_projection;
+out vec3 world;
+out vec3 normal;
+out vec3 local;
+flat out int material;
+void main() {
+    vec4 w = model * vec4(in_position, 1.0);
+    world = w.xyz;
+    local = in_position;
+    normal = mat3(model) * in_normal;
+    material = int(in_material + 0.5);
+    gl_Position = view_projection * w;
+}
+"""
+
+PAN_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in vec3 local;
+flat in int material;
+out vec4 color;
+uniform float pan_radius;
+""" + LIGHTING + """
+void main() {
+    vec3 n = normalize(normal);
+    if (!gl_FrontFacing) n = -n;
+    vec3 v = normalize(eye - world);
+    vec3 c;
+    if (material == 2) {
+        // Wood: rings along the handle.
+        float grain = sin(local.z * 260.0 + 6.0 * sin(local.x * 90.0 + local.y * 40.0)) * 0.5 + 0.5;
+        vec3 albedo = mix(vec3(0.30, 0.16, 0.07), vec3(0.45, 0.26, 0.12), grain);
+        c = shade(albedo, n, world, 24.0, 0.18, 1.0);
+    } else {
+        // Carbon-steel pan: dark, brushed in circles inside, with a seasoned patina.
+        float r = length(local.xz);
+        float brushed = 0.5 + 0.5 * sin(r * 2400.0 + 3.0 * sin(r * 700.0));
+        vec3 albedo = material == 1 ? vec3(0.16, 0.16, 0.17) : mix(vec3(0.17, 0.17, 0.18), vec3(0.22, 0.21, 0.20), brushed);
+        if (material == 3) albedo = vec3(0.55);
+        float fres = pow(1.0 - max(dot(n, v), 0.0), 4.0);
+        vec3 env = hemisphere(reflect(-v, n)) * 1.2;
+        c = shade(albedo, n, world, 70.0, 0.9, 1.0) + env * (0.10 + 0.55 * fres);
+    }
+    color = vec4(c, 1.0);
+}
+"""
+
+RICE_VS = """
+#version 330
+in vec2 in_xz;        // pan frame [m]
+in float in_height;   // display height [m]
+in vec3 in_normal;    // pan frame
+uniform mat4 model;
+uniform mat4 view_projection;
+uniform float lift;   // [m] above the pan bottom, against z-fighting
+out vec3 world;
+out vec3 normal;
+out vec3 local;
+out float height;
+void main() {
+    local = vec3(in_xz.x, in_height, in_xz.y);
+    vec4 w = model * vec4(in_xz.x, in_height + lift, in_xz.y, 1.0);
+    world = w.xyz;
+    normal = mat3(model) * in_normal;
+    height = in_height;
+    gl_Position = view_projection * w;
+}
+"""
+
+# Rice grains: a Voronoi pattern of elongated cells in the pan plane, each cell one grain
+# with its own brightness and, now and then, a fleck of egg, scallion or soy-browned rice.
+RICE_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in vec3 local;
+in float height;
+out vec4 color;
+uniform float min_height;  // [m] thinner than this is bare pan
+uniform float grain;       // [m] grain length
+uniform mat3 pan_rotation;
+uniform vec3 tint;
+""" + LIGHTING + """
+void main() {
+    if (height < min_height) discard;
+    vec2 p = local.xz / grain + vec2(local.y / grain * 0.7, 0.0);
+    vec2 cell = floor(p);
+    float best = 9.0, second = 9.0;
+    vec2 best_id = vec2(0.0), best_d = vec2(0.0);
+    for (int j = -1; j <= 1; j++) for (int i = -1; i <= 1; i++) {
+        vec2 id = cell + vec2(i, j);
+        vec2 h = hash22(id);
+        float ang = h.x * 6.2832;
+        vec2 dir = vec2(cos(ang), sin(ang));
+        vec2 d = id + 0.2 + 0.6 * h - p;
+        vec2 e = vec2(dot(d, dir), dot(d, vec2(-dir.y, dir.x)) * 2.2);  // grains ~2:1
+        float dist = dot(e, e);
+        if (dist < best) { second = best; best = dist; best_id = id; best_d = e; }
+        else if (dist < second) { second = dist; }
+    }
+    float edge = sqrt(second) - sqrt(best);         // 0 between grains
+    float k = hash21(best_id + 3.7);
+    vec3 rice = vec3(0.95, 0.84, 0.60) * (0.90 + 0.16 * k);
+    if (k > 0.965) rice = vec3(0.98, 0.76, 0.22);      // egg
+    else if (k > 0.952) rice = vec3(0.36, 0.56, 0.20); // scallion
+    else if (k < 0.035) rice = vec3(0.72, 0.50, 0.28); // soy-browned
+    rice *= tint;
+    float gap = smoothstep(0.0, 0.45, edge);
+    // Each grain a little dome: bend the normal by the offset from the grain's centre.
+    vec3 n = normalize(normal);
+    vec3 bump = pan_rotation * vec3(best_d.x, 0.0, best_d.y);
+    n = normalize(n - 0.35 * bump * (1.0 - gap * 0.4));
+    // Thin rice and the foot of a pile get less sky (cheap ambient occlusion by height).
+    float ao = mix(0.55, 1.0, smoothstep(min_height, 0.012, height));
+    vec3 albedo = rice * mix(0.70, 1.0, gap);
+    vec3 c = shade(albedo, n, world, 28.0, 0.28 * gap, ao);
+    float edge_fade = smoothstep(min_height, min_height * 3.0, height);
+    color = vec4(c * mix(0.75, 1.0, edge_fade), 1.0);
+}
+"""
+
+SPHERE_VS = """
+#version 330
+in vec3 in_position;    // unit sphere
+in vec3 in_normal;
+in vec4 in_centre;      // world centre [m], radius [m]
+in vec4 in_color;       // rgb, seed
+uniform mat4 view_projection;
+out vec3 world;
+out vec3 normal;
+out vec3 local;
+out vec4 tone;
+void main() {
+    world = in_centre.xyz + in_position * in_centre.w;
+    normal = in_normal;
+    local = in_position + in_color.w * 13.0;
+    tone = in_color;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+SPHERE_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in vec3 local;
+in vec4 tone;
+out vec4 color;
+""" + LIGHTING + """
+void main() {
+    vec3 n = normalize(normal);
+    // A clump of grains, cheaply: one hash per grain-sized cell on the sphere, darker creases.
+    vec3 q = local * 4.0;
+    vec3 f = fract(q) - 0.5;
+    float k = hash31(floor(q));
+    float crease = smoothstep(0.5, 0.38, max(abs(f.x), max(abs(f.y), abs(f.z))));
+    vec3 albedo = tone.rgb * (0.85 + 0.25 * k) * mix(0.7, 1.0, crease);
+    n = normalize(n - 0.25 * f);
+    color = vec4(shade(albedo, n, world, 28.0, 0.25 * crease, 1.0), 1.0);
+}
+"""
+
+SPRITE_VS = """
+#version 330
+in vec3 in_position;   // world
+in vec4 in_color;
+in float in_size;      // [px]
+uniform mat4 view_projection;
+out vec4 tone;
+void main() { tone = in_color; gl_PointSize = in_size; gl_Position = view_projection * vec4(in_position, 1.0); }
+"""
+
+SPRITE_FS = """
+#version 330
+in vec4 tone;
+out vec4 color;
+void main() {
+    vec2 d = gl_PointCoord * 2.0 - 1.0;
+    float r = dot(d, d);
+    if (r > 1.0) discard;
+    float rim = smoothstep(0.55, 1.0, r);
+    color = vec4(mix(tone.rgb, tone.rgb * 0.35, rim), tone.a);
+}
+"""
+
+LINE_VS = """
+#version 330
+in vec3 in_position;   // world
+in vec4 in_color;
+uniform mat4 view_projection;
+out vec4 tone;
+void main() { tone = in_color; gl_Position = view_projection * vec4(in_position, 1.0); }
+"""
+
+LINE_FS = """
+#version 330
+in vec4 tone;
+out vec4 color;
+void main() { color = tone; }
+"""
+
+HUD_VS = """
+#version 330
+in vec2 in_position;   // 0..1 quad
+uniform vec4 rect;     // x, y, w, h in NDC
+out vec2 uv;
+void main() { uv = vec2(in_position.x, 1.0 - in_position.y); gl_Position = vec4(rect.xy + in_position * rect.zw, 0.0, 1.0); }
+"""
+
+HUD_FS = """
+#version 330
+in vec2 uv;
+out vec4 color;
+uniform sampler2D text;
+void main() { color = texture(text, uv); }
+"""
+
+SHADOW_VS = """
+#version 330
+in vec2 in_position;     // -1..1 square
+uniform mat4 view_projection;
+uniform vec3 centre;     // world, on the counter
+uniform float size;      // [m] half side
+out vec2 q;
+void main() { q = in_position * size; gl_Position = view_projection * vec4(centre + vec3(q.x, 0.0005, q.y), 1.0); }
+"""
+
+SHADOW_FS = """
+#version 330
+in vec2 q;
+out vec4 color;
+uniform float pan_radius;
+uniform float soft;
+void main() {
+    float a = 0.55 * (1.0 - smoothstep(pan_radius - soft, pan_radius + soft, length(q)));
+    color = vec4(0.0, 0.0, 0.0, a);
+}
+"""
+
+BLIT_VS = """
+#version 330
+out vec2 uv;
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    uv = p;
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+
+BLIT_FS = """
+#version 330
+in vec2 uv;
+out vec4 color;
+uniform sampler2D image;
+uniform ivec2 offset;   // the viewport's corner
+void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy) - offset, 0); }
+"""

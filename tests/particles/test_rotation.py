@@ -1,0 +1,81 @@
+"""Free rigid bodies: conservation of L and kinetic energy; the Dzhanibekov effect."""
+
+import math
+
+import numpy as np
+import pytest
+
+from chahan.particles import World
+
+R = 0.005
+
+
+def free_world(dt=1e-3):
+    # soft springs only so the dt rule accepts a large step; nothing touches here
+    return World(radius=R, k_n=1.0, k_s=0.0, eta=0.0, mu_s=0.0, mu_k=0.0, density=1000.0,
+                 gravity=(0.0, 0.0, 0.0), dt=dt)
+
+
+# principal moments I_x < I_y < I_z: spheres at (+-4r, 0, 0), (0, +-2r, 0) and the centre
+SHAPE = np.array([[4, 0, 0], [-4, 0, 0], [0, 2, 0], [0, -2, 0], [0, 0, 0]], float) * R
+
+
+def body_frame_omega(w, b):
+    return w.body_rotation(b).T @ w.body_angular_velocity(b)
+
+
+def test_inertia_is_eq27_plus_sphere_terms():
+    w = free_world()
+    b = w.add_body(SHAPE, [0, 0, 0])
+    m = w.body_mass(b) / 5
+    I = w.body_inertia(b)
+    own = 5 * 0.4 * m * R ** 2
+    assert np.allclose(np.diag(I), [2 * m * (2 * R) ** 2 + own, 2 * m * (4 * R) ** 2 + own,
+                                    2 * m * ((4 * R) ** 2 + (2 * R) ** 2) + own], rtol=1e-12)
+    assert I[0, 1] == I[0, 2] == I[1, 2] == 0.0
+
+
+def test_free_spin_conserves_L_and_energy():
+    w = free_world()
+    rng = np.random.default_rng(1)
+    b = w.add_body(SHAPE + rng.normal(size=SHAPE.shape) * 0.3 * R, [0, 0, 0],
+                   angular_velocity=(3.0, -7.0, 5.0), orientation=rng.normal(size=4))
+    L0 = w.body_angular_momentum(b)
+    E0 = w.kinetic_energy()
+    L_err = E_err = 0.0
+    for _ in range(100):
+        w.step(100)
+        L_err = max(L_err, np.linalg.norm(w.body_angular_momentum(b) - L0) / np.linalg.norm(L0))
+        E_err = max(E_err, abs(w.kinetic_energy() - E0) / E0)
+    assert L_err <= 1e-9
+    assert E_err <= 1e-6
+    assert abs(np.linalg.norm(w.body_orientation(b)) - 1.0) < 1e-14
+
+
+@pytest.mark.parametrize("axis, flips", [(1, True), (0, False), (2, False)])
+def test_dzhanibekov(axis, flips):
+    """Spun about the intermediate axis (y) with a 1e-3 perturbation, the body turns
+    over; about the smallest (x) or largest (z) axis it keeps spinning the same way."""
+    w = free_world()
+    omega = np.full(3, 1e-3 * 10.0)
+    omega[axis] = 10.0
+    b = w.add_body(SHAPE, [0, 0, 0], angular_velocity=omega)
+    lowest = 1.0
+    for _ in range(100):
+        w.step(100)  # 10 s in all
+        lowest = min(lowest, body_frame_omega(w, b)[axis] / 10.0)
+    if flips:
+        assert lowest < -0.9
+    else:
+        assert lowest > 0.9
+
+
+if __name__ == "__main__":
+    w = free_world()
+    rng = np.random.default_rng(1)
+    b = w.add_body(SHAPE + rng.normal(size=SHAPE.shape) * 0.3 * R, [0, 0, 0],
+                   angular_velocity=(3.0, -7.0, 5.0), orientation=rng.normal(size=4))
+    L0, E0 = w.body_angular_momentum(b), w.kinetic_energy()
+    w.step(10000)
+    print("10 000 steps: |dL|/|L| =", np.linalg.norm(w.body_angular_momentum(b) - L0)
+          / np.linalg.norm(L0), " |dE|/E =", abs(w.kinetic_energy() - E0) / E0)

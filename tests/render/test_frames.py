@@ -1,0 +1,154 @@
+"""Headless frames of known states, checked pixel by pixel at points projected with the camera."""
+
+import math
+
+import numpy as np
+import pytest
+
+from chahan.config import default_config
+from chahan.geometry import RingGrid
+from chahan.render.camera import CameraSettings, OrbitCamera
+from chahan.render.frame import FrameView
+from chahan.render.offscreen import Offscreen
+from chahan.render.renderer import Renderer
+from chahan.render.settings import RenderSettings
+
+W, H = 640, 360
+CFG = default_config()
+R, WALL = CFG.pan.radius, CFG.pan.wall_height
+ORIGIN = np.array([0.0, CFG.pan.height_above_counter, 0.0])
+
+
+@pytest.fixture(scope="module")
+def scene(gl_context):
+    grid = RingGrid.build(R, 10)
+    off = Offscreen(W, H, samples=0, ctx=gl_context)
+    renderer = Renderer(gl_context, grid, R, WALL, RenderSettings(width=W, height=H, samples=0))
+    return grid, off, renderer
+
+
+def left_mound(grid) -> np.ndarray:
+    """Rice only on the left half (x < -0.02): a 3 cm mound, bare pan on the right."""
+    x, z = grid.positions[:, 0], grid.positions[:, 1]
+    h = 0.03 * np.clip(1.0 - ((x + 0.06) ** 2 + z ** 2) / 0.05 ** 2, 0.0, None)
+    return np.where(x < -0.02, h, 0.0)
+
+
+def draw(scene, frame, camera, overlay=False) -> np.ndarray:
+    grid, off, renderer = scene
+    off.begin()
+    renderer.draw(frame, camera, off.viewport, overlay=overlay)
+    return off.read()
+
+
+def pixel(image, camera, world, radius=1) -> np.ndarray:
+    x, y = camera.project(world, W, H)[0]
+    x, y = int(round(x)), int(round(y))
+    assert 0 <= x < W and 0 <= y < H, f"{world} projects off the frame to {(x, y)}"
+    return image[y - radius:y + radius + 1, x - radius:x + radius + 1].reshape(-1, 3).astype(float).mean(axis=0)
+
+
+def is_rice(rgb) -> bool:
+    r, g, b = rgb
+    return r > 130 and r >= g >= b and r - b > 40
+
+
+TOP = OrbitCamera(CameraSettings(yaw_deg=0.0, pitch_deg=80.0, distance=0.45))
+SIDE = OrbitCamera()
+
+
+def test_rice_where_the_rice_is_and_none_where_the_pan_is_empty(scene):
+    grid = scene[0]
+    heights = left_mound(grid)
+    image = draw(scene, FrameView(heights=heights, pan_origin=ORIGIN), TOP)
+    on_rice = ORIGIN + [-0.06, 0.03, 0.0]
+    bare = ORIGIN + [0.06, 0.0, 0.0]
+    assert is_rice(pixel(image, TOP, on_rice, 2)), pixel(image, TOP, on_rice, 2)
+    empty = pixel(image, TOP, bare, 2)
+    assert not is_rice(empty) and empty.max() < 110, empty
+    # Every bare-pan vertex well away from the rice looks like pan, not rice.
+    for x, z in grid.positions[(grid.positions[:, 0] > 0.02) & (grid.radii < 0.9 * R)][::7]:
+        assert not is_rice(pixel(image, TOP, ORIGIN + [x, 0.0, z]))
+
+
+def test_the_rim_is_drawn(scene):
+    """The far rim is a dark metal line against the lighter counter just beyond it."""
+    image = draw(scene, FrameView(heights=np.zeros(scene[0].vertex_count), pan_origin=ORIGIN), SIDE)
+    hits = 0
+    for angle in np.radians([-120, -105, -90, -75, -60]):  # the far side (-z), seen from the user
+        rim = ORIGIN + [(R + 0.003) * math.cos(angle), WALL + 0.002, (R + 0.003) * math.sin(angle)]
+        x, y = (int(round(v)) for v in SIDE.project(rim, W, H)[0])
+        patch = image[y - 2:y + 3, x - 2:x + 3].reshape(-1, 3).astype(float)
+        metal = patch[patch.mean(axis=1).argmin()]  # the rim is a line a few pixels wide
+        beyond = image[y - 14, x].astype(float)
+        if metal.max() - metal.min() < 30 and metal.mean() < 120 and beyond.mean() > metal.mean() + 40:
+            hits += 1
+    assert hits >= 4
+
+
+def test_a_lump_is_visible_at_its_projected_position(scene):
+    grid = scene[0]
+    heights = left_mound(grid)
+    centre_pan = np.array([0.06, 0.006, 0.02])
+    lump = {"id": 1, "pan_positions": np.array([centre_pan, centre_pan + [0.01, 0, 0]]),
+            "positions": None, "volume": 1e-6, "tag": 0, "state": "in_pan"}
+    without = draw(scene, FrameView(heights=heights, pan_origin=ORIGIN), TOP)
+    frame = FrameView(heights=heights, pan_origin=ORIGIN, lumps=[lump], particle_radius=0.006)
+    with_lump = draw(scene, frame, TOP)
+    world = frame.pan_to_world(centre_pan)[0]
+    assert is_rice(pixel(with_lump, TOP, world, 1)), pixel(with_lump, TOP, world, 1)
+    assert not is_rice(pixel(without, TOP, world, 1))
+
+
+def test_a_spilled_lump_on_the_counter_is_drawn_where_it_lies(scene):
+    spot = np.array([0.22, 0.006, -0.20])  # on the counter behind the pan, right
+    lump = {"id": 2, "positions": np.array([spot, spot + [0.011, 0, 0]]), "pan_positions": None,
+            "volume": 1e-6, "tag": 0, "state": "spilled"}
+    empty = np.zeros(scene[0].vertex_count)
+    a = draw(scene, FrameView(heights=empty, pan_origin=ORIGIN), SIDE)
+    b = draw(scene, FrameView(heights=empty, pan_origin=ORIGIN, lumps=[lump]), SIDE)
+    assert np.abs(pixel(a, SIDE, spot, 1) - pixel(b, SIDE, spot, 1)).max() > 20
+    # Below the counter is never drawn: a lump given under it is kept on top.
+    sunk = dict(lump, positions=np.array([[0.35, -0.05, 0.05]]))
+    assert FrameView(heights=empty, lumps=[sunk]).lump_particles()[0][0, 1] > 0
+
+
+def test_tilted_pan_moves_the_rim_and_nothing_is_nan(gl_context, scene):
+    grid = scene[0]
+    from chahan.control import Control
+
+    tilt = Control.from_roll_pitch(math.radians(25), 0.0)
+    frame = FrameView(heights=left_mound(grid), orientation=tilt.orientation, pan_origin=ORIGIN)
+    off = Offscreen(W, H, samples=0, ctx=gl_context, dtype="f4")
+    renderer = scene[2]
+    off.begin()
+    renderer.draw(frame, SIDE, off.viewport)
+    image = off.read()
+    off.resolve.release()
+    assert image.dtype == np.float32 and np.isfinite(image).all()
+    assert 0.0 <= image.min() and image.max() <= 4.0
+    assert image.std() > 0.05  # a picture, not a flat colour
+
+
+def test_overlay_marks_the_centroid(scene):
+    grid = scene[0]
+    heights = left_mound(grid)
+    ov = {"centroid": (-0.06, 0.0), "surface_centre": (-0.05, 0.0), "downhill": (1.0, 0.0), "travel": 0.01,
+          "bump": 0.004, "noise_condition": True,
+          "surface_particles": np.c_[grid.positions[:, 0], heights, grid.positions[:, 1]],
+          "surface_active": grid.positions[:, 0] > 0.0,
+          "scan_line": ((-0.06, -0.1), (-0.06, 0.1)), "generation_points": np.array([[-0.06, -0.05], [-0.06, 0.05]])}
+    plain = draw(scene, FrameView(heights=heights, pan_origin=ORIGIN, overlay=ov), TOP, overlay=False)
+    marked = draw(scene, FrameView(heights=heights, pan_origin=ORIGIN, overlay=ov), TOP, overlay=True)
+    assert np.abs(plain.astype(int) - marked).sum() > 1000
+    # The centroid's marker (yellow) sits above G.
+    top = ORIGIN + [-0.06, heights.max() + 0.025, 0.0]
+    r, g, b = pixel(marked, TOP, top, 1)
+    assert r > 180 and g > 160 and b < 120
+
+
+def test_heights_of_the_wrong_size_are_refused(scene):
+    grid, off, renderer = scene
+    off.begin()
+    with pytest.raises(ValueError):
+        renderer.draw(FrameView(heights=np.zeros(5)), TOP, off.viewport)
