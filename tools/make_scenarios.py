@@ -72,6 +72,13 @@ def main():
     phase = 2 * math.pi * 0.5 * t
     write("slosh", "the tilt circles the pan at 22 deg, one turn every 2 s", t, amp * np.cos(phase), amp * np.sin(phase))
 
+    t = np.arange(0, 12 + 1e-9, 1 / RATE)
+    frames = [(0.2, 0.0), (0.5, d(-28))]
+    for k in range(1, 10):
+        frames += [(1.2 * k, frames[-1][1]), (1.2 * k + 0.15, d(28) * (1 if k % 2 else -1))]
+    write("reversals", "fast reversals of a 28 deg tilt every 1.2 s: keeps lumps alive (the benchmark's input)",
+          t, keyframes(t, frames), 0 * t)
+
     t = np.arange(0, 20 + 1e-9, 1 / RATE)
     roll = keyframes(t, [(0.5, 0), (1.2, d(22)), (3.0, d(22)), (3.2, d(-22)), (5.0, d(-22)), (5.7, 0),
                          (11.5, 0), (12.3, d(-38)), (17.5, d(-38)), (18.5, 0)])

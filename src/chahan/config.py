@@ -134,9 +134,9 @@ FIELDS: tuple[Field, ...] = (
     # --- noise interpolation (2.1.4) -------------------------------------------------
     _f("noise.enabled", True, "",
        "noise of 2.1.4 in the conventional model (the proposed models set it themselves)"),
-    _f("noise.threshold", 0.04, "",
-       "noise condition: fraction of the volume on the uphill half of the scan line", 0.0, 1.0),
-    _f("noise.band_width", 0.012, "m", "width of the scan line's band (h at n = 10)", 0.0, 10.0, low_open=True),
+    _f("noise.threshold", 1.3, "",
+       "noise condition: rice on the scan line's uphill half (its height integrated along it) above this "
+       "multiple of an even layer's", 0.0, 100.0),
     _f("noise.amplitude", 0.0003, "m", "largest random height added to each vertex", 0.0, 1.0),
     _f("noise.seed", 0, "", "seed of the noise generator (reproducible runs)", 0, 2**63 - 1),
     # --- particles of the proposed model (SPEC 3, thesis 2.2) -------------------------

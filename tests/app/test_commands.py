@@ -59,16 +59,6 @@ def test_play_without_a_display_is_a_one_line_error(monkeypatch, capsys):
     assert "needs a display" in capsys.readouterr().err
 
 
-def test_play_refuses_a_device_not_built(monkeypatch, capsys):
-    import chahan.devices as devices
-
-    monkeypatch.setenv("DISPLAY", ":999")
-    if hasattr(devices, "open_device"):
-        pytest.skip("the controllers exist now; chahan.devices.open_device answers for them")
-    assert main(["play", "--device", "wiimote", "--frames", "3"]) == 2
-    assert "not built yet" in capsys.readouterr().err
-
-
 def test_demo_without_a_display_renders_the_video_and_pngs(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.chdir(tmp_path)

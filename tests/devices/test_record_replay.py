@@ -157,3 +157,32 @@ def test_calibration_walkthrough_recovers_zero_and_scale(tmp_path, monkeypatch, 
     stored = load_calibration("wiimote", "00:1F:32:12:34:56")
     assert np.allclose(stored.zero, true.zero, atol=0.6)
     assert np.allclose(stored.counts_per_g, true.counts_per_g, atol=0.6)
+
+
+def test_recorded_session_replays_through_render_and_the_play_window(tmp_path, run_cli):
+    """The same recording, through `chahan render --trace` and a real `chahan play --device trace`
+    window (under Xvfb), ends in the bit-identical state the live session ended in."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    pytest.importorskip("chahan.hybrid")
+    trace_path = tmp_path / "session.csv"
+    live, config = record_session(trace_path, "proposed", seconds=1.5)
+    toml = trace_path.with_suffix(".toml")
+    state = tmp_path / "render.npz"
+    code, out, err = run_cli("render", "--trace", trace_path, "--config", toml, "--out", tmp_path / "frames",
+                             "--fps", "10", "--size", "160x90", "--samples", "0", "--no-hud", "--save-state", state)
+    assert code == 0, err
+    _same_state(dict(np.load(state)), live)
+    if shutil.which("xvfb-run") is None:
+        pytest.skip("xvfb-run is not installed (apt-get install xvfb xauth): the window half is not checked")
+    state = tmp_path / "play.npz"
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 640x360x24", sys.executable, "-m", "chahan", "play",
+           "--device", "trace", str(trace_path), "--exit-at-end", "--fps", "0", "--size", "320x180",
+           "--config", str(toml), "--save-state", str(state)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, SDL_AUDIODRIVER="dummy"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    _same_state(dict(np.load(state)), live)

@@ -55,8 +55,23 @@ def test_centroid_travel_bump_surface_volume(setup, seed):
     K.correct_volume(corrected, grid.areas, volume)
     np.testing.assert_allclose(corrected, ref.correct_volume(got, grid.areas, volume), rtol=1e-14)
     assert corrected @ grid.areas == pytest.approx(volume, rel=1e-14)
-    assert K.uphill_band_fraction(h, grid.positions, grid.areas, sx, sz, 0.006, volume) == pytest.approx(
-        ref.uphill_band_fraction(h, grid.positions, grid.areas, (sx, sz), 0.006, volume), rel=1e-12)
+    scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
+    assert K.uphill_scan_mass(h, sx, sz, grid.radius, grid.spacing, volume, *grid.query_buffers(),
+                              scratch) == pytest.approx(
+        ref.uphill_scan_mass(h, grid.positions, (sx, sz), grid.radius, grid.spacing, volume), rel=1e-12)
+
+
+def test_scan_mass_of_an_even_layer_is_one_and_of_a_downhill_pile_zero():
+    grid = RingGrid.build(0.12, 20)
+    scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
+    even = np.full(grid.vertex_count, 0.005)
+    volume = even @ grid.areas
+    # The inscribed polygon is 0.05 % short of pi R^2 at n = 20.
+    assert K.uphill_scan_mass(even, 1.0, 0.0, grid.radius, grid.spacing, volume, *grid.query_buffers(),
+                              scratch) == pytest.approx(1.0, rel=2e-3)
+    downhill = np.where(grid.positions[:, 0] > 0.01, 0.01, 0.0)
+    assert K.uphill_scan_mass(downhill, 1.0, 0.0, grid.radius, grid.spacing, downhill @ grid.areas,
+                              *grid.query_buffers(), scratch) == 0.0
 
 
 def test_bump_is_zero_below_the_static_friction_angle():

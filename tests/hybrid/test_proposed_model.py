@@ -169,7 +169,7 @@ def test_lumps_api_ids_frames_and_counts():
 def diag(noise, centroid=(0.0, 0.0), surface_centre=(0.0, 0.0), downhill=(1.0, 0.0)):
     return Diagnostics(volume=3e-4, centroid=centroid, travel=0.0, bump=0.001, surface_centre=surface_centre,
                        downhill=downhill, tilt=0.4, gravity=G, noise_condition=noise, noise_applied=False,
-                       rim_fraction=0.0, band_fraction=0.1)
+                       rim_fraction=0.0, scan_mass=2.0)
 
 
 @pytest.fixture

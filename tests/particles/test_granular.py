@@ -54,7 +54,7 @@ def test_thousand_spheres_settle_in_a_box():
     assert w.contact_overflow_count() == 0
 
 
-if __name__ == "__main__":
+def _report_box():
     w, half = poured_box()
     ke = []
     for _ in range(100):
@@ -62,3 +62,73 @@ if __name__ == "__main__":
         ke.append(w.kinetic_energy())
     print(f"1000 spheres, 1 s: KE peak/final = {max(ke) / ke[-1]:.3g}, "
           f"contacts {w.contact_count()}, grid particles {w.grid_particle_count()}")
+
+
+TETRA = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float) * R / math.sqrt(2)
+
+
+def collapsed_heap(mu_s, half=12, layers=8, zeta=0.7, seed=0):
+    """A column of 200 tetrahedral clumps settled in a box on a rough floor (statics 2r
+    apart); the walls are then switched off (set_static_active) and the column
+    slumps into a heap. A clump cannot roll, so the heap's slope reflects friction
+    (a pile of spheres or dimers, with no rolling resistance, spreads nearly flat)."""
+    k = 1000.0
+    w = World(radius=R, k_n=k, k_s=500.0, eta=2 * zeta * math.sqrt(k * M), mu_s=mu_s,
+              mu_k=0.8 * mu_s, density=RHO, dt=5e-5)
+    g = np.arange(-50 * R, 50 * R + 1e-9, 2 * R)
+    A, B = np.meshgrid(g, g, indexing="ij")
+    w.add_static(np.stack([A.ravel(), np.full(A.size, -R), B.ravel()], 1))
+    gw = np.arange(-half * R, half * R + 1e-9, R)
+    h = np.arange(0.0, (layers * 4.5 + 4) * R, R)
+    walls = []
+    for c in (-half * R - R, half * R + R):
+        A, H = np.meshgrid(gw, h, indexing="ij")
+        walls.append(np.stack([np.full(A.size, c), H.ravel(), A.ravel()], 1))
+        walls.append(np.stack([A.ravel(), H.ravel(), np.full(A.size, c)], 1))
+    wall_ids = w.add_static(np.concatenate(walls))
+    rng = np.random.default_rng(seed)
+    lattice = np.arange(-(half - 2.5), half - 2.5 + 1e-9, 4.5) * R
+    for y in np.arange(layers) * 4.5 * R + 3 * R:
+        for x in lattice:
+            for z in lattice:
+                w.add_body(TETRA, [x, y, z], orientation=rng.normal(size=4))
+    w.step(8000)  # 0.4 s: settle in the box
+    w.set_static_active(wall_ids, False)
+    w.step(16000)  # 0.8 s: slump
+    return w
+
+
+def repose_angle(w):
+    """Slope [deg] of the heap's upper surface (highest sphere per 2r ring) over
+    30-90% of its radius."""
+    pos = w.particle_positions()
+    pos = pos[pos[:, 1] > -R]
+    c = pos[:, [0, 2]].mean(axis=0)
+    rr = np.hypot(pos[:, 0] - c[0], pos[:, 2] - c[1])
+    radius = np.percentile(rr, 99)
+    edges = np.arange(0.0, radius + 1e-9, 2 * R)
+    ring = np.digitize(rr, edges) - 1
+    mid, top = [], []
+    for i in range(len(edges) - 1):
+        if np.any(ring == i):
+            mid.append(0.5 * (edges[i] + edges[i + 1]))
+            top.append(pos[ring == i, 1].max())
+    mid, top = np.array(mid), np.array(top)
+    fit = (mid > 0.3 * radius) & (mid < 0.9 * radius)
+    return math.degrees(math.atan(-np.polyfit(mid[fit], top[fit], 1)[0]))
+
+
+def test_angle_of_repose_grows_with_mu_s():
+    angles = []
+    for mu in (0.2, 0.5, 0.8):
+        w = collapsed_heap(mu)
+        assert w.kinetic_energy() < 1e-3 and np.isfinite(w.particle_positions()).all()
+        angles.append(repose_angle(w))
+    assert angles[0] < angles[1] < angles[2], angles
+    assert 10.0 < angles[0] and angles[2] < 45.0, angles
+
+
+if __name__ == "__main__":
+    _report_box()
+    for mu in (0.2, 0.5, 0.8):
+        print(f"mu_s={mu}: angle of repose {repose_angle(collapsed_heap(mu)):.1f} deg")

@@ -83,6 +83,7 @@ class Session:
         self.handover = handover          # the demo: give the pan to the user on the first input
         self._handover_events = self.input.events
         self.recorder = None
+        self.exit_at_end = False          # quit when a replayed trace (device.ended) is over
         self._message = ""
         self._message_until = 0.0
         self._frame_times: deque[float] = deque(maxlen=120)
@@ -125,7 +126,9 @@ class Session:
 
     def switch_model(self, model: str) -> None:
         """Switch live; the rice carries over (Simulation.set_model). A model that is not built
-        yet is reported on the HUD; the current one keeps running."""
+        yet is reported on the HUD; the current one keeps running. A recording stops first:
+        a trace replays one model."""
+        self.stop_recording()
         try:
             self.sim.set_model(model)
         except UserError as err:
@@ -134,6 +137,7 @@ class Session:
         self.say(f"model: {model} (the rice carried over)")
 
     def reset(self) -> None:
+        self.stop_recording()
         model = self.sim.model
         try:
             self.sim = Simulation(self.config, model)
@@ -144,22 +148,30 @@ class Session:
         self.say("reset: fresh rice")
 
     def toggle_recording(self) -> None:
+        """F5: start recording from fresh rice (so the trace replays bit for bit from the
+        initial state), or stop and say where the trace is (chahan.devices.recording)."""
         if self.recorder is not None:
-            path = self.recorder.close()
-            self.recorder = None
-            self.say(f"recording saved: {path}" if path else "recording stopped")
+            self.stop_recording()
             return
+        from chahan.devices.recording import Recorder
+
+        model = self.sim.model
         try:
-            from chahan.devices.recording import Recorder
-        except ImportError:
-            self.say("recording (F5) is not built yet in this version")
-            return
-        try:
-            self.recorder = Recorder()
+            self.sim = Simulation(self.config, model)
+            self.recorder = Recorder(None, model=model, seed=self.config.noise.seed, dt=self.config.sim.dt,
+                                     device=getattr(self.device, "kind", "device"), config=self.config)
         except (UserError, OSError) as err:
             self.say(f"cannot record: {err}")
             return
-        self.say("recording the controls (F5 stops)")
+        self.clock.pause()
+        self.say("recording from fresh rice (F5 stops)")
+
+    def stop_recording(self) -> None:
+        if self.recorder is None:
+            return
+        path = self.recorder.close()
+        self.recorder = None
+        self.say(f"recording saved: {path}", 10.0)
 
     def _maybe_hand_over(self) -> None:
         if self.handover and self.input.events != self._handover_events:
@@ -193,12 +205,18 @@ class Session:
         self._last_frame = now
         self.frame_count += 1
         self._maybe_hand_over()
-        steps = 0 if self.paused else self.clock.advance(elapsed)
+        steps = 0 if (self.paused or self.quit) else self.clock.advance(elapsed)
+        taken = 0
         for _ in range(steps):
+            if self.exit_at_end and getattr(self.device, "ended", False):
+                self.quit = True  # a replayed trace is over: stop on its last step, exactly
+                break
+            taken += 1
             control = self.poll()
-            self.sim.step(control)
             if self.recorder is not None:
-                self.recorder.add(self.sim.time, control)
+                control = self.recorder.record(control)  # step with the row as written: exact replay
+            self.sim.step(control)
+        steps = taken
         self.steps_taken += steps
         self._step_times.append((now, steps))
         while self._step_times and now - self._step_times[0][0] > 1.0:

@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from chahan.app.session import GREY, WHITE, YELLOW, hud_volume_lines
 from chahan.errors import UserError
+from chahan.runner import trace_controls
 from chahan.render.camera import OrbitCamera
 from chahan.render.frame import FrameView
 from chahan.render.hud import Hud
@@ -81,16 +82,18 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
                  fps: float = 30.0, settings: RenderSettings | None = None, side_by_side: bool = False,
                  overlay: bool = False, progress: bool = False, label: str = "render",
                  snapshots: dict[float, Path] | None = None,
-                 camera: OrbitCamera | None = None) -> dict:
+                 camera: OrbitCamera | None = None, save_state: Path | None = None) -> dict:
     """Render ``trace`` to ``out`` (FILE.mp4 or a folder). Returns a summary dict.
 
     snapshots: {time [s]: PNG path}: also save the frame nearest each time there.
+    save_state: write the (first) simulation's final state there, after every step of the
+    input (the same file ``chahan simulate --save-state`` writes for the same input).
     """
     kind, path = check_output(out)
     settings = settings or RenderSettings()
     dt = config.sim.dt
     seconds = trace.duration if seconds is None else seconds
-    controls = list(trace.controls(dt, seconds))
+    controls = list(trace_controls(trace, dt, seconds))
     models = list(MODELS) if side_by_side else [model]
     sims: list[Simulation | None] = []
     missing: dict[str, str] = {}
@@ -141,6 +144,13 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
         finally:
             bar.close()
             sink.close()
+    # Steps after the last frame's time still belong to the run.
+    for control in controls[steps_done:]:
+        for sim in sims:
+            if sim is not None:
+                sim.step(control)
+    if save_state is not None and sims and sims[0] is not None:
+        sims[0].save_state(save_state)
     return {"frames": sink.count, "kind": kind, "path": str(path), "seconds": steps_done * dt,
             "models": models, "missing": missing}
 

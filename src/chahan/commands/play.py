@@ -10,15 +10,19 @@ from __future__ import annotations
 
 import json
 
-from chahan.commands.common import add_config_options, add_model_option, config_from_args, positive_int
+from chahan.commands.common import add_config_options, add_model_option, model_and_config, positive_int
 from chahan.errors import UserError
 
 
 def register(sub) -> None:
     p = sub.add_parser("play", help="the pan in a window, in your hands", description=__doc__)
-    add_model_option(p, default="proposed")
-    p.add_argument("--device", default="keyboard", metavar="DEVICE",
-                   help="keyboard (default), mouse, or a controller (see `chahan devices`)")
+    add_model_option(p, default="proposed", from_trace=True)
+    p.add_argument("--device", default=["auto"], nargs="+", metavar="DEVICE",
+                   help="auto (default: the best controller present, else the keyboard), keyboard, mouse, "
+                   "gamepad, wiimote, dualsense, joycon, or 'trace FILE' (see `chahan devices`)")
+    p.add_argument("--exit-at-end", action="store_true",
+                   help="with --device trace FILE: quit when the trace is over")
+    p.add_argument("--save-state", metavar="FILE.npz", help="write the final state when the window closes")
     p.add_argument("--frames", type=positive_int, metavar="N",
                    help="run N frames, print a frame-time summary and exit (tests, benchmarks)")
     p.add_argument("--fps", type=float, default=None, metavar="F",
@@ -32,9 +36,9 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def open_input(spec: str, keyboard):
+def open_input(spec: str, keyboard, on_change=None):
     """The device for ``--device``: the keyboard/mouse here, anything else through
-    ``chahan.devices.open_device`` (the controllers)."""
+    ``chahan.devices.open_device`` (controllers with hot-unplug fallback, traces)."""
     from chahan.devices.keyboard import MouseDevice
 
     if spec == "keyboard":
@@ -46,7 +50,7 @@ def open_input(spec: str, keyboard):
     except ImportError:
         raise UserError(f"--device {spec!r}: that device is not built yet in this version; "
                         "use --device keyboard or --device mouse") from None
-    return open_device(spec, keyboard=keyboard)
+    return open_device(spec, keyboard=keyboard, on_change=on_change)
 
 
 def make_settings(args):
@@ -86,13 +90,29 @@ def run(args) -> int:
     if not has_display():
         raise UserError("`chahan play` needs a display (DISPLAY is not set); try `xvfb-run -a chahan play`, "
                         "or `chahan render`/`chahan demo` for a video")
-    config = config_from_args(args)
-    sim = Simulation(config, args.model)
+    spec = " ".join(args.device)
+    trace = None
+    if spec.startswith("trace"):
+        from chahan.devices.registry import parse_spec
+        from chahan.traces import read_trace
+
+        trace = read_trace(parse_spec(spec)[1])  # its header names the model and seed it was made with
+    model, config = model_and_config(args, trace)
+    sim = Simulation(config, model)
     keyboard = KeyboardDevice()
-    device = open_input(args.device, keyboard)
+    messages = []
+    device = open_input(spec, keyboard, on_change=messages.append)
     session = Session(sim, device, keyboard.state, keyboard)
+    for text in messages:
+        session.say(text)
+    if hasattr(device, "on_change"):
+        device.on_change = session.say
     session.overlay = args.overlay
-    run_window(session, settings, frames=args.frames, fps=args.fps, caption=f"chahan play · {args.model}")
-    if args.frames:
+    session.exit_at_end = args.exit_at_end
+    run_window(session, settings, frames=args.frames, fps=args.fps, caption=f"chahan play · {model}")
+    if args.frames or args.exit_at_end:
         print_summary(session, args.json)
+    if args.save_state:
+        session.sim.save_state(args.save_state)
+        print(f"state: {args.save_state}")
     return 0

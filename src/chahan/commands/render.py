@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from chahan.commands.common import (add_config_options, add_input_options, add_model_option, config_from_args,
-                                    is_terminal, positive_float, require_input)
+from chahan.commands.common import (add_config_options, add_input_options, add_model_option, is_terminal,
+                                    model_and_config, positive_float, require_input)
 from chahan.errors import UserError
 from chahan.render.settings import RenderSettings, parse_size
 
@@ -30,7 +30,9 @@ def register(sub) -> None:
     p = sub.add_parser("render", help="render a scenario or trace headless to MP4 or PNG frames",
                        description=__doc__)
     add_input_options(p)
-    add_model_option(p, default="proposed")
+    add_model_option(p, default="proposed", from_trace=True)
+    p.add_argument("--save-state", metavar="FILE.npz",
+                   help="write the final state after the whole input (as `chahan simulate --save-state`)")
     p.add_argument("--out", required=True, metavar="FILE.mp4|DIR", help="an .mp4 file, or a folder for PNG frames")
     p.add_argument("--fps", type=positive_float, default=30.0, help="video frames per second (default 30)")
     p.add_argument("--side-by-side", action="store_true",
@@ -53,13 +55,15 @@ def run(args) -> int:
     check_output(args.out)
     if args.fps > 240:
         raise UserError(f"--fps {args.fps:g} is more than 240")
-    config = config_from_args(args)
     trace = load_input(args.scenario, args.trace)
+    model, config = model_and_config(args, trace)
+    if args.save_state and args.side_by_side:
+        raise UserError("--save-state saves one model's state; leave out --side-by-side")
     settings = settings_from_args(args, args.side_by_side)
-    summary = render_trace(config, trace, args.out, model=args.model, seconds=args.seconds, fps=args.fps,
+    summary = render_trace(config, trace, args.out, model=model, seconds=args.seconds, fps=args.fps,
                            settings=settings, side_by_side=args.side_by_side, overlay=args.overlay,
-                           progress=is_terminal())
-    what = "side by side: " + ", ".join(summary["models"]) if args.side_by_side else args.model
+                           progress=is_terminal(), save_state=args.save_state)
+    what = "side by side: " + ", ".join(summary["models"]) if args.side_by_side else model
     print(f"rendered {summary['frames']} frames ({summary['seconds']:.1f} s, {what}) to {summary['path']}")
     for model, reason in summary["missing"].items():
         print(f"  {model}: {reason}")

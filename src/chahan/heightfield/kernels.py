@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+from chahan.geometry.kernels import query_disc
+
 # Indices into the packed parameter vector (see ConventionalParams.packed()).
 P_DT = 0
 P_DENSITY = 1
@@ -28,7 +30,7 @@ P_TAN_REPOSE = 10
 P_COLLAPSE_PASSES = 11
 P_MIN_HEIGHT = 12     # h_min [m]
 P_NOISE_THRESHOLD = 13
-P_NOISE_HALF_BAND = 14  # [m]
+P_SPACING = 14        # h = R/n [m], for the scan line's samples
 P_NOISE_AMPLITUDE = 15  # [m]
 PARAM_COUNT = 16
 
@@ -46,7 +48,7 @@ D_BETA = 9            # tilt of the apparent gravity [rad]
 D_GMAG = 10           # |g_app| [m/s^2]
 D_NOISE_CONDITION = 11  # 1.0 when the noise condition of 2.1.4 holds
 D_RIM_FRACTION = 12   # fraction of the volume on the downhill rim band (6)
-D_BAND_FRACTION = 13  # fraction of the volume on the uphill half of the scan line (2.1.4)
+D_SCAN_MASS = 13      # mass on the uphill half of the scan line, relative to an even layer's (2.1.4)
 D_NOISE_APPLIED = 14  # 1.0 when noise was added this step
 DIAG_COUNT = 15
 
@@ -148,23 +150,39 @@ def correct_volume(heights, areas, target_volume):
 
 
 @njit(cache=True)
-def uphill_band_fraction(heights, positions, areas, sx, sz, half_band, volume):
-    """Fraction of the volume on the scan line of 2.1.4 walked from the centre uphill.
+def uphill_scan_mass(heights, sx, sz, radius, spacing, volume, positions, bucket_start, bucket_items, origin,
+                     bucket_size, bucket_dim, scratch):
+    """The mass on the scan line of 2.1.4: the line through the pan centre parallel to S,
+    walked from the centre uphill (-S) to the rim. Returns the integral of the height along
+    it relative to an even layer's, ``(int f ds) / ((V / (pi R^2)) R)``: 0 with the rice all
+    downhill, 2/3 of its peak for a centred mound, well above 1 with the rice piled uphill.
 
-    The scan line passes through the pan centre parallel to S; its band is the vertices
-    within ``half_band`` of it with ``S.P <= 0`` (the uphill half).
+    The height at each of 2n sample points is the nearest vertex's (so the measure means
+    the same at every grid size, unlike a band of vertices).
     """
     if volume <= 0.0:
         return 0.0
-    band = 0.0
-    for i in range(heights.shape[0]):
-        x = positions[i, 0]
-        z = positions[i, 1]
-        along = sx * x + sz * z
-        across = -sz * x + sx * z
-        if along <= 0.0 and abs(across) <= half_band:
-            band += heights[i] * areas[i]
-    return band / volume
+    samples = 2 * int(round(radius / spacing))
+    total = 0.0
+    for k in range(samples):
+        s = (k + 0.5) * radius / samples
+        px = -sx * s
+        pz = -sz * s
+        count = query_disc(px, pz, spacing, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                           scratch)
+        best = -1
+        best_d = 1e300
+        for m in range(count):
+            v = scratch[m]
+            dx = positions[v, 0] - px
+            dz = positions[v, 1] - pz
+            d = dx * dx + dz * dz
+            if d < best_d:
+                best_d = d
+                best = v
+        if best >= 0:
+            total += heights[best]
+    return math.pi * radius * radius * total / (samples * volume)
 
 
 @njit(cache=True)
@@ -263,8 +281,8 @@ def collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, tan_repose,
 
 @njit(cache=True)
 def conventional_step(heights, positions, areas, rim_band, rim_direction, edges, edge_vectors, neighbour_start,
-                      neighbour_index, params, gx, gy, gz, target_volume, noise_enabled, step_index, rng_state,
-                      diag):
+                      neighbour_index, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, params,
+                      gx, gy, gz, target_volume, noise_enabled, step_index, rng_state, diag):
     """One step of the conventional model on ``heights`` (N,), in place, in SPEC 2's order.
 
     params: (PARAM_COUNT,) packed constants; (gx, gy, gz): apparent gravity in the pan frame
@@ -281,8 +299,11 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edges,
     dz = gzc + a * sz
     add_deformation_surface(heights, positions, dx, dz, sx, sz, a, b)                # (8)-(10)
     correct_volume(heights, areas, target_volume)                                    # (2)
-    band = uphill_band_fraction(heights, positions, areas, sx, sz, params[P_NOISE_HALF_BAND], target_volume)
-    condition = b > 0.0 and band > params[P_NOISE_THRESHOLD]                         # 2.1.4
+    scan = uphill_scan_mass(heights, sx, sz, math.sqrt(positions[positions.shape[0] - 1, 0] ** 2
+                                                        + positions[positions.shape[0] - 1, 1] ** 2),
+                            params[P_SPACING], target_volume, positions, bucket_start, bucket_items, origin,
+                            bucket_size, bucket_dim, scratch)
+    condition = b > 0.0 and scan > params[P_NOISE_THRESHOLD]                         # 2.1.4
     noise_applied = False
     if condition and noise_enabled and params[P_NOISE_AMPLITUDE] > 0.0:
         add_noise(heights, params[P_NOISE_AMPLITUDE], rng_state)
@@ -306,5 +327,5 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edges,
     diag[D_GMAG] = gmag
     diag[D_NOISE_CONDITION] = 1.0 if condition else 0.0
     diag[D_RIM_FRACTION] = rim_volume / volume if volume > 0.0 else 0.0
-    diag[D_BAND_FRACTION] = band
+    diag[D_SCAN_MASS] = scan
     diag[D_NOISE_APPLIED] = 1.0 if noise_applied else 0.0

@@ -26,12 +26,14 @@ class ConventionalParams:
     packed: (PARAM_COUNT,) the constants in the order kernels.P_* name.
     rim_band: (M,) vertices within ``conventional.rim_band_width`` of the wall.
     rim_direction: (M, 2) their unit directions from the centre.
+    scratch: room for one radius query of the scan line's samples.
     """
 
     packed: np.ndarray
     rim_band: np.ndarray
     rim_direction: np.ndarray
     noise_enabled: bool
+    scratch: np.ndarray
 
     @classmethod
     def from_config(cls, config: Config, grid: RingGrid, noise_enabled: bool | None = None) -> "ConventionalParams":
@@ -52,7 +54,7 @@ class ConventionalParams:
         p[K.P_COLLAPSE_PASSES] = c.collapse_passes
         p[K.P_MIN_HEIGHT] = c.min_height
         p[K.P_NOISE_THRESHOLD] = config.noise.threshold
-        p[K.P_NOISE_HALF_BAND] = 0.5 * config.noise.band_width
+        p[K.P_SPACING] = grid.spacing
         p[K.P_NOISE_AMPLITUDE] = config.noise.amplitude
         # The rim band: at least the rim ring, so a coarse grid still has a rim.
         width = max(c.rim_band_width, 0.5 * grid.spacing)
@@ -60,7 +62,8 @@ class ConventionalParams:
         direction = grid.positions[band] / grid.radii[band, None]
         p.setflags(write=False)
         enabled = config.noise.enabled if noise_enabled is None else noise_enabled
-        return cls(packed=p, rim_band=band, rim_direction=direction, noise_enabled=bool(enabled))
+        scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
+        return cls(packed=p, rim_band=band, rim_direction=direction, noise_enabled=bool(enabled), scratch=scratch)
 
 
 def seed_state(seed: int) -> np.ndarray:
@@ -87,7 +90,7 @@ class Diagnostics:
     noise_condition: bool
     noise_applied: bool
     rim_fraction: float
-    band_fraction: float
+    scan_mass: float
 
     @classmethod
     def from_array(cls, d: np.ndarray) -> "Diagnostics":
@@ -97,7 +100,7 @@ class Diagnostics:
             surface_centre=(float(d[K.D_DX]), float(d[K.D_DZ])), downhill=(float(d[K.D_SX]), float(d[K.D_SZ])),
             tilt=float(d[K.D_BETA]), gravity=float(d[K.D_GMAG]),
             noise_condition=bool(d[K.D_NOISE_CONDITION]), noise_applied=bool(d[K.D_NOISE_APPLIED]),
-            rim_fraction=float(d[K.D_RIM_FRACTION]), band_fraction=float(d[K.D_BAND_FRACTION]),
+            rim_fraction=float(d[K.D_RIM_FRACTION]), scan_mass=float(d[K.D_SCAN_MASS]),
         )
 
 
@@ -145,7 +148,8 @@ def step(params: ConventionalParams, grid: RingGrid, state: Heightfield, gravity
     """Advance the base grid one step under the apparent gravity (3,) [m/s^2], pan frame."""
     K.conventional_step(
         state.heights, grid.positions, grid.areas, params.rim_band, params.rim_direction, grid.edges,
-        grid.edge_vectors, grid.neighbour_start, grid.neighbour_index, params.packed, float(gravity[0]),
+        grid.edge_vectors, grid.neighbour_start, grid.neighbour_index, *grid.query_buffers()[1:],
+        params.scratch, params.packed, float(gravity[0]),
         float(gravity[1]), float(gravity[2]), state.target_volume,
         params.noise_enabled if noise_enabled is None else noise_enabled, state.step_index, state.rng_state,
         state.diag,

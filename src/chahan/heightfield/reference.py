@@ -61,12 +61,15 @@ def correct_volume(heights, areas, target):
     return heights.copy() if volume <= 0 else heights * (target / volume)
 
 
-def uphill_band_fraction(heights, positions, areas, s, half_band, volume):
-    s = np.asarray(s)
-    along = positions @ s
-    across = positions @ np.array([-s[1], s[0]])
-    band = (along <= 0) & (np.abs(across) <= half_band)
-    return 0.0 if volume <= 0 else float((heights * areas)[band].sum() / volume)
+def uphill_scan_mass(heights, positions, s, radius, spacing, volume):
+    """2.1.4's scan line from the centre uphill, nearest-vertex heights at 2n points."""
+    if volume <= 0:
+        return 0.0
+    samples = 2 * int(round(radius / spacing))
+    dist = (np.arange(samples) + 0.5) * radius / samples
+    points = -np.outer(dist, s)
+    nearest = np.argmin(((positions[None, :, :] - points[:, None, :]) ** 2).sum(axis=2), axis=1)
+    return float(np.pi * radius**2 * heights[nearest].sum() / (samples * volume))
 
 
 def apply_minimum_size(heights, areas, neighbours, min_height):

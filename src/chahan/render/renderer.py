@@ -273,11 +273,12 @@ class Renderer:
         R = self.pan_radius
         focal = viewport_h / (2 * math.tan(math.radians(camera.settings.fov_deg) / 2))
         px_per_m = focal / max(camera.distance, 1e-3)
-        sprites, lines = [], []
+        sprites, lines, particles = [], [], []
 
-        def sprite(points_pan, color, size):
+        def sprite(points_pan, color, size, into=None):
             pts = frame.pan_to_world(points_pan)
-            sprites.append(np.c_[pts, np.tile(color, (len(pts), 1)), np.full(len(pts), size)])
+            (sprites if into is None else into).append(
+                np.c_[pts, np.tile(color, (len(pts), 1)), np.full(len(pts), size)])
 
         def on_surface(xz, lift=0.0015):
             xz = np.atleast_2d(np.asarray(xz, dtype=float))
@@ -294,11 +295,12 @@ class Renderer:
         if sp is not None and len(sp):
             sp = np.asarray(sp, dtype=float).reshape(-1, 3)
             active = np.asarray(ov.get("surface_active", np.zeros(len(sp), bool)), dtype=bool)
-            size = max(2.0, 2 * frame.particle_radius * px_per_m * 0.5)
+            size = min(9.0, max(2.0, frame.particle_radius * px_per_m * 0.6))
+            lifted = sp + [0.0, 1.2 * frame.particle_radius, 0.0]  # centres lie r below the surface: lift the flat sprites above it
             if (~active).any():
-                sprite(sp[~active], C_SURFACE, size)
+                sprite(lifted[~active], C_SURFACE, size, particles)
             if active.any():
-                sprite(sp[active], C_ACTIVE, size * 1.4)
+                sprite(lifted[active], C_ACTIVE, size * 1.3, particles)
         g = np.asarray(ov.get("centroid", (0.0, 0.0)), dtype=float)
         s = np.asarray(ov.get("downhill", (1.0, 0.0)), dtype=float)
         d = np.asarray(ov.get("surface_centre", g), dtype=float)
@@ -343,9 +345,14 @@ class Renderer:
         if gen is not None and len(gen):
             sprite(on_surface(np.asarray(gen, dtype=float).reshape(-1, 2), 0.004), C_GENERATION, 8.0)
         ctx = self.ctx
-        ctx.disable(moderngl.DEPTH_TEST)
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        self.sprite["view_projection"].value = vp_t
+        if particles:  # the surface particles are hidden by the pan where it is in front of them
+            data = np.concatenate(particles)[:_MAX_SPRITES].astype("f4")
+            self.sprite_vbo.write(data.tobytes())
+            self.sprite_vao.render(moderngl.POINTS, vertices=len(data))
+        ctx.disable(moderngl.DEPTH_TEST)
         if lines:
             data = np.concatenate(lines)[:_MAX_LINE_VERTICES].astype("f4")
             self.line_vbo.write(data.tobytes())
