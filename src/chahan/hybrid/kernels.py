@@ -161,3 +161,50 @@ def warped_volume(previous, current, areas, occupied_height, distance, positions
         if not near:
             total += gain * areas[i]
     return total
+
+
+@njit(cache=True)
+def confine_lumps(particles, per_lump, positions, velocities, radius, pan_radius, wall_height, mu, g_normal, dt,
+                  fixed):
+    """Keep lumps on the pan bottom (particle y >= r) and inside the wall below Y_S
+    (particle radial distance <= R - r), in place on ``positions`` (B, 3) and ``velocities``
+    (B, 3); the velocity into the bottom or the wall is removed, and sliding on the bottom
+    loses ``mu g_n dt`` of speed (kinetic friction). particles: (B * per_lump, 3), grouped
+    by lump. fixed: (B,) bool, set where a lump was moved. Returns how many were."""
+    count = 0
+    for b in range(positions.shape[0]):
+        lift = 0.0
+        push = 0.0
+        for k in range(b * per_lump, (b + 1) * per_lump):
+            below = radius - particles[k, 1]
+            if below > lift:
+                lift = below
+            if particles[k, 1] < wall_height:
+                out = math.sqrt(particles[k, 0] ** 2 + particles[k, 2] ** 2) - (pan_radius - radius)
+                if out > push:
+                    push = out
+        fixed[b] = lift > 0.0 or push > 0.0
+        if not fixed[b]:
+            continue
+        count += 1
+        if lift > 0.0:
+            positions[b, 1] += lift
+            if velocities[b, 1] < 0.0:
+                velocities[b, 1] = 0.0
+            speed = math.sqrt(velocities[b, 0] ** 2 + velocities[b, 2] ** 2)
+            if speed > 0.0:
+                keep = max(0.0, 1.0 - mu * g_normal * dt / speed)
+                velocities[b, 0] *= keep
+                velocities[b, 2] *= keep
+        if push > 0.0:
+            rho = math.sqrt(positions[b, 0] ** 2 + positions[b, 2] ** 2)
+            if rho > 0.0:
+                ux = positions[b, 0] / rho
+                uz = positions[b, 2] / rho
+                positions[b, 0] -= ux * push
+                positions[b, 2] -= uz * push
+                outward = velocities[b, 0] * ux + velocities[b, 2] * uz
+                if outward > 0.0:
+                    velocities[b, 0] -= ux * outward
+                    velocities[b, 2] -= uz * outward
+    return count

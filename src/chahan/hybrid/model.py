@@ -355,43 +355,18 @@ class HybridModel:
         self._spill()
 
     def _confine(self) -> None:
-        """Keep every lump on the pan bottom (y >= r) and inside the wall below Y_S; the
-        surface particles do this where they take part, this holds where they do not."""
-        r = self.particle_radius
-        particles = self.world.particle_positions()
-        slot = np.repeat(np.arange(len(self.lump_body)), len(self._offsets))
-        lift = np.zeros(len(self.lump_body))
-        np.maximum.at(lift, slot, r - particles[:, 1])
-        radial = np.hypot(particles[:, 0], particles[:, 2])
-        below_rim = particles[:, 1] < self.wall_height
-        inward = np.where(below_rim, radial - (self.grid.radius - r), 0.0)
-        push = np.zeros(len(self.lump_body))
-        np.maximum.at(push, slot, inward)
-        fix = (lift > 0) | (push > 0)
-        if not fix.any():
-            return
+        """Keep every lump on the pan bottom (y >= r) and inside the wall below Y_S, with the
+        rice's kinetic friction mu' on the bottom: the surface particles do this where they
+        take part in contacts (47), this holds where they do not."""
         positions = self.world.body_positions()
         velocities = self.world.body_velocities()
-        out = np.hypot(positions[:, 0], positions[:, 2])
-        unit = np.zeros_like(positions)
-        unit[:, 0] = positions[:, 0] / np.maximum(out, 1e-300)
-        unit[:, 2] = positions[:, 2] / np.maximum(out, 1e-300)
-        lift_v = lift > 0
-        positions[lift_v, 1] += lift[lift_v]
-        velocities[lift_v, 1] = np.maximum(velocities[lift_v, 1], 0.0)
-        # Kinetic friction of rice on the pan (mu'), as the surface particles would give.
-        g_normal = abs(float(self.world.gravity[1]))
-        sliding = np.hypot(velocities[:, 0], velocities[:, 2])
-        keep = np.where(sliding > 0, np.maximum(0.0, 1.0 - self.config.rice.mu_kinetic * g_normal * self.dt
-                                                 / np.maximum(sliding, 1e-300)), 0.0)
-        velocities[lift_v, 0] *= keep[lift_v]
-        velocities[lift_v, 2] *= keep[lift_v]
-        push_v = push > 0
-        positions[push_v] -= unit[push_v] * push[push_v, None]
-        outward = np.einsum("ij,ij->i", velocities, unit)
-        velocities[push_v] -= unit[push_v] * np.maximum(outward[push_v], 0.0)[:, None]
-        self.world.set_body_positions(self.lump_body[fix], positions[fix])
-        self.world.set_body_velocities(self.lump_body[fix], velocities[fix])
+        fixed = np.zeros(len(positions), dtype=np.bool_)
+        count = K.confine_lumps(self.world.particle_positions(), len(self._offsets), positions, velocities,
+                                self.particle_radius, self.grid.radius, self.wall_height,
+                                self.config.rice.mu_kinetic, abs(float(self.world.gravity[1])), self.dt, fixed)
+        if count:
+            self.world.set_body_positions(self.lump_body[fixed], positions[fixed])
+            self.world.set_body_velocities(self.lump_body[fixed], velocities[fixed])
 
     def _spill(self) -> None:
         """(44): r' > R' and height >= Y_S -> the lump leaves the pan; (45) V' = V - v_i,

@@ -686,8 +686,8 @@ def advance_statics(static_count, static_items, dt, static_velocity, static_posi
 
 
 @njit(cache=True)
-def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_n, k_s, eta, mu_s, mu_k,
-                gravity, body_count, particle_count, static_count,
+def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_n, k_s, eta,
+                mu_s, mu_k, gravity, body_count, particle_count, static_count,
                 particle_offset, particle_body, body_particle_start, body_mass,
                 body_inertia_inv, static_active, static_velocity,
                 body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
