@@ -176,7 +176,6 @@ class HybridModel:
         self.control = control
         self.conventional_step(gravity)                      # 2
         d = self.base.diagnostics()
-        self.volume_before_spill = self.base.target_volume
         self.composite_grid()                                # 3, (40)
         self.surface_particles(d.downhill)                   # 4 and 8, (47)
         reset = self.tag_reset(d.noise_condition)            # 3.8 last paragraph
