@@ -3,10 +3,13 @@ and the window's FPS under Xvfb.
 
     python benchmarks/bench_render.py                 # headless, llvmpipe via EGL
     python benchmarks/bench_render.py --window        # also `chahan play --frames 300` under xvfb-run
+    python benchmarks/bench_render.py --passes        # also each pass's time (ctx.finish() between passes)
 
 A frame here is what the app does each frame: upload heights and normals, draw, and read the
-pixels back (the window flips instead of reading back). Numbers depend on the machine's
-load: run it on an idle machine.
+pixels back (the window flips instead of reading back); the same frame without the read-back
+is printed too. Numbers depend on the machine's load: run it on an idle machine. The CPU time
+of a frame (all threads, llvmpipe's included) is printed as well: it is the work a frame
+costs, which another job on the machine slows less than the wall time.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ def fake_lumps(count: int, rng) -> list[dict]:
     return out
 
 
-def headless(rings_list, frames: int, samples: int) -> dict:
+def headless(rings_list, frames: int, samples: int, passes: bool = False) -> dict:
     from chahan import Simulation
     from chahan.config import default_config
     from chahan.control import Control
@@ -58,23 +61,66 @@ def headless(rings_list, frames: int, samples: int) -> dict:
             view = FrameView.from_simulation(sim)
             view.lumps = fake_lumps(100, rng)
             cam = OrbitCamera()
-            times = []
+            times, cpu, bare = [], [], []
             for k in range(frames + 5):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 off.begin()
                 view.heights = sim.heights + 1e-6 * (k % 2)  # a changed upload each frame
                 renderer.draw(view, cam, off.viewport)
                 off.read()
                 if k >= 5:
                     times.append(time.perf_counter() - t)
-            ms = np.array(times) * 1e3
+                    cpu.append(time.process_time() - c)
+            for k in range(frames):  # the same frame without the read-back (finish instead)
+                t = time.perf_counter()
+                off.begin()
+                view.heights = sim.heights + 1e-6 * (k % 2)
+                renderer.draw(view, cam, off.viewport)
+                off.ctx.finish()
+                bare.append(time.perf_counter() - t)
+            ms, bare_ms = np.array(times) * 1e3, np.array(bare) * 1e3
             results[n] = {"vertices": sim.grid.vertex_count, "triangles": renderer.last_triangle_count,
                           "mean_ms": float(ms.mean()), "median_ms": float(np.median(ms)),
-                          "p95_ms": float(np.percentile(ms, 95)), "fps": float(1e3 / ms.mean())}
+                          "p95_ms": float(np.percentile(ms, 95)), "fps": float(1e3 / ms.mean()),
+                          "cpu_ms": float(np.mean(cpu) * 1e3), "no_readback_mean_ms": float(bare_ms.mean()),
+                          "no_readback_fps": float(1e3 / bare_ms.mean())}
             print(f"n = {n:2d} ({sim.grid.vertex_count:5d} vertices, {renderer.last_triangle_count} triangles, "
                   f"100 lumps): {ms.mean():6.2f} ms mean, {np.median(ms):6.2f} median, "
-                  f"{np.percentile(ms, 95):6.2f} p95 -> {1e3 / ms.mean():5.1f} FPS", flush=True)
+                  f"{np.percentile(ms, 95):6.2f} p95 -> {1e3 / ms.mean():5.1f} FPS; without read-back "
+                  f"{bare_ms.mean():6.2f} ms -> {1e3 / bare_ms.mean():5.1f} FPS; CPU {np.mean(cpu) * 1e3:5.1f} ms",
+                  flush=True)
+            if passes:
+                results[n]["passes_ms"] = pass_times(off, renderer, view, cam, frames)
     return results
+
+
+def pass_times(off, renderer, view, cam, frames: int) -> dict:
+    """Median time [ms] of each pass, with ctx.finish() after each (so the sum exceeds a frame)."""
+    ctx = off.ctx
+    acc: dict[str, list[float]] = {}
+    state = {}
+
+    def hook(name):
+        ctx.finish()
+        t = time.perf_counter()
+        acc.setdefault(name, []).append(t - state["t"])
+        state["t"] = t
+
+    renderer.pass_hook = hook
+    try:
+        for _ in range(frames):
+            ctx.finish()
+            state["t"] = time.perf_counter()
+            off.begin()
+            renderer.draw(view, cam, off.viewport)
+            off.read()
+            hook("read back")
+    finally:
+        renderer.pass_hook = None
+    out = {name: float(np.median(v) * 1e3) for name, v in acc.items()}
+    print("    passes (median ms, finish between): " + ", ".join(f"{k} {v:.2f}" for k, v in out.items())
+          + f"; sum {sum(out.values()):.2f}", flush=True)
+    return out
 
 
 def window(rings: int) -> str:
@@ -92,9 +138,10 @@ def main() -> int:
     p.add_argument("--frames", type=int, default=60)
     p.add_argument("--samples", type=int, default=0, help="MSAA samples (the window's default is 0)")
     p.add_argument("--window", action="store_true", help="also the window's FPS under Xvfb (n = 20)")
+    p.add_argument("--passes", action="store_true", help="also time each pass (ctx.finish() between passes)")
     p.add_argument("--json", metavar="OUT")
     args = p.parse_args()
-    out = {"headless": headless(args.rings, args.frames, args.samples)}
+    out = {"headless": headless(args.rings, args.frames, args.samples, args.passes)}
     if args.window:
         out["window_n20"] = window(20)
         print("window under Xvfb, n = 20, uncapped:", out["window_n20"])

@@ -78,31 +78,59 @@ class Simulation:
             self.step(control)
 
     def set_model(self, model: str) -> None:
-        """Switch the model live. Lumps in the pan return to the grid where they are when
-        switching to ``conventional``; the rice stays where it is and its volume is exact."""
+        """Switch the model live; the rice stays where it is and its volume is exact. Leaving
+        the proposed models, the lumps in the pan return to the grid (F already holds their
+        rice); ingredients stay, riding on the conventional model's rice."""
         check_model(model)
         if model == self.model:
             return
+        self.model = model
         if model == "conventional":
             if self._hybrid is not None:
-                self._hybrid.dissolve_into_base()
-            self._hybrid = None
+                if self._hybrid.has_ingredients():
+                    self._hybrid.set_lumps(False)
+                    self._hybrid.set_noise(self.config.noise.enabled)
+                else:
+                    self._hybrid.dissolve_into_base()
+                    self._hybrid = None
         elif self._hybrid is None:
-            self.model = model
             self._start_hybrid()
         else:
+            self._hybrid.set_lumps(True)
             self._hybrid.set_noise(model == "proposed+noise")
-        self.model = model
 
     def _start_hybrid(self) -> None:
-        try:
-            from chahan.hybrid import HybridModel
-        except ImportError:
-            raise UserError(
-                f"model {self.model!r} is not built yet in this version of chahan; use --model conventional"
-            ) from None
-        self._hybrid = HybridModel(self.config, self.grid, self._params, self._base,
-                                   noise=self.model == "proposed+noise")
+        from chahan.hybrid import HybridModel
+
+        lumps = self.model != "conventional"
+        noise = self.model == "proposed+noise" if lumps else self.config.noise.enabled
+        self._hybrid = HybridModel(self.config, self.grid, self._params, self._base, noise=noise, lumps=lumps)
+
+    # --- ingredients (issue 8) -------------------------------------------------------
+    def add_ingredient(self, kind: str, position=None) -> int:
+        """Drop an ingredient (``egg``, ``shrimp``, ``pea``, ``carrot``: see
+        ``chahan/data/ingredients.toml``) into the pan; returns its id. ``position``: pan-frame
+        (x, z) or (x, y, z) [m]; None: a random spot, seeded by ``noise.seed``. Ingredients
+        are particle rigid bodies; under the conventional model they ride its heightfield."""
+        if self._hybrid is None:
+            self._start_hybrid()
+        return self._hybrid.add_ingredient(kind, position)
+
+    def add_ingredients(self, spec: str) -> list[int]:
+        """``"egg:12,shrimp:4,pea:20"`` (the ``--ingredients`` option); returns the ids."""
+        from chahan.hybrid.ingredients import parse_spec
+
+        return [self.add_ingredient(kind) for kind, count in parse_spec(spec) for _ in range(count)]
+
+    def ingredients(self) -> list[dict[str, Any]]:
+        """Every ingredient, in the pan or spilled: ``id``, ``kind``, particle ``positions``
+        (world frame) and ``pan_positions``, ``state`` (``in_pan`` | ``spilled``), ``colour``."""
+        return [] if self._hybrid is None else self._hybrid.ingredients()
+
+    @property
+    def particle_radius(self) -> float:
+        """Radius [m] of every particle: lumps, surface particles, ingredients."""
+        return self.config.particles.radius_factor * self.grid.spacing
 
     # --- what a viewer or a report reads ---------------------------------------------
     @property
@@ -138,7 +166,7 @@ class Simulation:
         return self._hybrid.volumes(base)
 
     def lumps(self) -> list[dict[str, Any]]:
-        """Every lump alive, in or out of the pan (empty for the conventional model)."""
+        """Every lump alive, in or out of the pan (none are made by the conventional model)."""
         return [] if self._hybrid is None else self._hybrid.lumps()
 
     def counts(self) -> dict[str, int]:

@@ -5,8 +5,10 @@ from chahan.particles import World
 
 
 def random_world(seed, n_bodies=60, n_static=80, box=0.06, radius=0.005, parallel=False,
-                 far=0, capacity=24, mu_s=0.5, mu_k=0.3):
-    """A dense random tangle of bodies of 1-4 spheres and statics, many contacts."""
+                 far=0, capacity=24, mu_s=0.5, mu_k=0.3, mixed_friction=False):
+    """A dense random tangle of bodies of 1-4 spheres and statics, many contacts.
+    ``mixed_friction``: about two bodies in three get their own (mu_s, mu_k), some
+    below and some above the world's, the rest keep the world's."""
     rng = np.random.default_rng(seed)
     w = World(radius=radius, k_n=2000.0, k_s=1500.0, eta=0.05, mu_s=mu_s, mu_k=mu_k,
               density=1000.0, gravity=(0.3, -9.81, 0.2), dt=5e-5,
@@ -15,8 +17,13 @@ def random_world(seed, n_bodies=60, n_static=80, box=0.06, radius=0.005, paralle
         k = rng.integers(1, 5)
         offsets = rng.normal(size=(k, 3)) * radius
         q = rng.normal(size=4)
+        friction = None
+        if mixed_friction and rng.random() < 0.67:
+            s = rng.uniform(0.0, 1.0)
+            friction = (s, s * rng.uniform(0.0, 1.0))
         w.add_body(offsets, rng.uniform(0, box, 3), velocity=rng.normal(size=3) * 0.3,
-                   angular_velocity=rng.normal(size=3) * 20.0, orientation=q)
+                   angular_velocity=rng.normal(size=3) * 20.0, orientation=q,
+                   friction=friction)
     for _ in range(far):
         w.add_body([[0.0, 0.0, 0.0]], rng.uniform(-1, 1, 3) * 1e4,
                    velocity=(0.0, -50.0, 0.0))

@@ -134,3 +134,28 @@ def test_setters_and_bulk_accessors():
     assert np.allclose(v[4], (1.0, -3.0 * R, 0)) and np.allclose(v[5], (1.0, 3.0 * R, 0))
     e = 0.5 * w.body_masses().sum() * 1.0 + 0.5 * (w.body_angular_momentum(ids[2])[2] * 3.0)
     assert w.kinetic_energy() == pytest.approx(e)
+
+
+def test_body_friction_is_validated_defaults_to_the_world_and_survives_removal():
+    w = World(dt=1e-5, **KW)
+    plain = w.add_body([[0, 0, 0]], [0, 0, 0])
+    egg = w.add_body([[0, 0, 0]], [1, 0, 0], friction=(0.3, 0.2))
+    pea = w.add_body([[0, 0, 0]], [2, 0, 0], friction=(0.9, 0.9))
+    assert w.body_friction(plain) == (0.5, 0.4)
+    assert w.body_friction(egg) == (0.3, 0.2)
+    for bad in [(0.3, 0.4), (-0.1, -0.2), (np.nan, 0.1), (0.5, np.inf), (0.5, -0.1)]:
+        with pytest.raises(ValueError) as err:
+            w.set_body_friction(egg, *bad)
+        assert "\n" not in str(err.value) and "mu_" in str(err.value)
+        with pytest.raises(ValueError, match="mu_"):
+            w.add_body([[0, 0, 0]], [3, 0, 0], friction=bad)
+    with pytest.raises(ValueError, match="friction"):
+        w.add_body([[0, 0, 0]], [3, 0, 0], friction=0.5)
+    with pytest.raises(ValueError, match="no body"):
+        w.set_body_friction(99, 0.5, 0.4)
+    assert w.body_friction(egg) == (0.3, 0.2)  # a refused call changes nothing
+    w.set_body_friction(plain, 0.7, 0.0)
+    w.remove_body(egg)
+    assert w.body_friction(plain) == (0.7, 0.0) and w.body_friction(pea) == (0.9, 0.9)
+    w.set_body_friction(pea, None, None)
+    assert w.body_friction(pea) == (0.5, 0.4)

@@ -74,7 +74,70 @@ def test_block_slides_above_mu_s():
     assert w.contact_count() >= 4  # still on the plane
 
 
+def two_blocks_on_plane(world_friction, low, high, length=0.05):
+    """Two 2 x 2 blocks side by side (8r apart in z) on one plane, each with its own
+    friction; zeta = 0.05 (a sliding sphere's normal dashpot drags on the statics' bumps
+    at higher damping)."""
+    eta = 2.0 * 0.05 * math.sqrt(K * M)
+    w = World(radius=R, k_n=K, k_s=K, eta=eta, mu_s=world_friction[0], mu_k=world_friction[1],
+              density=RHO, gravity=(0.0, -G, 0.0), dt=1e-4, contact_capacity=32)
+    xs = np.arange(-3 * R, length, SPACING)
+    zs = np.arange(-3 * R, 13 * R + 1e-9, SPACING)
+    X, Z = np.meshgrid(xs, zs, indexing="ij")
+    w.add_static(np.stack([X.ravel(), np.zeros(X.size), Z.ravel()], 1))
+    offsets = np.array([[i * 2 * R, 0.0, k * 2 * R] for i in range(2) for k in range(2)])
+    y = 2 * R - M * G / K
+    a = w.add_body(offsets, [SPACING / 2, y, -R + SPACING / 2], friction=low)
+    b = w.add_body(offsets, [SPACING / 2, y, 7 * R + SPACING / 2], friction=high)
+    return w, a, b
+
+
+def slide_and_stick(world_friction, low, high, tan_theta):
+    """Tilt slowly (0.1 s) to ``tan_theta``, then hold 0.2 s. Returns the sliding
+    block's acceleration in the hold [m/s^2] and how far the other one moved [m]."""
+    theta = math.atan(tan_theta)
+    w, a, b = two_blocks_on_plane(world_friction, low, high)
+    w.step(1000)
+    for i in range(100):
+        tilt(w, theta * (i + 1) / 100)
+        w.step(10)
+    xb = w.body_position(b)
+    t, x, moved = [], [], 0.0
+    for i in range(200):
+        w.step(10)
+        t.append((i + 1) * 10 * w.time_step)
+        x.append(w.body_position(a)[0])
+        moved = max(moved, float(np.linalg.norm(w.body_position(b) - xb)))
+    accel = 2.0 * np.polyfit(np.array(t), np.array(x), 2)[0]
+    assert w.contact_count() >= 8
+    return accel, moved
+
+
+def test_low_friction_block_slides_where_high_friction_block_sticks():
+    """tan(theta) = 0.45 on a world of mu_s = 0.8: the block of its own mu_s = 0.3,
+    mu_k = 0.25 slides at g (sin - mu_k cos), the one of mu_s = 0.6 sticks."""
+    accel, moved = slide_and_stick((0.8, 0.7), (0.3, 0.25), (0.6, 0.5), 0.45)
+    theta = math.atan(0.45)
+    a_an = G * (math.sin(theta) - 0.25 * math.cos(theta))
+    assert abs(accel - a_an) <= 0.05 * a_an, (accel, a_an)
+    assert moved < 0.01 * R
+
+
+def test_body_static_contacts_take_the_smaller_friction():
+    """A body of mu_s = 1.0 on statics of a world of mu_s = 0.3, mu_k = 0.25 slides at
+    the world's mu_k; a body of the world's own friction beside it slides too."""
+    accel, moved = slide_and_stick((0.3, 0.25), (1.0, 0.9), None, 0.45)
+    theta = math.atan(0.45)
+    a_an = G * (math.sin(theta) - 0.25 * math.cos(theta))
+    assert abs(accel - a_an) <= 0.05 * a_an, (accel, a_an)
+    assert moved > 2 * R
+
+
 if __name__ == "__main__":
+    accel, moved = slide_and_stick((0.8, 0.7), (0.3, 0.25), (0.6, 0.5), 0.45)
+    a_an = G * (math.sin(math.atan(0.45)) - 0.25 * math.cos(math.atan(0.45)))
+    print(f"per-body friction, tan 0.45: low block a={accel:.4f} m/s^2, analytic {a_an:.4f} "
+          f"({100 * (accel / a_an - 1):+.2f}%); high block moved {moved / R:.2e} r")
     theta = math.atan(0.6)
     w, b = block_on_plane(0.05, 0.5, 0.4, 0.1)
     tilt(w, theta)

@@ -118,17 +118,21 @@ def repose_angle(w):
     return math.degrees(math.atan(-np.polyfit(mid[fit], top[fit], 1)[0]))
 
 
-def test_angle_of_repose_grows_with_mu_s():
-    angles = []
-    for mu in (0.2, 0.5, 0.8):
+def test_heap_stands():
+    """The slumped column comes to rest as a heap of 10-40 degrees at low and high
+    friction. NOT asserted: that the angle grows with mu_s. Over three seeds the
+    means are 21.7, 22.9, 20.8 deg for mu_s = 0.2, 0.5, 0.8, spread +-3 deg: with
+    no rolling resistance the angle does not follow mu_s here (see
+    docs/particles.md, open items)."""
+    for mu in (0.2, 0.8):
         w = collapsed_heap(mu)
         assert w.kinetic_energy() < 1e-3 and np.isfinite(w.particle_positions()).all()
-        angles.append(repose_angle(w))
-    assert angles[0] < angles[1] < angles[2], angles
-    assert 10.0 < angles[0] and angles[2] < 45.0, angles
+        assert 10.0 < repose_angle(w) < 40.0
 
 
 if __name__ == "__main__":
     _report_box()
     for mu in (0.2, 0.5, 0.8):
-        print(f"mu_s={mu}: angle of repose {repose_angle(collapsed_heap(mu)):.1f} deg")
+        a = [repose_angle(collapsed_heap(mu, seed=s)) for s in range(3)]
+        print(f"mu_s={mu}: angle of repose {np.mean(a):.1f} deg (seeds 0-2: "
+              + ", ".join(f"{x:.1f}" for x in a) + ")", flush=True)

@@ -47,13 +47,33 @@ def test_sliding_contacts_match_reference():
     assert reference.dense_history(w)[1].sum() > 50
 
 
+@pytest.mark.parametrize("seed", [8, 9])
+def test_mixed_body_friction_matches_reference(seed):
+    """Bodies with their own (mu_s, mu_k): body-body pairs take the smaller of the
+    two bodies' values, body-static pairs the smaller of the body's and the
+    world's. Low world friction so both rules decide whether contacts slide."""
+    w = random_world(seed, mu_s=0.1, mu_k=0.05, mixed_friction=True)
+    mu = w.state.body_mu_s[: w.body_count]
+    assert (mu < 0.1).any() and (mu > 0.1).any()
+    _check_steps(w, steps=6)
+    assert reference.dense_history(w)[1].sum() > 20
+    # a friction changed mid-run, and bodies removed: the friction rows follow
+    ids = w.body_ids()
+    w.set_body_friction(int(ids[5]), 0.02, 0.01)
+    w.set_body_friction(int(ids[6]), None, None)
+    w.remove_bodies([int(ids[0]), int(ids[7])])
+    assert w.body_friction(int(ids[5])) == (0.02, 0.01)
+    assert w.body_friction(int(ids[6])) == (0.1, 0.05)
+    _check_steps(w, steps=3)
+
+
 def test_parallel_is_bitwise_serial():
     import numba
 
     runs = []
     for parallel, threads in ((False, 1), (True, 1), (True, numba.config.NUMBA_NUM_THREADS)):
         numba.set_num_threads(threads)
-        w = random_world(3, parallel=parallel)
+        w = random_world(3, parallel=parallel, mixed_friction=True)
         w.step(30)
         runs.append((w.particle_positions(), w.body_orientations(), w.contacts()[2]))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)

@@ -152,3 +152,39 @@ def test_heights_of_the_wrong_size_are_refused(scene):
     off.begin()
     with pytest.raises(ValueError):
         renderer.draw(FrameView(heights=np.zeros(5)), TOP, off.viewport)
+
+
+def test_ingredients_are_drawn_in_their_own_colour_where_they_lie(scene):
+    """A fake ingredient list (issue 8's contract): a pea in the pan moves with the pan, a
+    carrot cube spilled on the counter stays put; each shows its own colour at its projected place."""
+    grid = scene[0]
+    heights = left_mound(grid)
+    pea_pan = np.array([0.05, 0.006, -0.03])
+    carrot_world = np.array([0.22, 0.006, -0.20])
+    ingredients = [
+        {"id": 7, "kind": "pea", "pan_positions": np.array([pea_pan, pea_pan + [0.008, 0, 0]]),
+         "positions": None, "state": "in_pan", "colour": (0.20, 0.75, 0.15)},
+        {"id": 8, "kind": "carrot", "positions": np.array([carrot_world, carrot_world + [0.008, 0, 0]]),
+         "pan_positions": None, "state": "spilled", "colour": (0.95, 0.35, 0.05)},
+    ]
+    tilt = math.radians(12.0)
+    from chahan.control import Control
+
+    orientation = Control.from_roll_pitch(tilt, 0.0).orientation
+    plain = FrameView(heights=heights, orientation=orientation, pan_origin=ORIGIN, particle_radius=0.006)
+    frame = FrameView(heights=heights, orientation=orientation, pan_origin=ORIGIN, particle_radius=0.006,
+                      ingredients=ingredients)
+    centres, colours, gloss = frame.ingredient_particles()
+    assert centres.shape == (4, 3) and np.allclose(colours[0], (0.20, 0.75, 0.15)) and (gloss > 0).all()
+    pea_world = frame.pan_to_world(pea_pan)[0]
+    assert np.allclose(centres[0], pea_world) and np.allclose(centres[2], carrot_world)
+    for cam in (TOP, SIDE):
+        without, with_ = draw(scene, plain, cam), draw(scene, frame, cam)
+        r, g, b = pixel(with_, cam, pea_world, 1)
+        assert g > r + 40 and g > b + 40, (cam, (r, g, b))           # green: the pea
+        assert not is_rice(pixel(with_, cam, pea_world, 1))
+        assert np.abs(pixel(without, cam, pea_world, 1) - (r, g, b)).max() > 40
+    r, g, b = pixel(draw(scene, frame, SIDE), SIDE, carrot_world, 1)
+    assert r > 150 and r > g + 60 and g > b, (r, g, b)                  # orange: the carrot
+    # A sim without ingredients() (today's models) gives none.
+    assert FrameView(heights=heights).ingredient_particles()[0].shape == (0, 3)

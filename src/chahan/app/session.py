@@ -84,6 +84,7 @@ class Session:
         self._handover_events = self.input.events
         self.recorder = None
         self.exit_at_end = False          # quit when a replayed trace (device.ended) is over
+        self.setup = None                 # called with every fresh Simulation (reset, F5): ingredients
         self._message = ""
         self._message_until = 0.0
         self._frame_times: deque[float] = deque(maxlen=120)
@@ -140,12 +141,18 @@ class Session:
         self.stop_recording()
         model = self.sim.model
         try:
-            self.sim = Simulation(self.config, model)
+            self.sim = self._fresh(model)
         except UserError as err:
             self.say(str(err), 6.0)
             return
         self.clock.pause()
         self.say("reset: fresh rice")
+
+    def _fresh(self, model: str) -> Simulation:
+        sim = Simulation(self.config, model)
+        if self.setup is not None:
+            self.setup(sim)
+        return sim
 
     def toggle_recording(self) -> None:
         """F5: start recording from fresh rice (so the trace replays bit for bit from the
@@ -157,7 +164,7 @@ class Session:
 
         model = self.sim.model
         try:
-            self.sim = Simulation(self.config, model)
+            self.sim = self._fresh(model)
             self.recorder = Recorder(None, model=model, seed=self.config.noise.seed, dt=self.config.sim.dt,
                                      device=getattr(self.device, "kind", "device"), config=self.config)
         except (UserError, OSError) as err:

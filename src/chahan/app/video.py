@@ -82,12 +82,13 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
                  fps: float = 30.0, settings: RenderSettings | None = None, side_by_side: bool = False,
                  overlay: bool = False, progress: bool = False, label: str = "render",
                  snapshots: dict[float, Path] | None = None,
-                 camera: OrbitCamera | None = None, save_state: Path | None = None) -> dict:
+                 camera: OrbitCamera | None = None, save_state: Path | None = None, setup=None) -> dict:
     """Render ``trace`` to ``out`` (FILE.mp4 or a folder). Returns a summary dict.
 
     snapshots: {time [s]: PNG path}: also save the frame nearest each time there.
     save_state: write the (first) simulation's final state there, after every step of the
     input (the same file ``chahan simulate --save-state`` writes for the same input).
+    setup: called with each new Simulation before the first step (e.g. to add ingredients).
     """
     kind, path = check_output(out)
     settings = settings or RenderSettings()
@@ -100,6 +101,8 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
     for m in models:
         try:
             sims.append(Simulation(config, m))
+            if setup is not None:
+                setup(sims[-1])
         except UserError as err:
             if not side_by_side:
                 raise

@@ -160,15 +160,18 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
             ctx.screen.use()
             viewport = (0, 0, fw, fh)
             renderer.draw(session.frame_view(), session.camera, viewport, overlay=session.overlay)
-            if now >= hud_due:  # text a few times a second: rasterising it costs a millisecond
-                hud.set("hud", session.hud_lines())
-                if session.overlay:
-                    hud.set("legend", session.legend_lines())
-                hud_due = now + 0.25
             if settings.hud:
                 hud.draw("hud", viewport, "top-left")
                 if session.overlay:
                     hud.draw("legend", viewport, "top-right")
+            # llvmpipe rasterises on its own threads from the flush on; meanwhile this thread
+            # lays out the HUD text (a few times a second, ~5 ms each), shown from the next frame.
+            pyglet.gl.glFlush()
+            if now >= hud_due or count == 0:
+                hud.set("hud", session.hud_lines())
+                if session.overlay:
+                    hud.set("legend", session.legend_lines())
+                hud_due = now + 0.25
             window.flip()
             count += 1
             if period:

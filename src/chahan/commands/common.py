@@ -84,3 +84,21 @@ def require_input(args: argparse.Namespace) -> None:
 
 def is_terminal() -> bool:
     return sys.stderr.isatty()
+
+
+def add_ingredients_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--ingredients", metavar="KIND:N,...",
+                        help="drop ingredients into the pan, e.g. egg:12,shrimp:4,pea:20 "
+                        "(kinds: egg, shrimp, pea, carrot)")
+
+
+def ingredients_setup(args: argparse.Namespace):
+    """A function that adds ``--ingredients`` to a fresh Simulation, or None; the spec is
+    checked here, before anything runs."""
+    spec = getattr(args, "ingredients", None)
+    if not spec:
+        return None
+    from chahan.hybrid.ingredients import parse_spec
+
+    parse_spec(spec)
+    return lambda sim: sim.add_ingredients(spec)

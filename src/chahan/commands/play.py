@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import json
 
-from chahan.commands.common import add_config_options, add_model_option, model_and_config, positive_int
+from chahan.commands.common import (add_config_options, add_ingredients_option, add_model_option, ingredients_setup,
+                                    model_and_config, positive_int)
 from chahan.errors import UserError
 
 
@@ -32,6 +33,7 @@ def register(sub) -> None:
                    help="MSAA samples (default 0: llvmpipe pays for every sample)")
     p.add_argument("--overlay", action="store_true", help="start with the model overlay on (O toggles)")
     p.add_argument("--json", metavar="OUT", help="with --frames: write the summary as JSON here")
+    add_ingredients_option(p)
     add_config_options(p)
     p.set_defaults(func=run)
 
@@ -98,7 +100,10 @@ def run(args) -> int:
 
         trace = read_trace(parse_spec(spec)[1])  # its header names the model and seed it was made with
     model, config = model_and_config(args, trace)
+    setup = ingredients_setup(args)
     sim = Simulation(config, model)
+    if setup is not None:
+        setup(sim)
     keyboard = KeyboardDevice()
     messages = []
     device = open_input(spec, keyboard, on_change=messages.append)
@@ -109,6 +114,7 @@ def run(args) -> int:
         device.on_change = session.say
     session.overlay = args.overlay
     session.exit_at_end = args.exit_at_end
+    session.setup = setup
     run_window(session, settings, frames=args.frames, fps=args.fps, caption=f"chahan play · {model}")
     if args.frames or args.exit_at_end:
         print_summary(session, args.json)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from chahan.commands.common import (add_config_options, add_input_options, add_model_option, is_terminal,
-                                    model_and_config, positive_float, require_input)
+from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, add_model_option,
+                                    ingredients_setup, is_terminal, model_and_config, positive_float, require_input)
 from chahan.errors import UserError
 from chahan.render.settings import RenderSettings, parse_size
 
@@ -38,6 +38,7 @@ def register(sub) -> None:
     p.add_argument("--side-by-side", action="store_true",
                    help="the three models on the same input in one labelled video (thesis 4.4)")
     add_view_options(p)
+    add_ingredients_option(p)
     add_config_options(p)
     p.set_defaults(func=run)
 
@@ -62,7 +63,7 @@ def run(args) -> int:
     settings = settings_from_args(args, args.side_by_side)
     summary = render_trace(config, trace, args.out, model=model, seconds=args.seconds, fps=args.fps,
                            settings=settings, side_by_side=args.side_by_side, overlay=args.overlay,
-                           progress=is_terminal(), save_state=args.save_state)
+                           progress=is_terminal(), save_state=args.save_state, setup=ingredients_setup(args))
     what = "side by side: " + ", ".join(summary["models"]) if args.side_by_side else model
     print(f"rendered {summary['frames']} frames ({summary['seconds']:.1f} s, {what}) to {summary['path']}")
     for model, reason in summary["missing"].items():

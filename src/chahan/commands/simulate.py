@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from chahan.commands.common import (add_config_options, add_input_options, add_model_option, is_terminal,
-                                    model_and_config, require_input)
+from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, add_model_option,
+                                    ingredients_setup, is_terminal, model_and_config, require_input)
 from chahan.errors import UserError
 from chahan.runner import simulate_report
 from chahan.simulation import Simulation
@@ -19,6 +19,7 @@ def register(sub) -> None:
     add_input_options(p)
     p.add_argument("--json", metavar="OUT", help="write the report (schema chahan.simulate/1) to this file")
     p.add_argument("--save-state", metavar="FILE.npz", help="write the final state (heights, lumps, config)")
+    add_ingredients_option(p)
     add_config_options(p)
     p.set_defaults(func=run)
 
@@ -36,7 +37,10 @@ def run(args) -> int:
     model, config = model_and_config(args, trace)
     out_json = _writable(args.json, "--json") if args.json else None
     out_state = _writable(args.save_state, "--save-state") if args.save_state else None
+    setup = ingredients_setup(args)
     sim = Simulation(config, model=model)
+    if setup is not None:
+        setup(sim)
     desc = {"scenario": args.scenario} if args.scenario else {"trace": args.trace}
     desc["kind"] = trace.kind
     report = simulate_report(sim, trace, args.seconds, desc, progress=is_terminal())

@@ -164,47 +164,100 @@ def warped_volume(previous, current, areas, occupied_height, distance, positions
 
 
 @njit(cache=True)
-def confine_lumps(particles, per_lump, positions, velocities, radius, pan_radius, wall_height, mu, g_normal, dt,
-                  fixed):
-    """Keep lumps on the pan bottom (particle y >= r) and inside the wall below Y_S
+def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
+                   dt, fixed):
+    """Keep bodies on the pan bottom (particle y >= r) and inside the wall below Y_S
     (particle radial distance <= R - r), in place on ``positions`` (B, 3) and ``velocities``
     (B, 3); the velocity into the bottom or the wall is removed, and sliding on the bottom
-    loses ``mu g_n dt`` of speed (kinetic friction). particles: (B * per_lump, 3), grouped
-    by lump. fixed: (B,) bool, set where a lump was moved. Returns how many were."""
-    count = 0
-    for b in range(positions.shape[0]):
-        lift = 0.0
-        push = 0.0
-        for k in range(b * per_lump, (b + 1) * per_lump):
+    loses ``mu g_n dt`` of speed (kinetic friction). particles: (P, 3), moved along with
+    their bodies; particle_slot: (P,) the body row of each. A body pushed in from the wall
+    moves along its own radial direction, which may not clear a particle of a wide body at
+    once: up to 8 passes. fixed: (B,) bool, set where a body was moved. Returns how many."""
+    bodies = positions.shape[0]
+    lift = np.zeros(bodies)
+    push = np.zeros(bodies)
+    shift = np.zeros((bodies, 3))
+    for b in range(bodies):
+        fixed[b] = False
+    for sweep in range(8):
+        lift[:] = 0.0
+        push[:] = 0.0
+        for k in range(particles.shape[0]):
+            b = particle_slot[k]
             below = radius - particles[k, 1]
-            if below > lift:
-                lift = below
+            if below > lift[b]:
+                lift[b] = below
             if particles[k, 1] < wall_height:
                 out = math.sqrt(particles[k, 0] ** 2 + particles[k, 2] ** 2) - (pan_radius - radius)
-                if out > push:
-                    push = out
-        fixed[b] = lift > 0.0 or push > 0.0
-        if not fixed[b]:
-            continue
-        count += 1
-        if lift > 0.0:
-            positions[b, 1] += lift
-            if velocities[b, 1] < 0.0:
-                velocities[b, 1] = 0.0
-            speed = math.sqrt(velocities[b, 0] ** 2 + velocities[b, 2] ** 2)
-            if speed > 0.0:
-                keep = max(0.0, 1.0 - mu * g_normal * dt / speed)
-                velocities[b, 0] *= keep
-                velocities[b, 2] *= keep
-        if push > 0.0:
-            rho = math.sqrt(positions[b, 0] ** 2 + positions[b, 2] ** 2)
-            if rho > 0.0:
-                ux = positions[b, 0] / rho
-                uz = positions[b, 2] / rho
-                positions[b, 0] -= ux * push
-                positions[b, 2] -= uz * push
-                outward = velocities[b, 0] * ux + velocities[b, 2] * uz
-                if outward > 0.0:
-                    velocities[b, 0] -= ux * outward
-                    velocities[b, 2] -= uz * outward
+                if out > push[b]:
+                    push[b] = out
+        moved = False
+        for b in range(bodies):
+            shift[b, 0] = 0.0
+            shift[b, 1] = 0.0
+            shift[b, 2] = 0.0
+            if lift[b] <= 0.0 and push[b] <= 0.0:
+                continue
+            moved = True
+            fixed[b] = True
+            if lift[b] > 0.0:
+                shift[b, 1] = lift[b]
+                if velocities[b, 1] < 0.0:
+                    velocities[b, 1] = 0.0
+                speed = math.sqrt(velocities[b, 0] ** 2 + velocities[b, 2] ** 2)
+                if speed > 0.0 and sweep == 0:
+                    keep = max(0.0, 1.0 - mu * g_normal * dt / speed)
+                    velocities[b, 0] *= keep
+                    velocities[b, 2] *= keep
+            if push[b] > 0.0:
+                rho = math.sqrt(positions[b, 0] ** 2 + positions[b, 2] ** 2)
+                if rho > 0.0:
+                    ux = positions[b, 0] / rho
+                    uz = positions[b, 2] / rho
+                    # 1e-12 m past the limit, so rounding cannot leave it a hair outside
+                    shift[b, 0] = -ux * (push[b] + 1e-12)
+                    shift[b, 2] = -uz * (push[b] + 1e-12)
+                    outward = velocities[b, 0] * ux + velocities[b, 2] * uz
+                    if outward > 0.0:
+                        velocities[b, 0] -= ux * outward
+                        velocities[b, 2] -= uz * outward
+            positions[b, 0] += shift[b, 0]
+            positions[b, 1] += shift[b, 1]
+            positions[b, 2] += shift[b, 2]
+        if not moved:
+            break
+        for k in range(particles.shape[0]):
+            b = particle_slot[k]
+            particles[k, 0] += shift[b, 0]
+            particles[k, 1] += shift[b, 1]
+            particles[k, 2] += shift[b, 2]
+    count = 0
+    for b in range(bodies):
+        if fixed[b]:
+            count += 1
     return count
+
+
+@njit(cache=True)
+def activate_near(targets, reach, wall_points, pan_radius, positions, bucket_start, bucket_items, origin,
+                  bucket_size, bucket_dim, scratch, active):
+    """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
+    the vertex particles (the first N, one per vertex) within ``reach`` [m] of any target
+    (Q, 3) in plan, and the wall particles (W, 3; after them) within ``reach`` in space."""
+    n_vertices = positions.shape[0]
+    r2 = reach * reach
+    for q in range(targets.shape[0]):
+        tx = targets[q, 0]
+        ty = targets[q, 1]
+        tz = targets[q, 2]
+        count = query_disc(tx, tz, reach, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                           scratch)
+        for m in range(count):
+            active[scratch[m]] = True
+        if math.sqrt(tx * tx + tz * tz) > pan_radius - reach:
+            for w in range(wall_points.shape[0]):
+                dx = wall_points[w, 0] - tx
+                dy = wall_points[w, 1] - ty
+                dz = wall_points[w, 2] - tz
+                if dx * dx + dy * dy + dz * dz <= r2:
+                    active[n_vertices + w] = True

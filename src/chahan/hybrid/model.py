@@ -31,9 +31,11 @@ from typing import Any
 import numpy as np
 
 from chahan.config import Config
+from chahan.errors import UserError
 from chahan.geometry import RingGrid
 from chahan import heightfield
 from chahan.hybrid import kernels as K
+from chahan.hybrid.ingredients import catalogue as ingredient_catalogue
 from chahan.particles import World
 from chahan.particles.world import safe_dt
 
@@ -41,6 +43,8 @@ __all__ = ["HybridModel", "lump_offsets"]
 
 IN_PAN = "in_pan"
 SPILLED = "spilled"
+LUMP = 0
+INGREDIENT = 1
 _MAX_LANDED_POINTS = 20000
 
 
@@ -75,8 +79,9 @@ class HybridModel:
     """
 
     def __init__(self, config: Config, grid: RingGrid, params: heightfield.ConventionalParams,
-                 base: heightfield.Heightfield, noise: bool):
+                 base: heightfield.Heightfield, noise: bool, lumps: bool = True):
         self.config = config
+        self.lumps_enabled = bool(lumps)
         self.grid = grid
         self.params = params
         self.base = base
@@ -107,12 +112,25 @@ class HybridModel:
         self.composite = np.zeros(n)
         self._previous_composite = None
         self.display_heights = np.zeros(n)
-        # lumps in the pan, in the engine's slot order
+        # every body of the world, in the engine's slot order: its role, particle count and
+        # the carried (drift) velocity it was given for this step
+        self._role = np.zeros(0, dtype=np.int8)
+        self._count = np.zeros(0, dtype=np.int64)
+        self._drift = np.zeros((0, 3))
+        # lumps in the pan, in slot order
         self.lump_body = np.zeros(0, dtype=np.int64)
         self.lump_id = np.zeros(0, dtype=np.int64)
         self.lump_volume = np.zeros(0)
         self.lump_tag = np.zeros(0, dtype=np.int64)
-        self._lump_drift = np.zeros((0, 3))
+        # ingredients in the pan, in slot order, and spilled ones (world frame)
+        self.kinds = ingredient_catalogue()
+        self._kind_keys = list(self.kinds)
+        self.ing_body = np.zeros(0, dtype=np.int64)
+        self.ing_id = np.zeros(0, dtype=np.int64)
+        self.ing_kind = np.zeros(0, dtype=np.int64)
+        self.spilled_ingredients: list[dict[str, Any]] = []
+        self._next_ingredient_id = 0
+        self._placement = np.random.default_rng(config.noise.seed + 0x1D)
         # spilled lumps, world frame
         self.spill_id = np.zeros(0, dtype=np.int64)
         self.spill_volume = np.zeros(0)
@@ -179,15 +197,15 @@ class HybridModel:
         self.composite_grid()                                # 3, (40)
         self.surface_particles(d.downhill)                   # 4 and 8, (47)
         reset = self.tag_reset(d.noise_condition)            # 3.8 last paragraph
-        if d.noise_condition and not reset:
+        self._generation_points = np.zeros((0, 2))
+        if self.lumps_enabled and d.noise_condition and not reset:
             self.grid_to_lumps(d)                            # 5, (41)(42)
-        else:
-            self._generation_points = np.zeros((0, 2))
-        if self.config.proposed.overflow:
+        if self.lumps_enabled and self.config.proposed.overflow:
             self.overflow_to_lumps(d)                        # 5, the thesis's missing spawn condition
-        self.lump_motion(gravity, d)                         # 6, (43)-(45)
+        self.lump_motion(gravity, d)                         # 6, (43)-(45); ingredients too
         self.move_spilled(control)                           # 6, the world frame; 8: leaving the space
-        self.lumps_to_grid(d)                                # 7, (46)
+        if self.lumps_enabled:
+            self.lumps_to_grid(d)                            # 7, (46)
         self.update_display()                                # 9, (48)-(50)
         self._previous_noise = d.noise_condition
 
@@ -217,6 +235,11 @@ class HybridModel:
         self.surface_velocities[:n, 1] = (self.composite - self._previous_composite) / self.dt
         s = np.array(downhill)
         self.surface_active = (self._surface_direction @ s) >= self.config.proposed.contact_cos
+        if len(self.ing_body):
+            # Ingredients touch the whole rice surface near them, not only its downhill part.
+            n = self.grid.vertex_count
+            K.activate_near(self._particles_of(INGREDIENT), 3.0 * r, self.surface_points[n:], self.grid.radius,
+                            *self._query, self._scratch, self.surface_active)
         self.world.set_static(self.surface_ids, self.surface_points, self.surface_velocities,
                               active=self.surface_active)
 
@@ -317,13 +340,12 @@ class HybridModel:
             K.deposit_lump(self.composite, grid.areas, float(point[0]), float(point[1]), self.conversion_radius,
                            taken, *self._query, self._scratch)
             return
-        body = self.world.add_body(self._offsets, centre, velocity=velocity, orientation=q)
+        body = self._add_body(LUMP, self._offsets, centre, velocity=velocity, orientation=q)
         self.lump_body = np.append(self.lump_body, body)
         self.lump_id = np.append(self.lump_id, self._next_lump_id)
         self._next_lump_id += 1
         self.lump_volume = np.append(self.lump_volume, taken)
         self.lump_tag = np.append(self.lump_tag, tag)
-        self._lump_drift = np.vstack([self._lump_drift, np.zeros((1, 3))])
         self.step_counts["grid_to_lump"] += 1
         self.totals["grid_to_lump"] += 1
 
@@ -331,7 +353,9 @@ class HybridModel:
         """Stage 6: contacts give each lump its velocity H_n; lumps within R' also move with
         the bulk, v = H_n + (G_n - G_{n-1}) T_v (43) (a carried velocity that does not build
         up: it is taken off again after the step); the pan bottom and wall keep the lumps in;
-        a lump beyond R' and at or above Y_S spills (44), and the pan loses its volume (45)."""
+        a lump beyond R' and at or above Y_S spills (44), and the pan loses its volume (45).
+        Ingredients move in the same world: carried with the bulk only while they lie on
+        rice (they ride on it), held by the same bottom and wall, spilled by the same rule."""
         g = np.array(d.centroid)
         moved = np.zeros(3)
         if self._previous_centroid is not None:
@@ -341,35 +365,56 @@ class HybridModel:
             self._still_steps = self._still_steps + 1 if speed < self.config.proposed.stop_speed else 0
         self._previous_centroid = g
         self.world.set_gravity(gravity)
-        if len(self.lump_body) == 0:
+        if len(self._role) == 0:
             return
         positions = self.world.body_positions()
-        inner = np.hypot(positions[:, 0], positions[:, 2]) < self.inner_radius
-        drift = np.where(inner[:, None], moved[None, :], 0.0)
-        own = self.world.body_velocities() - self._lump_drift
-        self.world.set_body_velocities(self.lump_body, own + drift)
-        self._lump_drift = drift
+        carried = np.hypot(positions[:, 0], positions[:, 2]) < self.inner_radius
+        if len(self.ing_body):
+            carried[self._role == INGREDIENT] &= self._on_rice()
+        drift = np.where(carried[:, None], moved[None, :], 0.0)
+        own = self.world.body_velocities() - self._drift
+        self.world.set_body_velocities(self.world.body_ids(), own + drift)
+        self._drift = drift
         self.world.step(self.substeps)
         self._confine()
         self._spill()
 
+    def _on_rice(self) -> np.ndarray:
+        """(I,) bool: the ingredient's lowest sphere is within a diameter of the rice surface
+        under its centre, and there is rice there."""
+        r = self.particle_radius
+        positions = self.world.body_positions()[self._role == INGREDIENT]
+        particles = self._particles_of(INGREDIENT)
+        slot = np.repeat(np.arange(len(self.ing_body)), self._count[self._role == INGREDIENT])
+        lowest = np.full(len(self.ing_body), np.inf)
+        np.minimum.at(lowest, slot, particles[:, 1] - r)
+        nearest = self._nearest_vertices(positions[:, [0, 2]])
+        surface = self.composite[nearest]
+        return (surface > 0.5 * r) & (lowest < surface + 2.0 * r)
+
+    def _nearest_vertices(self, xz: np.ndarray) -> np.ndarray:
+        d2 = ((self.grid.positions[None, :, :] - xz[:, None, :]) ** 2).sum(axis=2)
+        return np.argmin(d2, axis=1)
+
     def _confine(self) -> None:
-        """Keep every lump on the pan bottom (y >= r) and inside the wall below Y_S, with the
+        """Keep every body on the pan bottom (y >= r) and inside the wall below Y_S, with the
         rice's kinetic friction mu' on the bottom: the surface particles do this where they
         take part in contacts (47), this holds where they do not."""
         positions = self.world.body_positions()
         velocities = self.world.body_velocities()
         fixed = np.zeros(len(positions), dtype=np.bool_)
-        count = K.confine_lumps(self.world.particle_positions(), len(self._offsets), positions, velocities,
-                                self.particle_radius, self.grid.radius, self.wall_height,
-                                self.config.rice.mu_kinetic, abs(float(self.world.gravity[1])), self.dt, fixed)
+        slot = np.repeat(np.arange(len(self._role)), self._count)
+        count = K.confine_bodies(self.world.particle_positions(), slot, positions, velocities,
+                                 self.particle_radius, self.grid.radius, self.wall_height,
+                                 self.config.rice.mu_kinetic, abs(float(self.world.gravity[1])), self.dt, fixed)
         if count:
-            self.world.set_body_positions(self.lump_body[fixed], positions[fixed])
-            self.world.set_body_velocities(self.lump_body[fixed], velocities[fixed])
+            ids = self.world.body_ids()
+            self.world.set_body_positions(ids[fixed], positions[fixed])
+            self.world.set_body_velocities(ids[fixed], velocities[fixed])
 
     def _spill(self) -> None:
-        """(44): r' > R' and height >= Y_S -> the lump leaves the pan; (45) V' = V - v_i,
-        applied to F by a uniform rescale."""
+        """(44): r' > R' and height >= Y_S -> the body leaves the pan; for a lump (45)
+        V' = V - v_i, applied to F by a uniform rescale (an ingredient carries no rice)."""
         positions = self.world.body_positions()
         radial = np.hypot(positions[:, 0], positions[:, 2])
         out = (radial > self.inner_radius) & (positions[:, 1] >= self.wall_height)
@@ -377,41 +422,86 @@ class HybridModel:
             return
         rot = self.control.orientation
         origin = np.array([0.0, self.config.pan.height_above_counter, 0.0])
-        particles = self.world.particle_positions().reshape(len(self.lump_body), len(self._offsets), 3)
-        velocities = self.world.body_velocities() - self._lump_drift
-        leaving = np.nonzero(out)[0]
-        volume = float(self.lump_volume[leaving].sum())
-        self.spill_id = np.append(self.spill_id, self.lump_id[leaving])
-        self.spill_volume = np.append(self.spill_volume, self.lump_volume[leaving])
-        self.spill_tag = np.append(self.spill_tag, self.lump_tag[leaving])
-        self.spill_particles = np.concatenate([self.spill_particles, particles[leaving] @ rot.T + origin])
-        self.spill_velocity = np.concatenate([self.spill_velocity, velocities[leaving] @ rot.T])
-        self.spill_landed = np.append(self.spill_landed, np.full(len(leaving), -1.0))
-        self.spill_exits = np.concatenate([self.spill_exits, positions[leaving][:, [0, 2]]])
-        self._remove_pan_lumps(out)
-        self.spilled_volume += volume
-        self.spilled_lumps += len(leaving)
-        self.step_counts["spilled"] += len(leaving)
-        self.totals["spilled"] += len(leaving)
-        old = self.base.target_volume
-        new = max(old - volume, 0.0)
-        self.base.target_volume = new
-        self.base.heights *= (new / old) if old > 0 else 0.0
+        velocities = self.world.body_velocities() - self._drift
+        lumps = self._role == LUMP
+        leaving = np.nonzero(out[lumps])[0]
+        if len(leaving):
+            pan_rows = np.nonzero(lumps)[0][leaving]
+            particles = self._particles_of(LUMP).reshape(len(self.lump_body), len(self._offsets), 3)
+            volume = float(self.lump_volume[leaving].sum())
+            self.spill_id = np.append(self.spill_id, self.lump_id[leaving])
+            self.spill_volume = np.append(self.spill_volume, self.lump_volume[leaving])
+            self.spill_tag = np.append(self.spill_tag, self.lump_tag[leaving])
+            self.spill_particles = np.concatenate([self.spill_particles, particles[leaving] @ rot.T + origin])
+            self.spill_velocity = np.concatenate([self.spill_velocity, velocities[pan_rows] @ rot.T])
+            self.spill_landed = np.append(self.spill_landed, np.full(len(leaving), -1.0))
+            self.spill_exits = np.concatenate([self.spill_exits, positions[pan_rows][:, [0, 2]]])
+            self.spilled_volume += volume
+            self.spilled_lumps += len(leaving)
+            self.step_counts["spilled"] += len(leaving)
+            self.totals["spilled"] += len(leaving)
+            old = self.base.target_volume
+            new = max(old - volume, 0.0)
+            self.base.target_volume = new
+            self.base.heights *= (new / old) if old > 0 else 0.0
+        ings = self._role == INGREDIENT
+        going = np.nonzero(out[ings])[0]
+        if len(going):
+            rows = np.nonzero(ings)[0][going]
+            particles = self._particles_by_body(INGREDIENT)
+            for k, row in zip(going, rows):
+                self.spilled_ingredients.append({
+                    "id": int(self.ing_id[k]), "kind": self._kind_keys[self.ing_kind[k]],
+                    "particles": particles[k] @ rot.T + origin, "velocity": velocities[row] @ rot.T,
+                    "exit": positions[row, [0, 2]].copy(), "landed": False})
+        self._remove_slots(out)
+
+    # ------------------------------------------------------------------ bodies
+    def _add_body(self, role: int, offsets, centre, velocity=(0.0, 0.0, 0.0), orientation=(1.0, 0.0, 0.0, 0.0),
+                  density=None, friction=None) -> int:
+        body = self.world.add_body(offsets, centre, velocity=velocity, orientation=orientation, density=density)
+        if friction is not None and hasattr(self.world, "set_body_friction"):  # TODO(engine): per-body friction
+            self.world.set_body_friction(body, *friction)
+        self._role = np.append(self._role, np.int8(role))
+        self._count = np.append(self._count, len(offsets))
+        self._drift = np.vstack([self._drift, np.zeros((1, 3))])
+        return body
+
+    def _remove_slots(self, mask) -> None:
+        """Remove the bodies of the slot rows ``mask`` (B,) from the world and every table."""
+        if not mask.any():
+            return
+        self.world.remove_bodies(self.world.body_ids()[mask])
+        lumps = ~mask[self._role == LUMP]
+        self.lump_body, self.lump_id = self.lump_body[lumps], self.lump_id[lumps]
+        self.lump_volume, self.lump_tag = self.lump_volume[lumps], self.lump_tag[lumps]
+        ings = ~mask[self._role == INGREDIENT]
+        self.ing_body, self.ing_id, self.ing_kind = self.ing_body[ings], self.ing_id[ings], self.ing_kind[ings]
+        keep = ~mask
+        self._role, self._count, self._drift = self._role[keep], self._count[keep], self._drift[keep]
 
     def _remove_pan_lumps(self, mask) -> None:
-        self.world.remove_bodies(self.lump_body[mask])
-        keep = ~mask
-        self.lump_body = self.lump_body[keep]
-        self.lump_id = self.lump_id[keep]
-        self.lump_volume = self.lump_volume[keep]
-        self.lump_tag = self.lump_tag[keep]
-        self._lump_drift = self._lump_drift[keep]
+        """Remove the lumps of ``mask`` (L,) (rows of the lump tables)."""
+        rows = np.zeros(len(self._role), dtype=bool)
+        rows[np.nonzero(self._role == LUMP)[0][mask]] = True
+        self._remove_slots(rows)
+
+    def _particles_of(self, role: int) -> np.ndarray:
+        """(P_role, 3) pan-frame positions of the particles of every body of this role."""
+        return self.world.particle_positions()[np.repeat(self._role == role, self._count)]
+
+    def _particles_by_body(self, role: int) -> list[np.ndarray]:
+        counts = self._count[self._role == role]
+        return np.split(self._particles_of(role), np.cumsum(counts)[:-1]) if len(counts) else []
 
     def move_spilled(self, control) -> None:
         """Spilled lumps fly under gravity in the world frame, land on the counter plane
         (y = 0, within ``counter_half_size``) and rest there; one that has rested
         ``landed_lifetime`` or has left the simulated space is removed (its rice stays in
-        the spilled volume, and landed rice stays drawn)."""
+        the spilled volume, and landed rice stays drawn). Spilled ingredients fly the same way
+        and stay where they land (on the counter, or on the kitchen floor 0.9 m below it):
+        they are never lost from the report."""
+        self._move_spilled_ingredients()
         if len(self.spill_id) == 0:
             return
         pp, r, dt = self.config.proposed, self.particle_radius, self.dt
@@ -438,6 +528,21 @@ class HybridModel:
                          "spill_landed"):
                 setattr(self, name, getattr(self, name)[keep])
 
+    def _move_spilled_ingredients(self) -> None:
+        r, dt, half = self.particle_radius, self.dt, self.config.proposed.counter_half_size
+        for item in self.spilled_ingredients:
+            if item["landed"]:
+                continue
+            item["velocity"][1] -= self.g * dt
+            item["particles"] += item["velocity"] * dt
+            centre = item["particles"].mean(axis=0)
+            floor = 0.0 if abs(centre[0]) <= half and abs(centre[2]) <= half else -0.9
+            lowest = float(item["particles"][:, 1].min())
+            if lowest < floor + r:
+                item["particles"][:, 1] += floor + r - lowest
+                item["velocity"][:] = 0.0
+                item["landed"] = True
+
     def rice_has_arrived(self, d) -> bool:
         """3.8's trigger: the deformation surface has left the pan (|D| > R) or, SPEC's
         Decision, the base centroid has been still for ``stop_steps`` steps."""
@@ -457,7 +562,7 @@ class HybridModel:
             return
         lowest = self.lump_tag[candidates].min()
         tested = np.nonzero(candidates & (self.lump_tag == lowest))[0]
-        positions = self.world.body_positions()
+        positions = self.world.body_positions()[self._role == LUMP]
         grid = self.grid
         convert = np.zeros(len(self.lump_body), dtype=bool)
         for k in tested:
@@ -481,7 +586,7 @@ class HybridModel:
         grid = self.grid
         np.copyto(self.display_heights, self.composite)
         if len(self.lump_body):
-            positions = self.world.body_positions()
+            positions = self.world.body_positions()[self._role == LUMP]
             K.add_lump_display(self.display_heights, grid.areas, np.ascontiguousarray(positions[:, [0, 2]]),
                                self.lump_volume, self.conversion_radius, grid.spacing, *self._query, self._scratch)
 
@@ -513,7 +618,7 @@ class HybridModel:
         origin = np.array([0.0, self.config.pan.height_above_counter, 0.0])
         out = []
         if len(self.lump_body):
-            pan = self.world.particle_positions().reshape(len(self.lump_body), len(self._offsets), 3)
+            pan = self._particles_of(LUMP).reshape(len(self.lump_body), len(self._offsets), 3)
             for k in range(len(self.lump_body)):
                 out.append({"id": int(self.lump_id[k]), "positions": pan[k] @ rot.T + origin,
                             "pan_positions": pan[k].copy(), "volume": float(self.lump_volume[k]),
@@ -523,6 +628,64 @@ class HybridModel:
             out.append({"id": int(self.spill_id[k]), "positions": world, "pan_positions": (world - origin) @ rot,
                         "volume": float(self.spill_volume[k]), "tag": int(self.spill_tag[k]), "state": SPILLED})
         return out
+
+    # ------------------------------------------------------------------ ingredients
+    def add_ingredient(self, kind: str, position=None) -> int:
+        """Drop an ingredient of ``kind`` into the pan; returns its id. ``position``: pan-frame
+        (x, z) or (x, y, z) [m] of its centre; None: a random spot within 0.7 R (seeded by
+        ``noise.seed``), dropped from one particle diameter above the rice."""
+        if kind not in self.kinds:
+            raise UserError(f"ingredient kind {kind!r} is not known; kinds: {', '.join(self.kinds)}")
+        spec = self.kinds[kind]
+        r = self.particle_radius
+        offsets = spec.offsets(r)
+        existing = self.world.particle_positions()
+        for attempt in range(50):
+            if position is None:
+                rho = 0.7 * self.grid.radius * math.sqrt(self._placement.random())
+                phi = 2.0 * math.pi * self._placement.random()
+                x, z, y = rho * math.cos(phi), rho * math.sin(phi), None
+            else:
+                p = [float(v) for v in position]
+                if len(p) not in (2, 3) or not all(math.isfinite(v) for v in p):
+                    raise UserError(f"ingredient position {position!r}: expected finite (x, z) or (x, y, z) [m]")
+                x, z = p[0], p[-1]
+                y = p[1] if len(p) == 3 else None
+            if y is None:
+                surface = float(self.display_heights[self._nearest_vertices(np.array([[x, z]]))[0]])
+                y = surface - offsets[:, 1].min() + 3.0 * r
+            centre = np.array([x, y, z])
+            mine = centre + offsets
+            if len(existing) == 0 or np.min(np.linalg.norm(existing[None] - mine[:, None], axis=2)) >= 2.0 * r:
+                break
+            if position is not None:
+                centre[1] += 2.0 * r * (attempt + 1)  # a given spot: stack above what is there
+                if np.min(np.linalg.norm(existing[None] - (centre + offsets)[:, None], axis=2)) >= 2.0 * r:
+                    break
+        body = self._add_body(INGREDIENT, offsets, centre, density=spec.density,
+                              friction=(spec.mu_static, spec.mu_kinetic))
+        self.ing_body = np.append(self.ing_body, body)
+        self.ing_id = np.append(self.ing_id, self._next_ingredient_id)
+        self.ing_kind = np.append(self.ing_kind, self._kind_keys.index(kind))
+        self._next_ingredient_id += 1
+        return int(self.ing_id[-1])
+
+    def ingredients(self) -> list[dict[str, Any]]:
+        """Every ingredient, in the pan or spilled: id, kind, positions (world), pan_positions,
+        state, colour."""
+        rot = self.control.orientation if hasattr(self, "control") else np.eye(3)
+        origin = np.array([0.0, self.config.pan.height_above_counter, 0.0])
+        out = []
+        for k, pan in enumerate(self._particles_by_body(INGREDIENT)):
+            kind = self._kind_keys[self.ing_kind[k]]
+            out.append({"id": int(self.ing_id[k]), "kind": kind, "positions": pan @ rot.T + origin,
+                        "pan_positions": pan.copy(), "state": IN_PAN, "colour": self.kinds[kind].colour})
+        for item in self.spilled_ingredients:
+            world = item["particles"].copy()
+            out.append({"id": item["id"], "kind": item["kind"], "positions": world,
+                        "pan_positions": (world - origin) @ rot, "state": SPILLED,
+                        "colour": self.kinds[item["kind"]].colour})
+        return sorted(out, key=lambda i: i["id"])
 
     def counts(self) -> dict[str, int]:
         return {
@@ -534,6 +697,8 @@ class HybridModel:
             "grid_to_lump": self.step_counts["grid_to_lump"],
             "lump_to_grid": self.step_counts["lump_to_grid"],
             "spilled_this_step": self.step_counts["spilled"],
+            "ingredients": len(self.ing_body),
+            "ingredients_spilled": len(self.spilled_ingredients),
         }
 
     def overlay(self) -> dict[str, Any]:
@@ -559,25 +724,60 @@ class HybridModel:
                                   "all_particles_in_contact_tests": counts["particles_in_contact_tests"]},
             "conversions_total": {"grid_to_lump": self.totals["grid_to_lump"],
                                   "lump_to_grid": self.totals["lump_to_grid"]},
+            "ingredients": self._ingredient_counts(),
         }
+
+    def _ingredient_counts(self) -> dict[str, dict[str, int]]:
+        """{"in_pan": {kind: count}, "spilled": {kind: count}}."""
+        in_pan = {k: 0 for k in self._kind_keys}
+        for k in self.ing_kind:
+            in_pan[self._kind_keys[k]] += 1
+        spilled = {k: 0 for k in self._kind_keys}
+        for item in self.spilled_ingredients:
+            spilled[item["kind"]] += 1
+        return {"in_pan": in_pan, "spilled": spilled}
 
     def report_totals(self) -> dict[str, Any]:
         return {"lumps_created": self.totals["grid_to_lump"], "lumps_returned": self.totals["lump_to_grid"],
                 "lumps_spilled": self.totals["spilled"], "tag_resets": self.totals["tag_resets"],
                 "spilled_volume": self.spilled_volume, "substeps": self.substeps,
-                "particle_radius": self.particle_radius}
+                "particle_radius": self.particle_radius, "ingredients": self._ingredient_counts()}
 
     def summary_lines(self) -> list[str]:
-        return [f"lumps: {self.totals['grid_to_lump']} made, {self.totals['lump_to_grid']} returned, "
+        lines = []
+        if len(self.ing_body) or self.spilled_ingredients:
+            c = self._ingredient_counts()
+            lines.append("ingredients in the pan: " + ", ".join(f"{k} {v}" for k, v in c["in_pan"].items() if v)
+                         + "; spilled: " + (", ".join(f"{k} {v}" for k, v in c["spilled"].items() if v) or "none"))
+        if not self.lumps_enabled:
+            return lines
+        return lines + [f"lumps: {self.totals['grid_to_lump']} made, {self.totals['lump_to_grid']} returned, "
                 f"{self.totals['spilled']} spilled, {len(self.lump_body)} in the pan now; "
                 f"{self.substeps} particle sub-steps a step, r = {self.particle_radius * 1e3:.1f} mm"]
 
     def state_arrays(self) -> dict[str, np.ndarray]:
-        pan = self.world.particle_positions()
+        spilled = self.spilled_ingredients
         return {"lump_id": self.lump_id.copy(), "lump_volume": self.lump_volume.copy(),
-                "lump_tag": self.lump_tag.copy(), "lump_particles": pan,
+                "lump_tag": self.lump_tag.copy(), "lump_particles": self._particles_of(LUMP),
                 "spill_id": self.spill_id.copy(), "spill_particles": self.spill_particles.copy(),
-                "composite_heights": self.composite.copy()}
+                "composite_heights": self.composite.copy(),
+                "ingredient_id": self.ing_id.copy(), "ingredient_kind": self.ing_kind.copy(),
+                "ingredient_particles": self._particles_of(INGREDIENT),
+                "spilled_ingredient_id": np.array([i["id"] for i in spilled], dtype=np.int64),
+                "spilled_ingredient_particles": (np.concatenate([i["particles"] for i in spilled])
+                                                 if spilled else np.zeros((0, 3)))}
+
+    def has_ingredients(self) -> bool:
+        return bool(len(self.ing_body) or self.spilled_ingredients)
+
+    def set_lumps(self, enabled: bool) -> None:
+        """Lumps on (the proposed models) or off (the conventional model carrying ingredients):
+        off, the lumps in the pan go back to the grid (F already holds their rice)."""
+        self.lumps_enabled = bool(enabled)
+        if not enabled:
+            self.dissolve_into_base()
+            self.composite_grid()
+            self.update_display()
 
 
 def _rotation_y(q) -> np.ndarray:

@@ -9,7 +9,8 @@ Naming: ``particle_*`` are the body particles (P of them), ``body_*`` the rigid
 bodies (slots 0..B-1), ``static_*`` the kinematic particles of infinite mass. There
 are two contact grids: one of the body particles (``body_*`` grid arrays, rebuilt
 every sub-step) and one of the active statics (``static_*`` grid arrays, rebuilt
-once per step call at most); ``*_sorted_*`` hold their items' state in cell order. A contact partner is encoded as ``p >= 0`` for body particle ``p`` and
+once per step call at most); ``*_sorted_*`` hold their items' state in cell
+order. A contact partner is encoded as ``p >= 0`` for body particle ``p`` and
 ``-(s + 1)`` for static particle ``s``.
 """
 
@@ -231,7 +232,7 @@ def gather_static_items(n, sorted_source, static_position, static_velocity,
 
 @njit(cache=True)
 def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx, wjy, wjz,
-                q, p, cur, old_count, hist_partner, hist_shear, hist_sliding,
+                q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
                 radius, k_n, k_s, eta, mu_s, mu_k, dt):
     """Force on particle i from partner j (id ``q``) at x_j - x_i = (dx, dy, dz),
     d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39).
@@ -269,11 +270,11 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     sx = sy = sz = 0.0
     was_sliding = False
     for h in range(old_count):
-        if hist_partner[cur, p, h] == q:
-            sx = hist_shear[cur, p, h, 0]
-            sy = hist_shear[cur, p, h, 1]
-            sz = hist_shear[cur, p, h, 2]
-            was_sliding = hist_sliding[cur, p, h] != 0
+        if hist_partner[cur, row, h] == q:
+            sx = hist_shear[cur, row, h, 0]
+            sy = hist_shear[cur, row, h, 1]
+            sz = hist_shear[cur, row, h, 2]
+            was_sliding = hist_sliding[cur, row, h] != 0
             break
     # [c_ij]_s: projected on the current tangent plane, then advanced by w_t dt
     sn = sx * nrx + sy * nry + sz * nrz
@@ -312,19 +313,25 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                       static_source, static_sorted_position, static_sorted_velocity,
                       static_cell_start, static_grid_shape, static_grid_origin,
                       static_cell_size,
-                      radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
-                      hist_count, hist_partner, hist_shear, hist_sliding,
+                      radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
+                      hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
                       particle_force, particle_torque):
     """Contact force and torque on the body particle at grid position ``a``.
 
     Each body particle gathers its own force from all its partners (a body-body
     pair is evaluated once from each side), so threads never write to the same
     particle. Reads the particle's contact history from buffer ``cur`` and writes
-    the new one to ``1 - cur``. Returns (body-body contacts, body-static
-    contacts, contacts that found no free history slot).
+    the new one to ``1 - cur``. Friction per pair: body-body contacts take the
+    smaller mu_s and the smaller mu_k of the two bodies (``body_mu_s``,
+    ``body_mu_k`` (B,)), body-static contacts the smaller of the body's and the
+    world's (``mu_s``, ``mu_k``); min is symmetric, so both sides of a pair agree.
+    Returns (body-body contacts, body-static contacts, contacts that found no free
+    history slot).
     """
     p = body_source[a]
     my_body = body_sorted_body[a]
+    my_mu_s = body_mu_s[my_body]
+    my_mu_k = body_mu_k[my_body]
     xi = body_sorted_position[a, 0]
     yi = body_sorted_position[a, 1]
     zi = body_sorted_position[a, 2]
@@ -337,7 +344,11 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
     diam2 = 4.0 * radius * radius
     capacity = hist_partner.shape[2]
     nxt = 1 - cur
-    old_count = hist_count[cur, p]
+    # history rows follow the grid order, so reading last step's row (where this
+    # particle sat then, nearly where it sits now) and writing row ``a`` both walk
+    # memory in sequence instead of jumping to particle ``p``'s row
+    row = hist_row[cur, p]
+    old_count = hist_count[cur, row] if row >= 0 else 0
     new_count = 0
     body_contacts = 0
     static_contacts = 0
@@ -375,13 +386,15 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                     if d2 > diam2 or d2 == 0.0:
                         continue  # apart (d > 2r), or coincident: no normal
                     q = body_source[j]
+                    other = body_sorted_body[j]
                     r = _pair_force(
                         dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz,
                         body_sorted_velocity[j, 0], body_sorted_velocity[j, 1],
                         body_sorted_velocity[j, 2], body_sorted_angular_velocity[j, 0],
                         body_sorted_angular_velocity[j, 1], body_sorted_angular_velocity[j, 2],
-                        q, p, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                        radius, k_n, k_s, eta, mu_s, mu_k, dt)
+                        q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
+                        radius, k_n, k_s, eta, min(my_mu_s, body_mu_s[other]),
+                        min(my_mu_k, body_mu_k[other]), dt)
                     body_contacts += 1
                     fx += r[0]
                     fy += r[1]
@@ -390,15 +403,17 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                     ty += r[4]
                     tz += r[5]
                     if new_count < capacity:
-                        hist_partner[nxt, p, new_count] = q
-                        hist_shear[nxt, p, new_count, 0] = r[6]
-                        hist_shear[nxt, p, new_count, 1] = r[7]
-                        hist_shear[nxt, p, new_count, 2] = r[8]
-                        hist_sliding[nxt, p, new_count] = 1 if r[9] else 0
+                        hist_partner[nxt, a, new_count] = q
+                        hist_shear[nxt, a, new_count, 0] = r[6]
+                        hist_shear[nxt, a, new_count, 1] = r[7]
+                        hist_shear[nxt, a, new_count, 2] = r[8]
+                        hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
                         new_count += 1
                     else:
                         overflow += 1
     # body-static contacts: the statics' grid, cells 2r + their largest travel
+    static_mu_s = min(my_mu_s, mu_s)
+    static_mu_k = min(my_mu_k, mu_k)
     nx = static_grid_shape[0]
     ny = static_grid_shape[1]
     nz = static_grid_shape[2]
@@ -431,8 +446,8 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                         dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz,
                         static_sorted_velocity[j, 0], static_sorted_velocity[j, 1],
                         static_sorted_velocity[j, 2], 0.0, 0.0, 0.0,
-                        q, p, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                        radius, k_n, k_s, eta, mu_s, mu_k, dt)
+                        q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
+                        radius, k_n, k_s, eta, static_mu_s, static_mu_k, dt)
                     static_contacts += 1
                     fx += r[0]
                     fy += r[1]
@@ -441,15 +456,16 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                     ty += r[4]
                     tz += r[5]
                     if new_count < capacity:
-                        hist_partner[nxt, p, new_count] = q
-                        hist_shear[nxt, p, new_count, 0] = r[6]
-                        hist_shear[nxt, p, new_count, 1] = r[7]
-                        hist_shear[nxt, p, new_count, 2] = r[8]
-                        hist_sliding[nxt, p, new_count] = 1 if r[9] else 0
+                        hist_partner[nxt, a, new_count] = q
+                        hist_shear[nxt, a, new_count, 0] = r[6]
+                        hist_shear[nxt, a, new_count, 1] = r[7]
+                        hist_shear[nxt, a, new_count, 2] = r[8]
+                        hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
                         new_count += 1
                     else:
                         overflow += 1
-    hist_count[nxt, p] = new_count
+    hist_count[nxt, a] = new_count
+    hist_row[nxt, p] = a
     particle_force[p, 0] = fx
     particle_force[p, 1] = fy
     particle_force[p, 2] = fz
@@ -465,8 +481,8 @@ def contact_stage_serial(particle_count, body_source, body_sorted_body, body_sor
                          body_grid_shape, body_grid_origin, static_source,
                          static_sorted_position, static_sorted_velocity, static_cell_start,
                          static_grid_shape, static_grid_origin, static_cell_size,
-                         radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
-                         hist_count, hist_partner, hist_shear, hist_sliding,
+                         radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
+                         hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
                          particle_force, particle_torque):
     """Contact forces of all body particles, serial. Returns (bb, bs, overflow) counts."""
     bb = 0
@@ -478,8 +494,8 @@ def contact_stage_serial(particle_count, body_source, body_sorted_body, body_sor
             body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
             static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
             static_grid_shape, static_grid_origin, static_cell_size,
-            radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
-            hist_count, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
+            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
+            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
         bb += c0
         bs += c1
         ov += c2
@@ -492,8 +508,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                            body_grid_shape, body_grid_origin, static_source,
                            static_sorted_position, static_sorted_velocity, static_cell_start,
                            static_grid_shape, static_grid_origin, static_cell_size,
-                           radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
-                           hist_count, hist_partner, hist_shear, hist_sliding,
+                           radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
+                           hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
                            particle_force, particle_torque):
     """Contact forces of all body particles, ``prange`` over grid order."""
     bb = 0
@@ -505,8 +521,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
             body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
             static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
             static_grid_shape, static_grid_origin, static_cell_size,
-            radius, k_n, k_s, eta, mu_s, mu_k, dt, cur,
-            hist_count, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
+            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
+            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
         bb += c0
         bs += c1
         ov += c2
@@ -611,9 +627,10 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     wz = Ii[2, 0] * mx + Ii[2, 1] * my + Ii[2, 2] * mz
     wn = math.sqrt(wx * wx + wy * wy + wz * wz)
     if wn > 0.0:
-        half = math.atan(0.5 * wn * dt)  # theta/2
-        c = math.cos(half)
-        sc = math.sin(half) / wn
+        # theta/2 = atan(|omega| dt/2), so cos and sin(theta/2)/|omega| need no trig
+        th = 0.5 * wn * dt
+        c = 1.0 / math.sqrt(1.0 + th * th)
+        sc = 0.5 * dt * c
         dx = wx * sc
         dy = wy * sc
         dz = wz * sc
@@ -689,14 +706,14 @@ def advance_statics(static_count, static_items, dt, static_velocity, static_posi
 def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_n, k_s, eta,
                 mu_s, mu_k, gravity, body_count, particle_count, static_count,
                 particle_offset, particle_body, body_particle_start, body_mass,
-                body_inertia_inv, static_active, static_velocity,
+                body_inertia_inv, body_mu_s, body_mu_k, static_active, static_velocity,
                 body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
                 body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
                 body_sorted_angular_velocity,
                 static_key, static_item, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size, static_source, static_sorted_position,
                 static_sorted_velocity,
-                cur, hist_count, hist_partner, hist_shear, hist_sliding,
+                cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
                 particle_force, particle_torque,
                 body_position, body_momentum, body_angular_momentum, body_orientation,
                 body_velocity, body_angular_velocity, particle_position, particle_velocity,
@@ -706,7 +723,8 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     The statics' grid is built once per call, with cells 2r plus the farthest any
     active static moves in this call, so it stays exact while they move; it is
     reused across calls while ``rebuild_static`` is False (statics unchanged and at
-    rest); ``statics_move`` False skips moving them (all velocities zero). The body particles' grid is rebuilt every sub-step.
+    rest); ``statics_move`` False skips moving them (all velocities zero). The body
+    particles' grid is rebuilt every sub-step.
     counters (5,): out [grid items, contacts, overflows, non-finite bodies] and
     in/out [static items].
     """
@@ -749,7 +767,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 body_grid_shape, body_grid_origin, static_source, static_sorted_position,
                 static_sorted_velocity, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-                dt, cur, hist_count, hist_partner, hist_shear, hist_sliding, particle_force,
+                body_mu_s, body_mu_k, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force,
                 particle_torque)
         else:
             bb, bs, ov = contact_stage_serial(
@@ -758,7 +776,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 body_grid_shape, body_grid_origin, static_source, static_sorted_position,
                 static_sorted_velocity, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-                dt, cur, hist_count, hist_partner, hist_shear, hist_sliding, particle_force,
+                body_mu_s, body_mu_k, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force,
                 particle_torque)
         overflow_total += ov
         cur = 1 - cur
@@ -784,3 +802,44 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     counters[2] = overflow_total
     counters[3] = bad
     return cur
+
+
+@njit(cache=True)
+def set_statics(ids, points, velocities, has_velocities, active, has_active,
+                static_position, static_velocity, static_active):
+    """Bulk write of statics ``ids`` (n,): points (n, 3) [m], velocities (n, 3) [m/s]
+    (zero unless ``has_velocities``), active (n,) (kept unless ``has_active``).
+
+    Validates in the same pass and writes nothing if anything is bad. Returns 0
+    (written), 1 (a point is not finite), 2 (a velocity is not finite), 3 (an id is
+    out of range).
+    """
+    n = ids.shape[0]
+    count = static_position.shape[0]
+    for i in range(n):
+        s = ids[i]
+        if s < 0 or s >= count:
+            return 3
+        for d in range(3):
+            if not math.isfinite(points[i, d]):
+                return 1
+            if has_velocities and not math.isfinite(velocities[i, d]):
+                return 2
+    for i in range(n):
+        s = ids[i]
+        for d in range(3):
+            static_position[s, d] = points[i, d]
+            static_velocity[s, d] = velocities[i, d] if has_velocities else 0.0
+        if has_active:
+            static_active[s] = active[i]
+    return 0
+
+
+@njit(cache=True)
+def any_static_moving(static_count, static_velocity):
+    """True if some static has a non-zero velocity."""
+    for s in range(static_count):
+        if static_velocity[s, 0] != 0.0 or static_velocity[s, 1] != 0.0 \
+                or static_velocity[s, 2] != 0.0:
+            return True
+    return False

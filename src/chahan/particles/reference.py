@@ -17,14 +17,18 @@ import numpy as np
 def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
                    particle_position, particle_velocity, particle_angular_velocity,
                    particle_body, static_position, static_velocity, static_active,
-                   shear, sliding):
+                   shear, sliding, particle_mu_s=None, particle_mu_k=None):
     """One evaluation of the contact forces, and the advanced contact history.
 
     particle_position, particle_velocity (P, 3) [m], [m/s]: body particles;
     particle_angular_velocity (P, 3) [rad/s]: of each particle's body;
     particle_body (P,): body index; static_position, static_velocity (S, 3);
     static_active (S,) bool; shear (P, P+S, 3) [m]: shear springs of the pairs in
-    contact before this step (zero elsewhere); sliding (P, P+S) bool.
+    contact before this step (zero elsewhere); sliding (P, P+S) bool;
+    particle_mu_s, particle_mu_k (P,): the friction of each particle's body (None:
+    the world's ``mu_s``, ``mu_k`` everywhere). A body-body pair takes the smaller
+    mu_s and the smaller mu_k of its two bodies, a body-static pair the smaller of
+    the body's and the world's.
 
     Returns force (P, 3) [N], torque (P, 3) [N m] about each particle's centre,
     new shear (P, P+S, 3), new sliding (P, P+S), contact (P, P+S) bool.
@@ -51,14 +55,21 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     wn = np.einsum("ijk,ijk->ij", w, n)
     wt = w - wn[:, :, None] * n
     fn = k_n * delta
+    if particle_mu_s is None:
+        particle_mu_s = np.full(P, mu_s)
+        particle_mu_k = np.full(P, mu_k)
+    partner_mu_s = np.concatenate([particle_mu_s, np.full(S, mu_s)])
+    partner_mu_k = np.concatenate([particle_mu_k, np.full(S, mu_k)])
+    pair_mu_s = np.minimum(particle_mu_s[:, None], partner_mu_s[None, :])
+    pair_mu_k = np.minimum(particle_mu_k[:, None], partner_mu_k[None, :])
     F = -(fn + eta * wn)[:, :, None] * n                           # (30) + normal (38)
 
     s = shear - np.einsum("ijk,ijk->ij", shear, n)[:, :, None] * n + wt * dt
     ft = -k_s * s - eta * wt                                        # (33) + tangential (38)
     ft_norm = np.sqrt(np.einsum("ijk,ijk->ij", ft, ft))
-    cap = np.where(sliding, mu_k * fn, mu_s * fn)
+    cap = np.where(sliding, pair_mu_k * fn, pair_mu_s * fn)
     slide = ft_norm > cap                                           # (35)-(37)
-    scale = np.where(slide, mu_k * fn / np.where(ft_norm > 0.0, ft_norm, 1.0), 1.0)
+    scale = np.where(slide, pair_mu_k * fn / np.where(ft_norm > 0.0, ft_norm, 1.0), 1.0)
     ft = ft * scale[:, :, None]
     if k_s > 0.0:
         s = np.where(slide[:, :, None], -(ft + eta * wt) / k_s, s)
@@ -90,9 +101,11 @@ def world_contact_forces(world, shear=None, sliding=None):
     P, S = st.particle_count, st.static_count
     if shear is None:
         shear, sliding = dense_history(world)
-    omega = st.body_angular_velocity[st.particle_body[:P]]
+    body = st.particle_body[:P]
+    omega = st.body_angular_velocity[body]
     p = world.params
     return contact_forces(p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.dt,
                           st.particle_position[:P], st.particle_velocity[:P], omega,
-                          st.particle_body[:P], st.static_position[:S], st.static_velocity[:S],
-                          st.static_active[:S], shear, sliding)
+                          body, st.static_position[:S], st.static_velocity[:S],
+                          st.static_active[:S], shear, sliding,
+                          st.body_mu_s[body], st.body_mu_k[body])

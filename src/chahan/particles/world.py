@@ -45,6 +45,16 @@ def _finite_array(name: str, value, shape: tuple) -> np.ndarray:
     return a
 
 
+def _friction(mu_s, mu_k) -> tuple[float, float]:
+    """(mu_s, mu_k) as floats, finite and 0 <= mu_k <= mu_s, or a one-line ValueError."""
+    mu_s = _finite_float("mu_s", mu_s)
+    mu_k = _finite_float("mu_k", mu_k)
+    if not 0.0 <= mu_k <= mu_s:
+        raise ValueError(f"friction must satisfy 0 <= mu_k <= mu_s, got mu_s={mu_s}, "
+                         f"mu_k={mu_k}")
+    return mu_s, mu_k
+
+
 @dataclass(frozen=True)
 class ParticleParams:
     """What does not change in time. Validated on construction.
@@ -161,6 +171,9 @@ _BODY_FIELDS = {  # name: (trailing shape, dtype, fill)
     "body_orientation": ((4,), np.float64, 0.0),
     "body_velocity": ((3,), np.float64, 0.0),
     "body_angular_velocity": ((3,), np.float64, 0.0),
+    "body_mu_s": ((), np.float64, 0.0),
+    "body_mu_k": ((), np.float64, 0.0),
+    "body_own_friction": ((), np.bool_, False),
 }
 _PARTICLE_FIELDS = {
     "particle_offset": ((3,), np.float64),
@@ -186,14 +199,17 @@ class ParticleState:
     [m], ``body_momentum`` P (B, 3) [kg m/s], ``body_angular_momentum`` L (B, 3)
     [kg m^2/s] about the centre of mass, ``body_orientation`` q (B, 4), derived
     ``body_velocity`` (B, 3) [m/s] and ``body_angular_velocity`` (B, 3) [rad/s];
-    ``body_particle_start`` (B + 1,) so body b owns particles [start[b], start[b+1]).
+    ``body_particle_start`` (B + 1,) so body b owns particles [start[b], start[b+1]);
+    friction ``body_mu_s``, ``body_mu_k`` (B,) (the world's unless
+    ``body_own_friction``).
     Particles: ``particle_offset`` (P, 3) [m] in the body frame, ``particle_body``
     (P,) slot, derived ``particle_position``/``particle_velocity`` (P, 3), and the
     last sub-step's contact ``particle_force`` (P, 3) [N] and ``particle_torque``
     (P, 3) [N m] about the particle centre. Contact history, double-buffered
-    (leading axis 2, ``current`` the live one): ``hist_count`` (2, P),
+    (leading axis 2, ``current`` the live one), stored by row: particle p's list
+    is row ``hist_row[c, p]`` (-1: none) of ``hist_count`` (2, P),
     ``hist_partner`` (2, P, C), ``hist_shear`` (2, P, C, 3) [m], ``hist_sliding``
-    (2, P, C). Statics: ``static_position``, ``static_velocity`` (S, 3),
+    (2, P, C); rows follow the grid order of the last sub-step. Statics: ``static_position``, ``static_velocity`` (S, 3),
     ``static_active`` (S,). Contact grids (one of the body particles, rebuilt
     every sub-step; one of the active statics, rebuilt when they changed or move):
     ``*_cell_start``, ``*_grid_shape``, ``*_grid_origin``, ``*_source`` and the
@@ -213,6 +229,7 @@ class ParticleState:
         for name, (shape, dtype) in _PARTICLE_FIELDS.items():
             setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
         self.hist_count = np.zeros((2, 64), dtype=np.int32)
+        self.hist_row = np.full((2, 64), -1, dtype=np.int64)
         self.hist_partner = np.zeros((2, 64, capacity), dtype=np.int32)
         self.hist_shear = np.zeros((2, 64, capacity, 3))
         self.hist_sliding = np.zeros((2, 64, capacity), dtype=np.uint8)
@@ -227,7 +244,7 @@ class ParticleState:
         S = self.static_position.shape[0]
         self.body_key = np.zeros(P, dtype=np.int64)
         self.body_item = np.zeros(P, dtype=np.int64)
-        self.body_cell_start = np.zeros(max(4 * P, 64) + 1, dtype=np.int64)
+        self.body_cell_start = np.zeros(max(4 * P, 1 << 15) + 1, dtype=np.int64)
         self.body_grid_shape = np.full(3, 3, dtype=np.int64)
         self.body_grid_origin = np.zeros(3)
         self.body_source = np.zeros(P, dtype=np.int64)
@@ -237,7 +254,7 @@ class ParticleState:
         self.body_sorted_angular_velocity = np.zeros((P, 3))
         self.static_key = np.zeros(S, dtype=np.int64)
         self.static_item = np.zeros(S, dtype=np.int64)
-        self.static_cell_start = np.zeros(max(4 * S, 64) + 1, dtype=np.int64)
+        self.static_cell_start = np.zeros(max(4 * S, 1 << 15) + 1, dtype=np.int64)
         self.static_grid_shape = np.full(3, 3, dtype=np.int64)
         self.static_grid_origin = np.zeros(3)
         self.static_grid_size = np.ones(1)
@@ -264,7 +281,7 @@ class ParticleState:
             new = max(particles, 2 * cap)
             for name in _PARTICLE_FIELDS:
                 setattr(self, name, _grown(getattr(self, name), new))
-            for name in ("hist_count", "hist_partner", "hist_shear", "hist_sliding"):
+            for name in ("hist_count", "hist_row", "hist_partner", "hist_shear", "hist_sliding"):
                 setattr(self, name, _grown_axis1(getattr(self, name), new))
             grid = True
         cap = self.static_position.shape[0]
@@ -361,7 +378,7 @@ class World:
 
     def add_body(self, offsets, position, velocity=(0.0, 0.0, 0.0),
                  angular_velocity=(0.0, 0.0, 0.0), orientation=(1.0, 0.0, 0.0, 0.0),
-                 density=None) -> int:
+                 density=None, friction=None) -> int:
         """Add a rigid body of ``len(offsets)`` spheres; returns its id.
 
         offsets (n, 3) [m]: sphere centres in the body frame, meant relative to the
@@ -372,7 +389,9 @@ class World:
         ``offsets`` goes. velocity (3,) [m/s]: of the centre of mass.
         angular_velocity (3,) [rad/s], world frame. orientation (4,): quaternion
         (s, x, y, z) (19)(20), normalised here. density [kg/m^3]: this body's
-        spheres (default: the world's); checked against the dt rule.
+        spheres (default: the world's); checked against the dt rule. friction:
+        ``(mu_s, mu_k)`` of this body, or None for the world's (see
+        :meth:`set_body_friction` for how contacts combine them).
 
         Inertia (27) sums the spheres as point masses plus each sphere's own
         (2/5) m r^2, which keeps I invertible for one sphere or a row of them.
@@ -395,6 +414,16 @@ class World:
         m = p.sphere_mass(rho)
         if density is not None:
             check_dt(p.dt, m, p.k_n, p.k_s, p.eta)
+        own = friction is not None
+        if own:
+            try:
+                mu_s, mu_k = friction
+            except (TypeError, ValueError):
+                raise ValueError(f"friction must be None or (mu_s, mu_k), got {friction!r}") \
+                    from None
+            mu_s, mu_k = _friction(mu_s, mu_k)
+        else:
+            mu_s, mu_k = p.mu_s, p.mu_k
 
         n = off.shape[0]
         centre = off.mean(axis=0)
@@ -418,6 +447,9 @@ class World:
         st.body_id[b] = bid
         st.body_mass[b] = n * m
         st.body_sphere_mass[b] = m
+        st.body_mu_s[b] = mu_s
+        st.body_mu_k[b] = mu_k
+        st.body_own_friction[b] = own
         st.body_inertia[b] = inertia
         st.body_inertia_inv[b] = inertia_inv
         st.body_position[b] = pos + R @ centre
@@ -428,7 +460,7 @@ class World:
         st.body_particle_start[b + 1:] = p0 + n
         st.particle_offset[p0:p0 + n] = off
         st.particle_body[p0:p0 + n] = b
-        st.hist_count[:, p0:p0 + n] = 0
+        st.hist_row[:, p0:p0 + n] = -1
         st.body_count = b + 1
         st.particle_count = p0 + n
         self._kargs = None
@@ -469,10 +501,11 @@ class World:
         # forget contacts with removed particles, keep every list packed
         c = st.current
         C = self.params.contact_capacity
-        count = st.hist_count[c, :P][keep_particle]
-        partner = st.hist_partner[c, :P][keep_particle].astype(np.int64)
-        shear = st.hist_shear[c, :P][keep_particle]
-        sliding = st.hist_sliding[c, :P][keep_particle]
+        count, partner, shear, sliding = self._history_by_particle()
+        count = count[keep_particle]
+        partner = partner[keep_particle]
+        shear = shear[keep_particle]
+        sliding = sliding[keep_particle]
         used = np.arange(C)[None, :] < count[:, None]
         renum = np.where(partner >= 0, new_index[np.clip(partner, 0, max(P - 1, 0))], partner)
         valid = used & ((partner < 0) | (renum >= 0))
@@ -481,6 +514,7 @@ class World:
         st.hist_shear[c, :np_] = np.take_along_axis(shear, order[:, :, None], 1)
         st.hist_sliding[c, :np_] = np.take_along_axis(sliding, order, 1)
         st.hist_count[c, :np_] = valid.sum(axis=1)
+        st.hist_row[c, :np_] = np.arange(np_)
 
         st.body_count = nb
         st.particle_count = np_
@@ -533,33 +567,48 @@ class World:
         st.static_active[s0:s0 + n] = act
         st.static_count = s0 + n
         self._kargs = None
-        self._static_moving = bool(np.any(st.static_velocity[: st.static_count] != 0.0))
+        self._static_moving = kernels.any_static_moving(st.static_count, st.static_velocity)
         return np.arange(s0, s0 + n, dtype=np.int64)
 
     def set_static(self, ids, points, velocities=None, active=None) -> None:
         """Set positions (n, 3) [m] and velocities (n, 3) [m/s] (None: zero) of the
-        statics ``ids`` (n,) int array, and optionally their active mask (n,)."""
+        statics ``ids`` (n,) int array, and optionally their active mask (n,).
+        One validating numba pass: meant to be called every model step."""
         st = self.state
-        idx = self._static_ids(ids)
-        pts = np.asarray(points, dtype=np.float64)
-        if pts.shape != (idx.shape[0], 3):
-            raise ValueError(f"points must have shape ({idx.shape[0]}, 3), got {pts.shape}")
-        if not np.isfinite(pts).all():
-            raise ValueError("points must be finite (no NaN or inf)")
+        idx = ids if (isinstance(ids, np.ndarray) and ids.dtype == np.int64
+                      and ids.ndim == 1) else self._static_ids(ids)
+        n = idx.shape[0]
+        pts = points if (isinstance(points, np.ndarray) and points.dtype == np.float64) \
+            else np.asarray(points, dtype=np.float64)
+        if pts.shape != (n, 3):
+            raise ValueError(f"points must have shape ({n}, 3), got {pts.shape}")
         if velocities is None:
-            st.static_velocity[idx] = 0.0
+            vel = pts
         else:
-            vel = np.asarray(velocities, dtype=np.float64)
-            if vel.shape != pts.shape:
-                raise ValueError(f"velocities must have shape {pts.shape}, got {vel.shape}")
-            if not np.isfinite(vel).all():
-                raise ValueError("velocities must be finite (no NaN or inf)")
-            st.static_velocity[idx] = vel
-        st.static_position[idx] = pts
-        if active is not None:
-            st.static_active[idx] = np.broadcast_to(np.asarray(active, dtype=bool), idx.shape)
+            vel = velocities if (isinstance(velocities, np.ndarray)
+                                 and velocities.dtype == np.float64) \
+                else np.asarray(velocities, dtype=np.float64)
+            if vel.shape != (n, 3):
+                raise ValueError(f"velocities must have shape ({n}, 3), got {vel.shape}")
+        if active is None:
+            act = st.static_active[:0]
+        else:
+            act = np.asarray(active, dtype=np.bool_)
+            if act.ndim == 0:
+                act = np.full(n, bool(act))
+            if act.shape != (n,):
+                raise ValueError(f"active must have shape ({n},), got {act.shape}")
+        bad = kernels.set_statics(idx, pts, vel, velocities is not None, act, active is not None,
+                                  st.static_position[: st.static_count],
+                                  st.static_velocity[: st.static_count],
+                                  st.static_active[: st.static_count])
+        if bad:
+            raise ValueError({1: "points must be finite (no NaN or inf)",
+                              2: "velocities must be finite (no NaN or inf)",
+                              3: f"static ids must lie in [0, {st.static_count})"}[bad])
         self._static_dirty = True
-        self._static_moving = bool(np.any(st.static_velocity[: st.static_count] != 0.0))
+        self._static_moving = (velocities is not None or self._static_moving) and \
+            kernels.any_static_moving(st.static_count, st.static_velocity)
 
     def set_static_active(self, ids, mask) -> None:
         """Choose which statics ``ids`` (n,) take part in contacts: ``mask`` (n,) or a
@@ -601,7 +650,8 @@ class World:
                 p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, self._gravity,
                 st.body_count, st.particle_count, st.static_count,
                 st.particle_offset, st.particle_body, st.body_particle_start,
-                st.body_mass, st.body_inertia_inv, st.static_active, st.static_velocity,
+                st.body_mass, st.body_inertia_inv, st.body_mu_s, st.body_mu_k,
+                st.static_active, st.static_velocity,
                 st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
                 st.body_grid_origin, st.body_source, st.body_sorted_body,
                 st.body_sorted_position, st.body_sorted_velocity,
@@ -610,8 +660,8 @@ class World:
                 st.static_grid_origin, st.static_grid_size, st.static_source,
                 st.static_sorted_position, st.static_sorted_velocity)
             self._kargs_out = (
-                st.hist_count, st.hist_partner, st.hist_shear, st.hist_sliding,
-                st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
+                st.hist_count, st.hist_row, st.hist_partner, st.hist_shear,
+                st.hist_sliding, st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
                 st.body_angular_momentum, st.body_orientation, st.body_velocity,
                 st.body_angular_velocity, st.particle_position, st.particle_velocity,
                 st.static_position, self._counters)
@@ -668,18 +718,27 @@ class World:
         return float(0.5 * np.sum(st.body_momentum[:n] * st.body_velocity[:n])
                      + 0.5 * np.sum(st.body_angular_momentum[:n] * st.body_angular_velocity[:n]))
 
+    def _history_by_particle(self):
+        """The live history in particle order: count (P,), partner (P, C) int64,
+        shear (P, C, 3), sliding (P, C) (copies)."""
+        st = self.state
+        P, c = st.particle_count, st.current
+        row = st.hist_row[c, :P]
+        has = row >= 0
+        r = np.where(has, row, 0)
+        count = np.where(has, st.hist_count[c, r], 0)
+        return (count, st.hist_partner[c, r].astype(np.int64), st.hist_shear[c, r],
+                st.hist_sliding[c, r])
+
     def contacts(self):
         """The live contact history: (particle (K,), partner (K,), shear (K, 3) [m],
         sliding (K,) bool). ``partner`` >= 0 is a body particle, -(s+1) static ``s``.
         A body-body contact appears once from each side, with opposite shear."""
-        st = self.state
-        P, c = st.particle_count, st.current
         C = self.params.contact_capacity
-        count = st.hist_count[c, :P]
+        count, partner, shear, sliding = self._history_by_particle()
         used = np.arange(C)[None, :] < count[:, None]
         particle = np.nonzero(used)[0]
-        return (particle, st.hist_partner[c, :P][used].astype(np.int64),
-                st.hist_shear[c, :P][used].copy(), st.hist_sliding[c, :P][used].astype(bool))
+        return particle, partner[used], shear[used], sliding[used].astype(bool)
 
     def particle_forces(self):
         """Contact force (P, 3) [N] on each body particle, and torque (P, 3) [N m] about
@@ -734,6 +793,28 @@ class World:
             raise ValueError("orientations must be non-zero quaternions (s, x, y, z)")
         self.state.body_orientation[slots] = q / norm
         self._refresh(slots)
+
+    def set_body_friction(self, body, mu_s, mu_k) -> None:
+        """Give body ``body`` its own static and kinetic friction (finite,
+        0 <= mu_k <= mu_s); ``mu_s = mu_k = None`` returns it to the world's.
+
+        A body-body contact uses the smaller mu_s and the smaller mu_k of its two
+        bodies; a body-static contact (rice surface, pan) the smaller of the body's
+        and the world's. Contacts already sliding keep their state.
+        """
+        b = self._slot(body)
+        st = self.state
+        if mu_s is None and mu_k is None:
+            st.body_mu_s[b], st.body_mu_k[b] = self.params.mu_s, self.params.mu_k
+            st.body_own_friction[b] = False
+            return
+        st.body_mu_s[b], st.body_mu_k[b] = _friction(mu_s, mu_k)
+        st.body_own_friction[b] = True
+
+    def body_friction(self, body) -> tuple[float, float]:
+        """(mu_s, mu_k) of body ``body``: its own, or the world's if it has none."""
+        b = self._slot(body)
+        return float(self.state.body_mu_s[b]), float(self.state.body_mu_k[b])
 
     def set_body_position(self, body, position) -> None:
         """Move the centre of mass of body ``body`` to ``position`` (3,) [m]."""

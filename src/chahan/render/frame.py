@@ -11,9 +11,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS"]
+__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS"]
 
 DEFAULT_PARTICLE_RADIUS = 0.006  # [m] until Simulation.particle_radius exists
+# How wet and shiny each kind of ingredient looks (0 matt .. 1 glossy); other kinds get the default.
+INGREDIENT_GLOSS = {"egg": 0.45, "shrimp": 0.85, "pea": 0.95, "peas": 0.95, "carrot": 0.7, "default": 0.7}
 
 
 @dataclass
@@ -25,6 +27,8 @@ class FrameView:
     pan_origin: (3,) world position of the pan-bottom centre [m].
     lumps: dicts with ``pan_positions`` (P, 3) pan frame, ``positions`` (P, 3) world [m],
         ``state`` ("in_pan" or "spilled") and optionally ``id``, ``tag``, ``volume``.
+    ingredients: ``Simulation.ingredients()``: dicts as lumps, plus ``kind`` ("egg", "shrimp",
+        "pea", "carrot", ...) and ``colour`` (r, g, b) in 0..1; made of spheres of ``particle_radius``.
     particle_radius: [m] of a lump particle.
     overlay: :meth:`Simulation.overlay` (pan frame), or None.
     """
@@ -36,6 +40,7 @@ class FrameView:
     particle_radius: float = DEFAULT_PARTICLE_RADIUS
     overlay: dict[str, Any] | None = None
     landed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (L, 3) world [m] rice at rest below
+    ingredients: list[dict[str, Any]] = field(default_factory=list)
 
     @classmethod
     def from_simulation(cls, sim, pan_offset=None, overlay: bool = False) -> "FrameView":
@@ -48,6 +53,8 @@ class FrameView:
         # pan in their overlay (until Simulation has accessors for them).
         ov = sim.overlay() if (overlay or lumps or sim.model != "conventional") else {}
         radius = getattr(sim, "particle_radius", None) or ov.get("particle_radius") or DEFAULT_PARTICLE_RADIUS
+        ingredients = getattr(sim, "ingredients", None)
+        ingredients = list(ingredients() if callable(ingredients) else ingredients or [])
         landed = getattr(sim, "landed_rice", None)
         landed = landed() if callable(landed) else ov.get("landed_rice", landed)
         return cls(
@@ -58,6 +65,7 @@ class FrameView:
             particle_radius=float(radius),
             overlay=ov if overlay else None,
             landed=np.zeros((0, 3)) if landed is None else np.asarray(landed, dtype=float).reshape(-1, 3),
+            ingredients=ingredients,
         )
 
     def model_matrix(self) -> np.ndarray:
@@ -70,6 +78,32 @@ class FrameView:
         """Pan-frame points (K, 3) [m] to world (K, 3)."""
         return np.asarray(points, dtype=float).reshape(-1, 3) @ self.orientation.T + self.pan_origin
 
+    def _place(self, body: dict) -> tuple[np.ndarray, bool]:
+        """World centres (P, 3) of one lump's or ingredient's spheres, and whether it is spilled."""
+        if body.get("state") == "spilled":
+            p = np.array(body["positions"], dtype=float).reshape(-1, 3)
+            p[:, 1] = np.maximum(p[:, 1], self.particle_radius)
+            return p, True
+        return self.pan_to_world(body["pan_positions"]), False
+
+    def ingredient_particles(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World centres (P, 3) of every ingredient sphere, its colour (P, 3) and gloss (P,).
+
+        Placed as lumps are: in the pan from the pan-frame positions, spilled ones from the
+        world positions, kept above the counter.
+        """
+        centres, colours, gloss = [], [], []
+        for body in self.ingredients:
+            p, _ = self._place(body)
+            centres.append(p)
+            colours.append(np.tile(np.clip(np.asarray(body.get("colour", (0.9, 0.5, 0.3)), dtype=float)[:3], 0, 1),
+                                   (len(p), 1)))
+            g = INGREDIENT_GLOSS.get(str(body.get("kind", "")).lower(), INGREDIENT_GLOSS["default"])
+            gloss.append(np.full(len(p), g))
+        if not centres:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+        return np.concatenate(centres), np.concatenate(colours), np.concatenate(gloss)
+
     def lump_particles(self) -> tuple[np.ndarray, np.ndarray]:
         """World centres (P, 3) of every lump particle and whether each is spilled (P,) bool.
 
@@ -78,15 +112,9 @@ class FrameView:
         """
         centres, spilled = [], []
         for lump in self.lumps:
-            if lump.get("state") == "spilled":
-                p = np.array(lump["positions"], dtype=float).reshape(-1, 3)
-                p[:, 1] = np.maximum(p[:, 1], self.particle_radius)
-                centres.append(p)
-                spilled.append(np.ones(len(p), dtype=bool))
-            else:
-                p = self.pan_to_world(lump["pan_positions"])
-                centres.append(p)
-                spilled.append(np.zeros(len(p), dtype=bool))
+            p, out = self._place(lump)
+            centres.append(p)
+            spilled.append(np.full(len(p), out, dtype=bool))
         if len(self.landed):
             p = self.landed.copy()
             p[:, 1] = np.maximum(p[:, 1], self.particle_radius)

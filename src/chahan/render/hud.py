@@ -61,27 +61,43 @@ class Hud:
         self.vbo = ctx.buffer(quad.tobytes())
         self.vao = ctx.vertex_array(self.prog, [(self.vbo, "2f", "in_position")])
         self._blocks: dict[str, tuple[tuple, object, tuple[int, int]]] = {}
+        self._pending: dict[str, Image.Image] = {}
 
     def set(self, key: str, lines: list[tuple[str, tuple[int, int, int]]], panel: bool = True) -> None:
-        """Set block ``key``'s lines [(text, (r, g, b))]; re-rasterised only if they changed."""
+        """Set block ``key``'s lines [(text, (r, g, b))]; re-rasterised only if they changed.
+
+        Only Pillow's work happens here (no GL call): the texture is updated by the next
+        :meth:`draw`, so a window may call this while the GL is still drawing the frame.
+        """
         signature = (tuple(lines), panel)
         old = self._blocks.get(key)
         if old is not None and old[0] == signature:
             return
         img = text_image(lines, self.font_size, panel)
-        if old is not None and old[2] == img.size:
-            tex = old[1]
+        tex = old[1] if old is not None else None
+        size = old[2] if old is not None else None
+        self._blocks[key] = (signature, tex, size)
+        self._pending[key] = img
+
+    def _upload(self, key: str) -> None:
+        img = self._pending.pop(key, None)
+        if img is None:
+            return
+        signature, tex, size = self._blocks[key]
+        if tex is not None and size == img.size:
             tex.write(img.tobytes())
         else:
-            if old is not None:
-                old[1].release()
+            if tex is not None:
+                tex.release()
             tex = self.ctx.texture(img.size, 4, img.tobytes())
             tex.filter = (self.ctx.NEAREST, self.ctx.NEAREST)
         self._blocks[key] = (signature, tex, img.size)
 
     def draw(self, key: str, viewport: tuple[int, int, int, int], corner: str = "top-left", margin: int = 10) -> None:
+        if key in self._pending:
+            self._upload(key)
         block = self._blocks.get(key)
-        if block is None:
+        if block is None or block[1] is None:
             return
         _, tex, (w, h) = block
         vx, vy, vw, vh = viewport

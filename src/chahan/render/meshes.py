@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["pan_mesh", "sphere_mesh", "MATERIAL_PAN_INSIDE", "MATERIAL_PAN_OUTSIDE", "MATERIAL_HANDLE",
+__all__ = ["pan_mesh", "sphere_mesh", "indexed", "MATERIAL_PAN_INSIDE", "MATERIAL_PAN_OUTSIDE", "MATERIAL_HANDLE",
            "MATERIAL_RIVET"]
 
 MATERIAL_PAN_INSIDE = 0.0
@@ -57,31 +57,33 @@ def pan_mesh(radius: float, wall_height: float, segments: int = 96, thickness: f
     corner = min(0.004, 0.3 * wall_height)
     # Inside: bottom disc, then a quarter-round corner, then the wall, all one profile.
     prof, nrm = [], []
-    for r in np.linspace(0.0, radius - corner, 12):
+    # Flat and straight parts need no rows between their ends (the shaders work per pixel):
+    # every triangle costs vertex work and set-up on llvmpipe.
+    for r in (0.0, radius - corner):
         prof.append((r, 0.0)); nrm.append((0.0, 1.0))
-    for a in np.linspace(0.0, math.pi / 2, 7)[1:]:
+    for a in np.linspace(0.0, math.pi / 2, 4)[1:]:
         prof.append((radius - corner + corner * math.sin(a), corner - corner * math.cos(a)))
         nrm.append((-math.sin(a), math.cos(a)))
-    for y in np.linspace(corner, wall_height, 6)[1:]:
+    for y in np.linspace(corner, wall_height, 2 if flare == 0.0 else 6)[1:]:
         prof.append((radius + flare * (y / wall_height), y)); nrm.append((-1.0, 0.0))
     parts.append(_revolve(np.array(prof), np.array(nrm), segments, MATERIAL_PAN_INSIDE, flip=False))
     # Rolled rim: a half torus from the inside face over the top to the outside face.
     rim_r = thickness / 2
     prof, nrm = [], []
-    for a in np.linspace(math.pi, 0.0, 9):
+    for a in np.linspace(math.pi, 0.0, 5):
         prof.append((radius + flare + rim_r + rim_r * math.cos(a), wall_height + rim_r * math.sin(a)))
         nrm.append((math.cos(a), math.sin(a)))
     parts.append(_revolve(np.array(prof), np.array(nrm), segments, MATERIAL_PAN_INSIDE, flip=False))
     # Outside: wall down to the underside, then the underside disc.
     out_r = radius + thickness
     prof, nrm = [], []
-    for y in np.linspace(wall_height, corner - thickness, 6):
+    for y in np.linspace(wall_height, corner - thickness, 2 if flare == 0.0 else 6):
         prof.append((out_r + flare * max(0.0, y) / wall_height, y)); nrm.append((1.0, 0.0))
-    for a in np.linspace(0.0, math.pi / 2, 7)[1:]:
+    for a in np.linspace(0.0, math.pi / 2, 4)[1:]:
         c = corner
         prof.append((out_r - c + c * math.cos(a), -thickness + c - c * math.sin(a) - 0.0 * a))
         nrm.append((math.cos(a), -math.sin(a)))
-    for r in np.linspace(out_r - corner, 0.0, 8)[1:]:
+    for r in (0.0,):
         prof.append((r, -thickness)); nrm.append((0.0, -1.0))
     parts.append(_revolve(np.array(prof), np.array(nrm), segments, MATERIAL_PAN_OUTSIDE, flip=False))
     parts.append(_handle(out_r, wall_height, handle_length))
@@ -98,7 +100,7 @@ def _handle(start_radius: float, wall_height: float, length: float) -> np.ndarra
     parts = []
 
     def tube(p0, length, r0, r1, half_w, material, caps=True):
-        seg, rows = 24, 10
+        seg, rows = 16, 2  # a tapered tube is a truncated cone: its two end rings are exact
         s = np.linspace(0.0, 1.0, rows)
         t = np.linspace(0.0, 2.0 * math.pi, seg + 1)
         radius = r0 + (r1 - r0) * s
@@ -180,3 +182,10 @@ def sphere_mesh(subdivisions: int = 2) -> np.ndarray:
         faces = new
     pts = np.array(v)[np.array(faces).reshape(-1)]
     return _orient_outward(np.c_[pts, pts, np.zeros(len(pts))].astype(np.float32))
+
+
+def indexed(mesh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A triangle list (V, 7) as unique vertices (U, 7) float32 and indices (V,) int32: llvmpipe
+    shades each index once per draw instead of every corner of every triangle."""
+    vertices, inverse = np.unique(np.round(mesh, 7), axis=0, return_inverse=True)
+    return vertices.astype(np.float32), inverse.reshape(-1).astype(np.int32)

@@ -36,6 +36,7 @@ class Offscreen:
         self.dtype = dtype  # "f1": 8-bit frames; "f4": float frames (tests look for NaN)
         self.width, self.height = int(width), int(height)
         self.samples = samples if samples and samples > 1 else 0
+        self._buffer: bytearray | None = None
         ctx = self.ctx
         self.resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer((self.width, self.height), 4,
                                                                             dtype=dtype)],
@@ -58,9 +59,13 @@ class Offscreen:
         """The frame as (height, width, 3), row 0 at the top: uint8, or float32 for dtype 'f4'."""
         if self.fbo is not self.resolve:
             self.ctx.copy_framebuffer(self.resolve, self.fbo)
-        data = self.resolve.read(components=3, alignment=1, dtype=self.dtype)
         kind = np.uint8 if self.dtype == "f1" else np.float32
-        return np.frombuffer(data, dtype=kind).reshape(self.height, self.width, 3)[::-1].copy()
+        size = self.width * self.height * 3 * np.dtype(kind).itemsize
+        if self._buffer is None or len(self._buffer) != size:
+            self._buffer = bytearray(size)
+        # Into a buffer kept from frame to frame: a fresh one each read costs ~1 ms at 1280x720.
+        self.resolve.read_into(self._buffer, components=3, alignment=1, dtype=self.dtype)
+        return np.frombuffer(self._buffer, dtype=kind).reshape(self.height, self.width, 3)[::-1].copy()
 
     def release(self) -> None:
         for fb in {self.fbo, self.resolve}:

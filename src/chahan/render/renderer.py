@@ -15,7 +15,7 @@ import numpy as np
 from chahan.render import shaders
 from chahan.render.camera import OrbitCamera
 from chahan.render.frame import FrameView
-from chahan.render.meshes import pan_mesh, sphere_mesh
+from chahan.render.meshes import indexed, pan_mesh
 from chahan.render.settings import RenderSettings
 from chahan.render.textures import COUNTER_EXTENT, counter_albedo
 
@@ -25,6 +25,9 @@ LIGHT_DIR = np.array([-0.45, 0.85, 0.35]) / np.linalg.norm([-0.45, 0.85, 0.35])
 _MAX_INSTANCES = 4096
 _MAX_SPRITES = 16384
 _MAX_LINE_VERTICES = 8192
+GL_SAMPLE_ALPHA_TO_COVERAGE = 0x809E
+GRAIN_CELLS = 64    # grains a side of the grain texture's tile (it repeats every 64 grain lengths)
+GRAIN_TEXELS = 8    # texels a grain length (a grain is ~5 pixels long at the default view)
 
 # Overlay colours (RGBA) and the legend the HUD shows for them.
 C_SURFACE = (0.45, 0.70, 1.0, 0.85)
@@ -85,9 +88,11 @@ class Renderer:
         # The pan.
         self.pan = prog(vertex_shader=shaders.PAN_VS, fragment_shader=shaders.PAN_FS)
         mesh = pan_mesh(self.pan_radius, self.wall_height, self.settings.pan_segments)
-        self.pan_vbo = ctx.buffer(mesh.tobytes())
+        vertices, indices = indexed(mesh)
+        self.pan_vbo = ctx.buffer(vertices.tobytes())
+        self.pan_ibo = ctx.buffer(indices.tobytes())
         self.pan_vao = ctx.vertex_array(self.pan, [(self.pan_vbo, "3f 3f 1f", "in_position", "in_normal",
-                                                    "in_material")])
+                                                    "in_material")], self.pan_ibo)
         self.pan_triangle_count = len(mesh) // 3
         # The rice surface: static (x, z) and indices, dynamic heights and normals.
         self.rice = prog(vertex_shader=shaders.RICE_VS, fragment_shader=shaders.RICE_FS)
@@ -98,14 +103,27 @@ class Renderer:
         self.rice_ibo = ctx.buffer(grid.triangles.astype("i4").tobytes())
         self.rice_vao = ctx.vertex_array(self.rice, [(self.xz_vbo, "2f", "in_xz"), (self.height_vbo, "1f", "in_height"),
                                                      (self.normal_vbo, "3f", "in_normal")], self.rice_ibo)
+        self.grain_tex = self._bake_grains(GRAIN_CELLS, GRAIN_TEXELS)
+        self.rice["grain_map"].value = 1
+        self.rice["grain_tile"].value = GRAIN_CELLS * self.settings.grain_length
+        self.rice["grain_length"].value = self.settings.grain_length
         # Lump particles: an instanced icosphere.
         self.sphere = prog(vertex_shader=shaders.SPHERE_VS, fragment_shader=shaders.SPHERE_FS)
-        sph = sphere_mesh(self.settings.sphere_subdivisions)
-        self.sphere_vbo = ctx.buffer(sph.tobytes())
+        # Impostors (shaders.SPHERE_VS): a square a particle, the sphere ray-cast per pixel.
+        self.sphere_triangles = 2
+        corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype="f4")
+        self.sphere_vbo = ctx.buffer(corners.tobytes())
+        self.sphere_ibo = ctx.buffer(np.array([0, 1, 2, 2, 1, 3], dtype="i4").tobytes())
         self.instance_vbo = ctx.buffer(reserve=32 * _MAX_INSTANCES, dynamic=True)
         self.sphere_vao = ctx.vertex_array(self.sphere, [
-            (self.sphere_vbo, "3f 3f 4x", "in_position", "in_normal"),
-            (self.instance_vbo, "4f 4f/i", "in_centre", "in_color")])
+            (self.sphere_vbo, "2f", "in_corner"),
+            (self.instance_vbo, "4f 4f/i", "in_centre", "in_color")], self.sphere_ibo)
+        # Ingredients (egg, shrimp, peas, carrot): the same spheres, their own colour, glossier.
+        self.ingredient = prog(vertex_shader=shaders.SPHERE_VS, fragment_shader=shaders.INGREDIENT_FS)
+        self.ingredient_vbo = ctx.buffer(reserve=32 * _MAX_INSTANCES, dynamic=True)
+        self.ingredient_vao = ctx.vertex_array(self.ingredient, [
+            (self.sphere_vbo, "2f", "in_corner"),
+            (self.ingredient_vbo, "4f 4f/i", "in_centre", "in_color")], self.sphere_ibo)
         # Overlay: sprites and lines.
         self.sprite = prog(vertex_shader=shaders.SPRITE_VS, fragment_shader=shaders.SPRITE_FS)
         self.sprite_vbo = ctx.buffer(reserve=32 * _MAX_SPRITES, dynamic=True)
@@ -115,16 +133,23 @@ class Renderer:
         self.line_vbo = ctx.buffer(reserve=28 * _MAX_LINE_VERTICES, dynamic=True)
         self.line_vao = ctx.vertex_array(self.line, [(self.line_vbo, "3f 4f", "in_position", "in_color")])
         self.shadow = prog(vertex_shader=shaders.SHADOW_VS, fragment_shader=shaders.SHADOW_FS)
-        square = np.array([-1, -1, 1, -1, -1, 1, 1, 1], dtype="f4")
-        self.shadow_vbo = ctx.buffer(square.tobytes())
+        # A disc, not a square: its corners would cost fill for nothing (the blob is round).
+        ring = np.linspace(0.0, 2.0 * math.pi, 49)
+        disc = np.r_[[0.0, 0.0], np.c_[np.cos(ring), -np.sin(ring)].reshape(-1)].astype("f4")
+        self.shadow_vbo = ctx.buffer(disc.tobytes())
         self.shadow_vao = ctx.vertex_array(self.shadow, [(self.shadow_vbo, "2f", "in_position")])
         self.blit = prog(vertex_shader=shaders.BLIT_VS, fragment_shader=shaders.BLIT_FS)
         self.blit_vao = ctx.vertex_array(self.blit, [])
         self._backgrounds: dict = {}
         self.background_renders = 0
-        for p in (self.counter, self.pan, self.rice, self.sphere):
+        for p in (self.counter, self.pan, self.rice, self.sphere, self.ingredient):
             p["light_dir"].value = tuple(LIGHT_DIR)
         self.last_triangle_count = 0
+        self.pass_hook = None  # profiling: called with each pass's name after it is issued
+
+    def _pass(self, name: str) -> None:
+        if self.pass_hook is not None:
+            self.pass_hook(name)
 
     # --- one frame -------------------------------------------------------------------
     def draw(self, frame: FrameView, camera: OrbitCamera, viewport: tuple[int, int, int, int],
@@ -137,14 +162,10 @@ class Renderer:
         vp_t = tuple(vp.T.astype("f4").reshape(-1))
         eye = tuple(camera.eye)
         # The counter and the room do not move: drawn once per camera into a texture, copied after.
-        background = self._background(camera, vp, vp_t, eye, (w, h))
+        bg_tex, bg_fbo = self._background(camera, vp, vp_t, eye, (w, h))
         target.use()
         ctx.viewport = viewport
-        ctx.scissor = viewport
-        ctx.clear(depth=1.0)
-        ctx.scissor = None
         ctx.disable(moderngl.DEPTH_TEST)
-        bg_tex, bg_fbo = background
         if (x, y) == (0, 0) and (w, h) == tuple(target.size):
             ctx.copy_framebuffer(target, bg_fbo)  # a blit: ~0.3 ms where a textured quad costs ~4 ms
             target.use()
@@ -153,17 +174,42 @@ class Renderer:
             bg_tex.use(0)
             self.blit["offset"].value = (x, y)
             self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
-        self._draw_shadow(frame, vp_t)
+        # Depth only: the colour is the background just copied (clearing it too costs ~0.5 ms).
+        mask = target.color_mask
+        target.color_mask = (False, False, False, False)
+        ctx.scissor = viewport
+        ctx.clear(depth=1.0)
+        ctx.scissor = None
+        target.color_mask = mask
+        target.use()  # moderngl applies an fbo's masks when it is bound
+        ctx.viewport = viewport
+        self._pass("background")
         model = frame.model_matrix()
         model_t = tuple(model.T.astype("f4").reshape(-1))
         triangles = 0
+        # Front to back, so that llvmpipe (which tests depth before it shades, discard or not)
+        # never shades what is hidden: the lumps and ingredients lie on the rice, the rice on
+        # the pan bottom, and the pan hides most of its own shadow.
         ctx.enable(moderngl.DEPTH_TEST)
+        if target.samples > 1:  # smooth impostor silhouettes under MSAA
+            ctx.enable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
+        centres, spilled = frame.lump_particles()
+        if len(centres):
+            triangles += self._draw_lumps(centres, spilled, frame.particle_radius, vp_t, eye)
+        self._pass("lumps")
+        ing_centres, ing_colours, ing_gloss = frame.ingredient_particles()
+        if len(ing_centres):
+            triangles += self._draw_ingredients(ing_centres, ing_colours, ing_gloss, frame.particle_radius, vp_t, eye)
+            self._pass("ingredients")
+        if target.samples > 1:
+            ctx.disable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
         # Rice surface.
         heights = np.asarray(frame.heights, dtype=float)
         if heights.shape != (self.grid.vertex_count,):
             raise ValueError(f"heights have shape {heights.shape}; the grid has {self.grid.vertex_count} vertices")
         self.height_vbo.write(heights.astype("f4").tobytes())
         self.normal_vbo.write(surface_normals(self.grid, heights).astype("f4").tobytes())
+        self._pass("upload")
         r = self.rice
         r["model"].value = model_t
         r["view_projection"].value = vp_t
@@ -171,11 +217,13 @@ class Renderer:
         r["pan_rotation"].value = tuple(frame.orientation.T.astype("f4").reshape(-1))
         r["lift"].value = self.settings.rice_lift
         r["min_height"].value = self.settings.rice_min_height
-        r["grain"].value = self.settings.grain_length
+        r["sparse_height"].value = max(self.settings.rice_sparse_height, self.settings.rice_min_height)
         r["tint"].value = self.settings.rice_tint
+        self.grain_tex.use(1)
         self.rice_vao.render(moderngl.TRIANGLES)
         triangles += len(self.grid.triangles)
-        # Pan, after the rice: the rice's depth spares the pan bottom's shading under it.
+        self._pass("rice")
+        # The pan, after the rice: the rice's depth spares the pan bottom's shading under it.
         p = self.pan
         p["model"].value = model_t
         p["view_projection"].value = vp_t
@@ -184,13 +232,38 @@ class Renderer:
         self.pan_vao.render(moderngl.TRIANGLES)
         ctx.disable(moderngl.CULL_FACE)
         triangles += self.pan_triangle_count
-        # Lumps.
-        centres, spilled = frame.lump_particles()
-        if len(centres):
-            triangles += self._draw_lumps(centres, spilled, frame.particle_radius, vp_t, eye)
+        self._pass("pan")
+        self._draw_shadow(frame, vp_t)
+        self._pass("shadow")
         if overlay and frame.overlay is not None:
             self._draw_overlay(frame, camera, vp_t, h)
         self.last_triangle_count = triangles
+
+    def _bake_grains(self, cells: int, texels: int):
+        """The rice grains as a tileable texture (shaders.GRAIN_BAKE_FS), drawn once."""
+        ctx = self.ctx
+        size = cells * texels
+        tex = ctx.texture((size, size), 4)
+        fbo = ctx.framebuffer(color_attachments=[tex])
+        prog = ctx.program(vertex_shader=shaders.GRAIN_BAKE_VS, fragment_shader=shaders.GRAIN_BAKE_FS)
+        prog["cells"].value = float(cells)
+        prog["texels"].value = float(texels)
+        vao = ctx.vertex_array(prog, [])
+        previous = ctx.fbo
+        fbo.use()
+        ctx.viewport = (0, 0, size, size)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        if previous is not None:
+            try:
+                previous.use()
+            except Exception:  # noqa: BLE001 - the caller's framebuffer was released: nothing to restore
+                pass
+        vao.release(); prog.release()
+        self._grain_fbo = fbo  # kept: it may stay bound until the caller binds its own
+        tex.repeat_x = tex.repeat_y = True
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)  # no mipmaps: see shaders.RICE_FS
+        return tex
 
     def _background(self, camera, vp, vp_t, eye, size):
         """The sky and counter for this camera and size, as a texture (re-drawn when either changes)."""
@@ -237,7 +310,7 @@ class Renderer:
         sh["soft"].value = soft
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        self.shadow_vao.render(moderngl.TRIANGLE_STRIP)
+        self.shadow_vao.render(moderngl.TRIANGLE_FAN)
         ctx.disable(moderngl.BLEND)
 
     def _draw_lumps(self, centres, spilled, radius, vp_t, eye) -> int:
@@ -253,7 +326,21 @@ class Renderer:
         s["view_projection"].value = vp_t
         s["eye"].value = eye
         self.sphere_vao.render(moderngl.TRIANGLES, instances=count)
-        return count * (self.sphere_vbo.size // 28 // 3)
+        return count * self.sphere_triangles
+
+    def _draw_ingredients(self, centres, colours, gloss, radius, vp_t, eye) -> int:
+        count = min(len(centres), _MAX_INSTANCES)
+        inst = np.zeros((count, 8), dtype="f4")
+        inst[:, :3] = centres[:count]
+        inst[:, 3] = radius
+        inst[:, 4:7] = colours[:count]
+        inst[:, 7] = gloss[:count]
+        self.ingredient_vbo.write(inst.tobytes())
+        s = self.ingredient
+        s["view_projection"].value = vp_t
+        s["eye"].value = eye
+        self.ingredient_vao.render(moderngl.TRIANGLES, instances=count)
+        return count * self.sphere_triangles
 
     # --- the model overlay (thesis Figs. 1-2, 13, 14) ----------------------------------
     def surface_height_at(self, frame: FrameView, xz: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ class RenderSettings:
     height: int = 720
     samples: int = 4                      # MSAA samples (0 or 1: off)
     rice_min_height: float = 0.0004       # [m] thinner than this is drawn as bare pan
+    rice_sparse_height: float = 0.0010    # [m] thinner than this (about a grain's thickness): loose grains
     rice_lift: float = 0.0006             # [m] rice drawn this far above the pan bottom
     grain_length: float = 0.0026          # [m] one rice grain
     rice_tint: RGB = (1.0, 1.0, 1.0)

@@ -162,6 +162,49 @@ void main() {
 
 # Rice grains: a Voronoi pattern of elongated cells in the pan plane, each cell one grain
 # with its own brightness and, now and then, a fleck of egg, scallion or soy-browned rice.
+# The cells are baked once into a tileable texture (GRAIN_BAKE_FS, channels as there) that
+# the rice shader samples: per pixel they cost ~6 ms a frame at 1280x720 on llvmpipe. One
+# bilinear sample, no mipmaps (trilinear costs llvmpipe ~2 ms more a frame): at ~8 texels a
+# grain and ~5 pixels a grain on screen it is sampled about as finely as the per-pixel cells were.
+GRAIN_BAKE_VS = """
+#version 330
+void main() {
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2) * 2.0 - 1.0;
+    gl_Position = vec4(p, 0.0, 1.0);
+}
+"""
+
+GRAIN_BAKE_FS = """
+#version 330
+out vec4 color;
+uniform float cells;     // grains a side of the tile (the cell ids wrap: it tiles seamlessly)
+uniform float texels;    // texels a grain length
+float hash21(vec2 p) { p = fract(p * vec2(123.34, 456.21)); p += dot(p, p + 45.32); return fract(p.x * p.y); }
+vec2 hash22(vec2 p) { float n = hash21(p); return vec2(n, hash21(p + n + 17.1)); }
+void main() {
+    vec2 p = gl_FragCoord.xy / texels;
+    vec2 cell = floor(p);
+    float best = 9.0, second = 9.0;
+    vec2 best_id = vec2(0.0), best_d = vec2(0.0);
+    for (int j = -1; j <= 1; j++) for (int i = -1; i <= 1; i++) {
+        vec2 id = cell + vec2(i, j);
+        vec2 h = hash22(mod(id, cells));
+        float ang = h.x * 6.2832;
+        vec2 dir = vec2(cos(ang), sin(ang));
+        vec2 d = id + 0.2 + 0.6 * h - p;
+        vec2 e = vec2(dot(d, dir), dot(d, vec2(-dir.y, dir.x)) * 2.2);  // grains ~2:1
+        float dist = dot(e, e);
+        if (dist < best) { second = best; best = dist; best_id = mod(id, cells); best_d = -d; }
+        else if (dist < second) { second = dist; }
+    }
+    float edge = sqrt(second) - sqrt(best);         // 0 between grains
+    // r: the grain's own random value (its shade, flecks, and how thin the rice may get before
+    // it is gone); g: the gap, 0 on the seam between grains, 1 inside one; b, a: the offset from
+    // the grain's centre (pan frame, grain lengths) /4 + 0.5, for the dome's normal.
+    color = vec4(hash21(best_id + 3.7), smoothstep(0.0, 0.45, edge), clamp(best_d / 4.0 + 0.5, 0.0, 1.0));
+}
+"""
+
 RICE_FS = """
 #version 330
 in vec3 world;
@@ -170,86 +213,134 @@ in vec3 local;
 in float height;
 out vec4 color;
 uniform float min_height;  // [m] thinner than this is bare pan
-uniform float grain;       // [m] grain length
+uniform float sparse_height;  // [m] thinner than this, loose grains (about a grain's thickness)
+uniform float grain_tile;  // [m] side of one tile of the grain texture
+uniform float grain_length;  // [m]
+uniform sampler2D grain_map;  // GRAIN_BAKE_FS's grains
 uniform mat3 pan_rotation;
 uniform vec3 tint;
 """ + LIGHTING + """
 void main() {
     if (height < min_height) discard;
-    vec2 p = local.xz / grain + vec2(local.y / grain * 0.7, 0.0);
-    vec2 cell = floor(p);
-    float best = 9.0, second = 9.0;
-    vec2 best_id = vec2(0.0), best_d = vec2(0.0);
-    for (int j = -1; j <= 1; j++) for (int i = -1; i <= 1; i++) {
-        vec2 id = cell + vec2(i, j);
-        vec2 h = hash22(id);
-        float ang = h.x * 6.2832;
-        vec2 dir = vec2(cos(ang), sin(ang));
-        vec2 d = id + 0.2 + 0.6 * h - p;
-        vec2 e = vec2(dot(d, dir), dot(d, vec2(-dir.y, dir.x)) * 2.2);  // grains ~2:1
-        float dist = dot(e, e);
-        if (dist < best) { second = best; best = dist; best_id = id; best_d = e; }
-        else if (dist < second) { second = dist; }
-    }
-    float edge = sqrt(second) - sqrt(best);         // 0 between grains
-    float k = hash21(best_id + 3.7);
+    vec4 g = texture(grain_map, (local.xz + vec2(local.y * 0.7, 0.0)) / grain_tile);
+    float k = g.r;
+    float gap = g.g;
+    vec2 best_d = g.ba * 4.0 - 2.0;      // from the grain's centre [grain lengths]
+    // Rice thinner than a grain is not a sheet but loose grains on the pan: each grain has its
+    // own height below which it is gone (the height at its centre decides, so grains go whole),
+    // and the seams go first: the edge breaks up grain by grain instead of following the grid.
+    vec3 n_pan = normalize(normal) * pan_rotation;   // pan frame: the heightfield's slope
+    float centre_height = height + dot(n_pan.xz / max(n_pan.y, 0.25), best_d) * grain_length;
+    if (centre_height < mix(min_height, sparse_height, fract(k * 13.7)) + (1.0 - gap) * 0.25 * sparse_height)
+        discard;
     vec3 rice = vec3(0.95, 0.84, 0.60) * (0.90 + 0.16 * k);
     if (k > 0.965) rice = vec3(0.98, 0.76, 0.22);      // egg
     else if (k > 0.952) rice = vec3(0.36, 0.56, 0.20); // scallion
     else if (k < 0.035) rice = vec3(0.72, 0.50, 0.28); // soy-browned
     rice *= tint;
-    float gap = smoothstep(0.0, 0.45, edge);
     // Each grain a little dome: bend the normal by the offset from the grain's centre.
     vec3 n = normalize(normal);
     vec3 bump = pan_rotation * vec3(best_d.x, 0.0, best_d.y);
-    n = normalize(n - 0.35 * bump * (1.0 - gap * 0.4));
+    n = normalize(n - 0.55 * bump * (1.0 - gap * 0.4));
     // Thin rice and the foot of a pile get less sky (cheap ambient occlusion by height).
     float ao = mix(0.55, 1.0, smoothstep(min_height, 0.012, height));
-    vec3 albedo = rice * mix(0.70, 1.0, gap);
-    vec3 c = shade(albedo, n, world, 28.0, 0.28 * gap, ao);
-    float edge_fade = smoothstep(min_height, min_height * 3.0, height);
+    vec3 c = shade(rice * mix(0.70, 1.0, gap), n, world, 28.0, 0.28 * gap, ao);
+    float edge_fade = smoothstep(min_height, sparse_height * 1.5, height);
     color = vec4(c * mix(0.75, 1.0, edge_fade), 1.0);
 }
 """
 
+# Lump and ingredient spheres as impostors: one camera-facing square per sphere, the sphere
+# itself found per pixel by a ray cast (its exact silhouette, normal and depth). An icosphere
+# of 80 triangles a particle cost llvmpipe ~4 ms a frame for 200 particles in vertex work and
+# triangle set-up alone; two triangles a particle cost next to nothing.
 SPHERE_VS = """
 #version 330
-in vec3 in_position;    // unit sphere
-in vec3 in_normal;
+in vec2 in_corner;      // -1..1
 in vec4 in_centre;      // world centre [m], radius [m]
-in vec4 in_color;       // rgb, seed
+in vec4 in_color;       // rgb, seed (lumps) or gloss (ingredients)
 uniform mat4 view_projection;
-out vec3 world;
-out vec3 normal;
-out vec3 local;
-out vec4 tone;
+uniform vec3 eye;
+out vec3 world;         // on the square through the centre, facing the eye
+flat out vec4 sphere;
+flat out vec4 tone;
 void main() {
-    world = in_centre.xyz + in_position * in_centre.w;
-    normal = in_normal;
-    local = in_position + in_color.w * 13.0;
+    vec3 c = in_centre.xyz;
+    float r = in_centre.w;
+    vec3 to_eye = eye - c;
+    float d = max(length(to_eye), 1.001 * r);
+    vec3 f = to_eye / d;
+    vec3 up = abs(f.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
+    vec3 s = normalize(cross(up, f));
+    vec3 u = cross(f, s);
+    // The silhouette cone meets the plane through the centre in a circle of radius r d / sqrt(d^2 - r^2).
+    float half_side = 1.04 * r * d / sqrt(d * d - r * r);
+    world = c + (s * in_corner.x + u * in_corner.y) * half_side;
+    sphere = in_centre;
     tone = in_color;
     gl_Position = view_projection * vec4(world, 1.0);
 }
 """
 
+IMPOSTOR = """
+in vec3 world;
+flat in vec4 sphere;
+flat in vec4 tone;
+uniform mat4 view_projection;
+// The eye's ray through this pixel against the sphere: the hit point's normal n and the
+// silhouette's coverage (alpha, for alpha-to-coverage under MSAA); discard where it misses.
+vec3 hit_sphere(out vec3 p, out float alpha) {
+    vec3 d = normalize(world - eye);
+    vec3 oc = eye - sphere.xyz;
+    float b = dot(oc, d);
+    float miss2 = dot(oc, oc) - b * b;          // squared distance of the ray from the centre
+    float r2 = sphere.w * sphere.w;
+    float dist = sqrt(max(miss2, 0.0));
+    alpha = clamp((sphere.w - dist) / max(fwidth(dist), 1e-9) + 0.5, 0.0, 1.0);
+    if (alpha <= 0.0) discard;
+    float t = -b - sqrt(max(r2 - miss2, 0.0));
+    p = eye + t * d;
+    vec4 clip = view_projection * vec4(p, 1.0);
+    gl_FragDepth = 0.5 + 0.5 * clip.z / clip.w;
+    return normalize(p - sphere.xyz);
+}
+"""
+
 SPHERE_FS = """
 #version 330
-in vec3 world;
-in vec3 normal;
-in vec3 local;
-in vec4 tone;
 out vec4 color;
-""" + LIGHTING + """
+""" + LIGHTING + IMPOSTOR + """
 void main() {
-    vec3 n = normalize(normal);
+    vec3 p;
+    float alpha;
+    vec3 n = hit_sphere(p, alpha);
     // A clump of grains, cheaply: one hash per grain-sized cell on the sphere, darker creases.
-    vec3 q = local * 4.0;
+    vec3 q = (n + tone.w * 13.0) * 4.0;
     vec3 f = fract(q) - 0.5;
     float k = hash31(floor(q));
     float crease = smoothstep(0.5, 0.38, max(abs(f.x), max(abs(f.y), abs(f.z))));
     vec3 albedo = tone.rgb * (0.85 + 0.25 * k) * mix(0.7, 1.0, crease);
     n = normalize(n - 0.25 * f);
-    color = vec4(shade(albedo, n, world, 28.0, 0.25 * crease, 1.0), 1.0);
+    color = vec4(shade(albedo, n, p, 28.0, 0.25 * crease, 1.0), alpha);
+}
+"""
+
+# Ingredients (diced egg, shrimp, peas, diced carrot): smooth, glossy and in their own colour,
+# so they stand out from the grainy rice; tone.w is the gloss (0 matt .. 1 wet).
+INGREDIENT_FS = """
+#version 330
+out vec4 color;
+""" + LIGHTING + IMPOSTOR + """
+void main() {
+    vec3 p;
+    float alpha;
+    vec3 n = hit_sphere(p, alpha);
+    float gloss = tone.w;
+    vec3 v = normalize(eye - p);
+    float fres = pow(1.0 - max(dot(n, v), 0.0), 3.0);
+    vec3 c = shade(tone.rgb, n, p, mix(20.0, 90.0, gloss), mix(0.25, 1.1, gloss), 1.0);
+    c += hemisphere(reflect(-v, n)) * fres * 0.35 * gloss;
+    color = vec4(c, alpha);
 }
 """
 
@@ -305,7 +396,8 @@ HUD_FS = """
 in vec2 uv;
 out vec4 color;
 uniform sampler2D text;
-void main() { color = texture(text, uv); }
+// The text is drawn 1:1: fetch the texel (no filtering, no level of detail to work out).
+void main() { color = texelFetch(text, ivec2(uv * vec2(textureSize(text, 0))), 0); }
 """
 
 SHADOW_VS = """

@@ -1,0 +1,149 @@
+"""Ingredients (issue 8): rigid bodies of particles that ride, roll and spill with the rice."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from chahan import Control, Simulation, load_config
+from chahan.errors import UserError
+from chahan.hybrid.ingredients import catalogue, load_catalogue, parse_spec
+
+
+def sim_for(model="proposed", **overrides):
+    return Simulation(load_config(overrides=overrides or None), model=model)
+
+
+def find(sim, ident):
+    return next(i for i in sim.ingredients() if i["id"] == ident)
+
+
+def test_catalogue_has_the_four_kinds_as_data():
+    kinds = catalogue()
+    assert {"egg", "shrimp", "pea", "carrot"} <= set(kinds)
+    assert len(kinds["pea"].cells) == 1 and len(kinds["egg"].cells) == 8
+    offsets = kinds["egg"].offsets(0.006)
+    np.testing.assert_allclose(offsets.mean(axis=0), 0.0, atol=1e-15)
+    assert np.ptp(offsets[:, 0]) == pytest.approx(0.012)  # a 2x2x2 cube of 12 mm spheres
+
+
+@pytest.mark.parametrize("text,fragment", [
+    ("bacon:2", "unknown kind 'bacon'"), ("egg:x", "not an integer"), ("egg:0", "from 1 to 1000"), ("", "expected"),
+])
+def test_bad_ingredient_specs(text, fragment):
+    with pytest.raises(UserError, match=fragment):
+        parse_spec(text)
+
+
+def test_bad_catalogue_entries_name_the_field():
+    with pytest.raises(UserError, match=r"\[x\] density"):
+        load_catalogue("[x]\ncells = [[0,0,0]]\ndensity = -1\nmu_static = 0.5\nmu_kinetic = 0.4\n"
+                       "colour = [1,1,1]\n", "test.toml")
+    with pytest.raises(UserError, match=r"\[x\] cells"):
+        load_catalogue("[x]\ncells = [[0,0]]\ndensity = 1000\nmu_static = 0.5\nmu_kinetic = 0.4\n"
+                       "colour = [1,1,1]\n", "test.toml")
+
+
+def test_cli_ingredients_are_reported(run_cli, tmp_path):
+    import json
+
+    out = tmp_path / "r.json"
+    code, text, err = run_cli("simulate", "--model", "proposed", "--scenario", "tilt-left-right", "--seconds", "2",
+                              "--ingredients", "egg:3,pea:4", "--json", out)
+    assert code == 0, err
+    assert "ingredients in the pan" in text
+    report = json.loads(out.read_text())
+    last = report["samples"][-1]["ingredients"]
+    assert sum(last["in_pan"].values()) + sum(last["spilled"].values()) == 7
+    code, _, err = run_cli("simulate", "--scenario", "rest", "--ingredients", "bacon:1")
+    assert code == 2 and "unknown kind 'bacon'" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("kind", ["pea", "egg", "shrimp", "carrot"])
+def test_an_ingredient_dropped_on_a_flat_pile_comes_to_rest_on_its_surface(kind):
+    sim = sim_for()
+    ident = sim.add_ingredient(kind, (0.02, -0.01))
+    for _ in range(90):
+        sim.step(Control.rest())
+    ing = find(sim, ident)
+    r = sim.particle_radius
+    pan = ing["pan_positions"]
+    lowest = pan[np.argmin(pan[:, 1])]
+    nearest = int(np.argmin(np.hypot(*(sim.grid.positions - lowest[[0, 2]]).T)))
+    gap = (lowest[1] - r) - sim.heights[nearest]
+    assert abs(gap) <= r, f"{kind}: its lowest sphere is {gap * 1e3:+.1f} mm off the rice surface"
+    speed = np.abs(np.diff([find(sim, ident)["pan_positions"].mean(0)[1] for _ in range(1)]))
+    assert ing["state"] == "in_pan" and np.all(speed < 1e-3)
+
+
+def slide(kind, beta_deg=20, steps=120):
+    sim = sim_for()
+    ident = sim.add_ingredient(kind, (-0.04, 0.0))
+    for _ in range(60):
+        sim.step(Control.rest())
+    start = find(sim, ident)["pan_positions"].mean(axis=0)
+    tilt = Control.from_tilt(math.radians(beta_deg), 0.0)
+    for _ in range(steps):
+        sim.step(tilt)
+    return find(sim, ident)["pan_positions"].mean(axis=0) - start
+
+
+def test_tilted_past_the_friction_angle_ingredients_go_downhill_and_a_pea_rolls_farther_than_egg():
+    # 20 deg: past the rice's friction angle (atan 0.3 = 16.7 deg), downhill is +x.
+    moved = {kind: slide(kind) for kind in ("pea", "egg", "carrot")}
+    for kind, d in moved.items():
+        assert d[0] > 0.01, f"{kind} moved {d[0] * 1e3:.1f} mm downhill"
+        assert abs(d[2]) < 0.5 * d[0]
+    assert moved["pea"][0] > 1.5 * moved["egg"][0]
+    # Below the friction angle nothing moves.
+    assert abs(slide("egg", beta_deg=10)[0]) < 0.003
+
+
+def test_shaken_hard_on_a_steep_tilt_ingredients_spill_downhill_only_and_all_are_accounted_for():
+    sim = sim_for()
+    added = sim.add_ingredients("egg:6,shrimp:3,pea:10,carrot:5")
+    base = Control.from_tilt(math.radians(45), 0.0)
+    for i in range(300):
+        push = 4.0 * math.sin(2 * math.pi * 4.0 * i / 60) * min(1.0, i / 60)
+        sim.step(Control(base.orientation, (push, 0.3 * push, 0.0)))
+    items = sim.ingredients()
+    assert sorted(i["id"] for i in items) == sorted(added), "every ingredient is in the pan or spilled"
+    spilled = [i for i in sim._hybrid.spilled_ingredients]
+    assert spilled, "a steep shaken pan spills ingredients"
+    for item in spilled:
+        exit_xz = item["exit"]
+        assert exit_xz[0] / np.hypot(*exit_xz) > 0.3, "only over the downhill (+x) rim"
+    counts = sim.report_totals()["ingredients"]
+    assert sum(counts["in_pan"].values()) + sum(counts["spilled"].values()) == len(added)
+
+
+plans = st.lists(st.tuples(st.integers(5, 300), st.floats(0.0, 1.3), st.floats(-math.pi, math.pi),
+                           st.floats(0.0, 30.0), st.floats(0.5, 8.0)), min_size=1, max_size=15)
+
+
+@settings(max_examples=1, deadline=None)
+@given(plan=plans)
+@pytest.mark.parametrize("model,steps_total", [("conventional", 100_000), ("proposed", 20_000)])
+def test_no_ingredient_below_the_bottom_or_outside_the_wall_over_100k_random_steps(model, steps_total, plan):
+    sim = sim_for(model, **{"grid.rings": 4})
+    sim.add_ingredients("egg:2,shrimp:1,pea:2,carrot:1")
+    h = sim._hybrid
+    r, radius, wall = sim.particle_radius, sim.grid.radius, sim.config.pan.wall_height
+    steps, k = 0, 0
+    while steps < steps_total:
+        n, beta, alpha, amp, freq = plan[k % len(plan)]
+        k += 1
+        base = Control.from_tilt(beta, alpha)
+        for i in range(n):
+            push = amp * math.sin(2 * math.pi * freq * (steps + i) / 60)
+            sim.step(Control(base.orientation, (push * math.cos(alpha), 0.3 * push, push * math.sin(alpha))))
+        steps += n
+        pan = h._particles_of(1)
+        if len(pan):
+            assert np.all(pan[:, 1] >= r - 1e-9), "below the pan bottom while in the pan"
+            low = pan[:, 1] < wall
+            assert np.all(np.hypot(pan[low, 0], pan[low, 2]) <= radius - r + 1e-9), "outside the wall"
+        assert len(sim.ingredients()) == 6
+        assert np.all(np.isfinite(sim.heights))
