@@ -79,6 +79,12 @@ def main():
     write("reversals", "fast reversals of a 28 deg tilt every 1.2 s: keeps lumps alive (the benchmark's input)",
           t, keyframes(t, frames), 0 * t)
 
+    t = np.arange(0, 12 + 1e-9, 1 / RATE)
+    roll = keyframes(t, [(0.0, 0), (0.6, d(-10))])
+    envelope = keyframes(t, [(0.5, 0), (1.0, 1)])
+    write("bench", "a 10 deg tilt shaken left and right at 3 Hz (9 m/s^2) for 12 s: keeps 90-100 lumps alive "
+          "at every grid size (the benchmark's input)", t, roll, 0 * t, ax=9.0 * envelope * np.sin(2 * math.pi * 3.0 * t))
+
     t = np.arange(0, 20 + 1e-9, 1 / RATE)
     roll = keyframes(t, [(0.5, 0), (1.2, d(22)), (3.0, d(22)), (3.2, d(-22)), (5.0, d(-22)), (5.7, 0),
                          (11.5, 0), (12.3, d(-38)), (17.5, d(-38)), (18.5, 0)])

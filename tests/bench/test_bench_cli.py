@@ -39,7 +39,7 @@ def test_table1_quick_writes_its_files(run_cli, tmp_path):
     assert report["machine"]["threads"] == 1
     plan = report["plan"]
     assert plan["overrides"] == {"proposed.contact_cos": 0.5, "proposed.lump_particles": 2,
-                                 "proposed.max_lumps": 100}
+                                 "proposed.max_lumps": 100, "proposed.overflow": False}
     assert plan["frame"] == {"width": 1280, "height": 720, "samples": 0}
     assert plan["repeats"] >= 2
     row = report["rows"][0]

@@ -11,15 +11,17 @@ from particle_builders import random_world
 def _check_steps(w, steps=6):
     checked = 0
     for _ in range(steps):
-        f_ref, t_ref, shear_ref, slide_ref, contact_ref = reference.world_contact_forces(w)
+        f_ref, t_ref, shear_ref, slide_ref, contact_ref, roll_ref = \
+            reference.world_contact_forces(w)
         w.step(1)
         f, t = w.particle_forces()
         scale = np.abs(f_ref).max()
         assert np.abs(f - f_ref).max() <= 1e-10 * scale
         assert np.abs(t - t_ref).max() <= 1e-10 * np.abs(t_ref).max()
-        shear, sliding = reference.dense_history(w)
+        shear, sliding, roll = reference.dense_history(w)
         assert np.array_equal(sliding, slide_ref)
         assert np.abs(shear - shear_ref).max() <= 1e-10 * np.abs(shear_ref).max()
+        assert np.abs(roll - roll_ref).max() <= 1e-10 * max(np.abs(roll_ref).max(), 1e-300)
         assert w.contact_count() == (np.triu(contact_ref[:, : w.particle_count], 1).sum()
                                      + contact_ref[:, w.particle_count:].sum())
         checked += contact_ref.sum()
@@ -67,13 +69,26 @@ def test_mixed_body_friction_matches_reference(seed):
     _check_steps(w, steps=3)
 
 
-def test_parallel_is_bitwise_serial():
+def test_rolling_resistance_matches_reference():
+    """mu_r > 0: rolling moments kept per contact, capped (many at the cap with this
+    spin), bodies removed in between."""
+    w = random_world(10, mu_r=0.3, mixed_friction=True)
+    _check_steps(w, steps=4)
+    roll = w.rolling_moments()
+    assert np.abs(roll).max() > 0.0
+    ids = w.body_ids()
+    w.remove_bodies([int(ids[2]), int(ids[11])])
+    _check_steps(w, steps=3)
+
+
+@pytest.mark.parametrize("mu_r", [0.0, 0.2])
+def test_parallel_is_bitwise_serial(mu_r):
     import numba
 
     runs = []
     for parallel, threads in ((False, 1), (True, 1), (True, numba.config.NUMBA_NUM_THREADS)):
         numba.set_num_threads(threads)
-        w = random_world(3, parallel=parallel, mixed_friction=True)
+        w = random_world(3, parallel=parallel, mixed_friction=True, mu_r=mu_r)
         w.step(30)
         runs.append((w.particle_positions(), w.body_orientations(), w.contacts()[2]))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)

@@ -24,7 +24,7 @@ LARGE_VERTICES = 1261  # the "large" fit uses n >= 20, past the fixed cost of a 
 class ScalePlan:
     models: tuple[str, ...] = MODELS
     rings: tuple[int, ...] = (10, 15, 20, 30, 40, 50, 70, 100)
-    scenario: str = "reversals"
+    scenario: str = "bench"
     warmup_s: float = 2.4
     window_s: float = 4.8
     repeats: int = 3

@@ -28,7 +28,7 @@ class Table1Plan:
 
     rings: tuple[int, ...] = thesis.TABLE1_RINGS
     model: str = "proposed"
-    scenario: str = "reversals"
+    scenario: str = "bench"
     warmup_s: float = 2.4      # the first reversal: the rice gets moving, lumps appear
     window_s: float = 9.6      # timed, and the counts averaged, after the warm-up
     repeats: int = 5           # runs of steps/s

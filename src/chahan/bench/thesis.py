@@ -34,8 +34,10 @@ TABLE1: tuple[Table1Row, ...] = (
 TABLE1_RINGS: tuple[int, ...] = tuple(r.rings for r in TABLE1)
 FPS_CAP = 20.0  # the thesis's frame cap
 
-# The thesis's settings of Table 1 as config overrides (U = cos(pi/3)).
-TABLE1_OVERRIDES = {"proposed.contact_cos": 0.5, "proposed.lump_particles": 2, "proposed.max_lumps": 100}
+# The thesis's settings of Table 1 as config overrides (U = cos(pi/3)); its model had no
+# second spawn condition (our overflow lumps), so Table 1 runs without it.
+TABLE1_OVERRIDES = {"proposed.contact_cos": 0.5, "proposed.lump_particles": 2, "proposed.max_lumps": 100,
+                    "proposed.overflow": False}
 
 # The model issues' speed goals: the proposed model, single thread, steps/s at these vertices.
 GOALS: dict[int, float] = {331: 1000.0, 1261: 500.0}

@@ -40,8 +40,8 @@ def register(sub) -> None:
                        "heightfield kernels are serial whatever N)" if q is t else
                        "numba threads for the models; the engine is measured at 1 and at N (default 1)")
         q.add_argument("--repeats", metavar="K", default=None, help="timed runs a measurement (default 5, --quick 2)")
-        q.add_argument("--scenario", metavar="NAME", default="reversals",
-                       help="the input, looped if shorter than needed (default reversals; see `chahan scenarios`)")
+        q.add_argument("--scenario", metavar="NAME", default="bench",
+                       help="the input, looped if shorter than needed (default bench; see `chahan scenarios`)")
         q.add_argument("--out", metavar="DIR", default=".", help="folder for the files (default: the current one)")
         add_config_options(q)
         q.set_defaults(func=run)
@@ -97,7 +97,7 @@ def command_line(args) -> str:
         parts.append("--no-draw")
     if getattr(args, "model", "proposed") != "proposed":
         parts += ["--model", args.model]
-    if args.scenario != "reversals":
+    if args.scenario != "bench":
         parts += ["--scenario", args.scenario]
     if args.threads_n != 1:
         parts += ["--threads", str(args.threads_n)]

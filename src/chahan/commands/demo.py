@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from chahan.commands.common import add_config_options, config_from_args, is_terminal, positive_float, positive_int
+from chahan.commands.common import (add_config_options, config_from_args, ingredients_setup, is_terminal,
+                                    positive_float, positive_int)
 from chahan.errors import UserError
 from chahan.simulation import MODELS
 
 SNAPSHOT_TIMES = (2.0, 6.0, 11.0, 17.0)  # [s] into the demo
+DEMO_INGREDIENTS = "egg:8,shrimp:3,pea:10,carrot:6"  # fried rice has things in it
 
 
 def register(sub) -> None:
@@ -25,6 +27,8 @@ def register(sub) -> None:
     p.add_argument("--out-dir", default=".", metavar="DIR", help="where the headless video and PNGs go (default .)")
     p.add_argument("--frames", type=positive_int, metavar="N", help="window: run N frames and exit")
     p.add_argument("--seconds", type=positive_float, metavar="S", help="headless: render only the first S seconds")
+    p.add_argument("--ingredients", default=DEMO_INGREDIENTS, metavar="KIND:N,...",
+                   help=f"ingredients in the pan (default {DEMO_INGREDIENTS}; 'none' for plain rice)")
     add_config_options(p)
     p.set_defaults(func=run)
 
@@ -48,6 +52,9 @@ def run(args) -> int:
 
     config = config_from_args(args)
     model, note = pick_model(config, args.model)
+    if args.ingredients in ("none", ""):
+        args.ingredients = None
+    args.setup = ingredients_setup(args)
     trace = scenario("demo")
     if has_display() and not args.headless:
         try:
@@ -68,8 +75,11 @@ def _window(args, config, model, trace, note) -> int:
     from chahan.simulation import Simulation
 
     sim = Simulation(config, model)
+    if args.setup is not None:
+        args.setup(sim)
     keyboard = KeyboardDevice()
     session = Session(sim, ScriptedDevice(trace, config.sim.dt), keyboard.state, keyboard, handover=True)
+    session.setup = args.setup
     session.say(f"demo: press any key or drag to take the pan {note}", 10.0)
     run_window(session, RenderSettings(samples=0), frames=args.frames, caption="chahan demo")
     if args.frames:
@@ -91,7 +101,7 @@ def _headless(args, config, model, trace, note) -> int:
     seconds = trace.duration if args.seconds is None else min(args.seconds, trace.duration)
     snaps = {t: p for t, p in snaps.items() if t <= seconds} or {seconds: folder / "chahan-demo-1.png"}
     summary = render_trace(config, trace, str(video), model=model, fps=30.0, progress=is_terminal(),
-                           label="demo", snapshots=snaps, seconds=seconds)
+                           label="demo", snapshots=snaps, seconds=seconds, setup=args.setup)
     print(f"video: {video.resolve()} ({summary['frames']} frames, {summary['seconds']:.1f} s)")
     print("frames: " + ", ".join(str(p.resolve()) for p in snaps.values() if p.exists()))
     return 0

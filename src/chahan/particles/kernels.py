@@ -232,15 +232,25 @@ def gather_static_items(n, sorted_source, static_position, static_velocity,
 
 @njit(cache=True)
 def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx, wjy, wjz,
-                q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                radius, k_n, k_s, eta, mu_s, mu_k, dt):
+                q, row, cur, old_count, hist_partner, hist_shear, hist_sliding, hist_roll,
+                radius, k_n, k_s, eta, mu_s, mu_k, mu_r, k_r, dt):
     """Force on particle i from partner j (id ``q``) at x_j - x_i = (dx, dy, dz),
-    d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39).
+    d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39), plus the rolling resistance when
+    ``mu_r > 0`` (see below).
 
-    Returns (F (3), lever x F (3), new shear spring (3), sliding).
+    Returns (F (3), lever x F + rolling moment (3), new shear spring (3), sliding,
+    new rolling moment (3)).
     Every operation is odd under exchanging i and j, so the two evaluations of a
-    body-body pair give exactly opposite forces and shear springs: Newton's third
-    law holds bitwise.
+    body-body pair give exactly opposite forces, shear springs and rolling moments:
+    Newton's third law holds bitwise.
+
+    Rolling resistance: the elastic-plastic spring of Ai, Chen, Rotter & Ooi 2011
+    (their model C, after Iwashita & Oda 1998) without its optional dashpot (the
+    tangential dashpot already damps rocking, which moves the contact point). A
+    moment M_r kept per contact is turned with the tangent plane, wound by the
+    rolling part of the relative rotation, M_r -= k_r (omega_i - omega_j)_t dt, and
+    capped at mu_r R_r k_n delta, with R_r = r/2 (equal spheres) and
+    k_r = 2.25 k_n mu_r^2 R_r^2.
     """
     diam = 2.0 * radius
     d = math.sqrt(d2)
@@ -269,12 +279,14 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     # shear spring from the contact history, matched by partner id (32)
     sx = sy = sz = 0.0
     was_sliding = False
+    found = -1
     for h in range(old_count):
         if hist_partner[cur, row, h] == q:
             sx = hist_shear[cur, row, h, 0]
             sy = hist_shear[cur, row, h, 1]
             sz = hist_shear[cur, row, h, 2]
             was_sliding = hist_sliding[cur, row, h] != 0
+            found = h
             break
     # [c_ij]_s: projected on the current tangent plane, then advanced by w_t dt
     sn = sx * nrx + sy * nry + sz * nrz
@@ -302,8 +314,35 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     Fx += ftx
     Fy += fty
     Fz += ftz
-    return (Fx, Fy, Fz, ly * Fz - lz * Fy, lz * Fx - lx * Fz, lx * Fy - ly * Fx,
-            sx, sy, sz, sliding)
+    tx = ly * Fz - lz * Fy
+    ty = lz * Fx - lx * Fz
+    tz = lx * Fy - ly * Fx
+    mx = my = mz = 0.0
+    if mu_r > 0.0:
+        if found >= 0:
+            mx = hist_roll[cur, row, found, 0]
+            my = hist_roll[cur, row, found, 1]
+            mz = hist_roll[cur, row, found, 2]
+        # turn with the tangent plane, then wind by the rolling relative rotation
+        mn = mx * nrx + my * nry + mz * nrz
+        ox = wix - wjx
+        oy = wiy - wjy
+        oz = wiz - wjz
+        on = ox * nrx + oy * nry + oz * nrz
+        mx = mx - mn * nrx - k_r * (ox - on * nrx) * dt
+        my = my - mn * nry - k_r * (oy - on * nry) * dt
+        mz = mz - mn * nrz - k_r * (oz - on * nrz) * dt
+        m_cap = mu_r * 0.5 * radius * fn
+        m = math.sqrt(mx * mx + my * my + mz * mz)
+        if m > m_cap:
+            scale = m_cap / m
+            mx *= scale
+            my *= scale
+            mz *= scale
+        tx += mx
+        ty += my
+        tz += mz
+    return (Fx, Fy, Fz, tx, ty, tz, sx, sy, sz, sliding, mx, my, mz)
 
 
 @njit(cache=True)
@@ -313,8 +352,8 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                       static_source, static_sorted_position, static_sorted_velocity,
                       static_cell_start, static_grid_shape, static_grid_origin,
                       static_cell_size,
-                      radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
-                      hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
+                      radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
+                      hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
                       particle_force, particle_torque):
     """Contact force and torque on the body particle at grid position ``a``.
 
@@ -393,8 +432,8 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                         body_sorted_velocity[j, 2], body_sorted_angular_velocity[j, 0],
                         body_sorted_angular_velocity[j, 1], body_sorted_angular_velocity[j, 2],
                         q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                        radius, k_n, k_s, eta, min(my_mu_s, body_mu_s[other]),
-                        min(my_mu_k, body_mu_k[other]), dt)
+                        hist_roll, radius, k_n, k_s, eta, min(my_mu_s, body_mu_s[other]),
+                        min(my_mu_k, body_mu_k[other]), mu_r, k_r, dt)
                     body_contacts += 1
                     fx += r[0]
                     fy += r[1]
@@ -408,6 +447,10 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                         hist_shear[nxt, a, new_count, 1] = r[7]
                         hist_shear[nxt, a, new_count, 2] = r[8]
                         hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
+                        if mu_r > 0.0:
+                            hist_roll[nxt, a, new_count, 0] = r[10]
+                            hist_roll[nxt, a, new_count, 1] = r[11]
+                            hist_roll[nxt, a, new_count, 2] = r[12]
                         new_count += 1
                     else:
                         overflow += 1
@@ -447,7 +490,8 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                         static_sorted_velocity[j, 0], static_sorted_velocity[j, 1],
                         static_sorted_velocity[j, 2], 0.0, 0.0, 0.0,
                         q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                        radius, k_n, k_s, eta, static_mu_s, static_mu_k, dt)
+                        hist_roll, radius, k_n, k_s, eta, static_mu_s, static_mu_k, mu_r, k_r,
+                        dt)
                     static_contacts += 1
                     fx += r[0]
                     fy += r[1]
@@ -461,6 +505,10 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
                         hist_shear[nxt, a, new_count, 1] = r[7]
                         hist_shear[nxt, a, new_count, 2] = r[8]
                         hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
+                        if mu_r > 0.0:
+                            hist_roll[nxt, a, new_count, 0] = r[10]
+                            hist_roll[nxt, a, new_count, 1] = r[11]
+                            hist_roll[nxt, a, new_count, 2] = r[12]
                         new_count += 1
                     else:
                         overflow += 1
@@ -481,8 +529,8 @@ def contact_stage_serial(particle_count, body_source, body_sorted_body, body_sor
                          body_grid_shape, body_grid_origin, static_source,
                          static_sorted_position, static_sorted_velocity, static_cell_start,
                          static_grid_shape, static_grid_origin, static_cell_size,
-                         radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
-                         hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
+                         radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
+                         hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
                          particle_force, particle_torque):
     """Contact forces of all body particles, serial. Returns (bb, bs, overflow) counts."""
     bb = 0
@@ -494,8 +542,8 @@ def contact_stage_serial(particle_count, body_source, body_sorted_body, body_sor
             body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
             static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
             static_grid_shape, static_grid_origin, static_cell_size,
-            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
-            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
+            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
+            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force, particle_torque)
         bb += c0
         bs += c1
         ov += c2
@@ -508,8 +556,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                            body_grid_shape, body_grid_origin, static_source,
                            static_sorted_position, static_sorted_velocity, static_cell_start,
                            static_grid_shape, static_grid_origin, static_cell_size,
-                           radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
-                           hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
+                           radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
+                           hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
                            particle_force, particle_torque):
     """Contact forces of all body particles, ``prange`` over grid order."""
     bb = 0
@@ -521,8 +569,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
             body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
             static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
             static_grid_shape, static_grid_origin, static_cell_size,
-            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, dt, cur,
-            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force, particle_torque)
+            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
+            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force, particle_torque)
         bb += c0
         bs += c1
         ov += c2
@@ -704,7 +752,7 @@ def advance_statics(static_count, static_items, dt, static_velocity, static_posi
 
 @njit(cache=True)
 def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_n, k_s, eta,
-                mu_s, mu_k, gravity, body_count, particle_count, static_count,
+                mu_s, mu_k, mu_r, k_r, gravity, body_count, particle_count, static_count,
                 particle_offset, particle_body, body_particle_start, body_mass,
                 body_inertia_inv, body_mu_s, body_mu_k, static_active, static_velocity,
                 body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
@@ -713,7 +761,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 static_key, static_item, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size, static_source, static_sorted_position,
                 static_sorted_velocity,
-                cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
+                cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
                 particle_force, particle_torque,
                 body_position, body_momentum, body_angular_momentum, body_orientation,
                 body_velocity, body_angular_velocity, particle_position, particle_velocity,
@@ -767,7 +815,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 body_grid_shape, body_grid_origin, static_source, static_sorted_position,
                 static_sorted_velocity, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-                body_mu_s, body_mu_k, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force,
+                body_mu_s, body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force,
                 particle_torque)
         else:
             bb, bs, ov = contact_stage_serial(
@@ -776,7 +824,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 body_grid_shape, body_grid_origin, static_source, static_sorted_position,
                 static_sorted_velocity, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-                body_mu_s, body_mu_k, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, particle_force,
+                body_mu_s, body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force,
                 particle_torque)
         overflow_total += ov
         cur = 1 - cur

@@ -17,7 +17,8 @@ import numpy as np
 def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
                    particle_position, particle_velocity, particle_angular_velocity,
                    particle_body, static_position, static_velocity, static_active,
-                   shear, sliding, particle_mu_s=None, particle_mu_k=None):
+                   shear, sliding, particle_mu_s=None, particle_mu_k=None, mu_r=0.0,
+                   roll=None):
     """One evaluation of the contact forces, and the advanced contact history.
 
     particle_position, particle_velocity (P, 3) [m], [m/s]: body particles;
@@ -28,10 +29,13 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     particle_mu_s, particle_mu_k (P,): the friction of each particle's body (None:
     the world's ``mu_s``, ``mu_k`` everywhere). A body-body pair takes the smaller
     mu_s and the smaller mu_k of its two bodies, a body-static pair the smaller of
-    the body's and the world's.
+    the body's and the world's. mu_r: rolling resistance (Ai et al. 2011 model C,
+    as in the kernels); roll (P, P+S, 3) [N m]: the pairs' rolling moments before
+    this step (None: zero).
 
     Returns force (P, 3) [N], torque (P, 3) [N m] about each particle's centre,
-    new shear (P, P+S, 3), new sliding (P, P+S), contact (P, P+S) bool.
+    new shear (P, P+S, 3), new sliding (P, P+S), contact (P, P+S) bool, new rolling
+    moment (P, P+S, 3).
     """
     P = particle_position.shape[0]
     S = static_position.shape[0]
@@ -75,32 +79,46 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
         s = np.where(slide[:, :, None], -(ft + eta * wt) / k_s, s)
     F = np.where(contact[:, :, None], F + ft, 0.0)
 
+    # rolling: turned with the tangent plane, wound by the relative rotation's
+    # tangential part, capped at mu_r (r/2) k_n delta
+    m = np.zeros_like(F) if roll is None else roll
+    m = m - np.einsum("ijk,ijk->ij", m, n)[:, :, None] * n
+    omega = particle_angular_velocity[:, None, :] - W[None, :, :]
+    omega_t = omega - np.einsum("ijk,ijk->ij", omega, n)[:, :, None] * n
+    k_r = 2.25 * k_n * mu_r ** 2 * (0.5 * radius) ** 2
+    m = m - k_r * omega_t * dt
+    m_cap = mu_r * 0.5 * radius * fn
+    m_norm = np.sqrt(np.einsum("ijk,ijk->ij", m, m))
+    m = m * np.where(m_norm > m_cap, m_cap / np.where(m_norm > 0.0, m_norm, 1.0), 1.0)[:, :, None]
+    m = np.where(contact[:, :, None], m, 0.0)
+
     force = F.sum(axis=1)
-    torque = np.cross(lever, F).sum(axis=1)
+    torque = (np.cross(lever, F) + m).sum(axis=1)
     new_shear = np.where(contact[:, :, None], s, 0.0)
     new_sliding = contact & slide
-    return force, torque, new_shear, new_sliding, contact
+    return force, torque, new_shear, new_sliding, contact, m
 
 
 def dense_history(world):
-    """The world's live contact history as the dense (shear, sliding) of
+    """The world's live contact history as the dense (shear, sliding, roll) of
     :func:`contact_forces`."""
     P, S = world.particle_count, world.static_count
     particle, partner, shear_list, sliding_list = world.contacts()
     column = np.where(partner >= 0, partner, P + (-partner - 1))
     shear = np.zeros((P, P + S, 3))
     sliding = np.zeros((P, P + S), dtype=bool)
+    roll = np.zeros((P, P + S, 3))
     shear[particle, column] = shear_list
     sliding[particle, column] = sliding_list
-    return shear, sliding
+    roll[particle, column] = world.rolling_moments()
+    return shear, sliding, roll
 
 
-def world_contact_forces(world, shear=None, sliding=None):
-    """:func:`contact_forces` on the current state of ``world`` (a World)."""
+def world_contact_forces(world):
+    """:func:`contact_forces` on the current state and history of ``world`` (a World)."""
     st = world.state
     P, S = st.particle_count, st.static_count
-    if shear is None:
-        shear, sliding = dense_history(world)
+    shear, sliding, roll = dense_history(world)
     body = st.particle_body[:P]
     omega = st.body_angular_velocity[body]
     p = world.params
@@ -108,4 +126,4 @@ def world_contact_forces(world, shear=None, sliding=None):
                           st.particle_position[:P], st.particle_velocity[:P], omega,
                           body, st.static_position[:S], st.static_velocity[:S],
                           st.static_active[:S], shear, sliding,
-                          st.body_mu_s[body], st.body_mu_k[body])
+                          st.body_mu_s[body], st.body_mu_k[body], p.mu_r, roll)

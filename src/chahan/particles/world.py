@@ -64,6 +64,9 @@ class ParticleParams:
     mu_s, mu_k: static and kinetic friction (35), 0 <= mu_k <= mu_s. density
     [kg/m^3]: gives each sphere's mass m = density 4/3 pi r^3. dt [s]: the
     integration step. contact_capacity: contacts remembered per body particle.
+    mu_r: rolling resistance (Ai, Chen, Rotter & Ooi 2011, model C): each contact's
+    rolling moment is capped at mu_r R_r k_n delta, R_r = r/2; 0 (default) turns it
+    off. A sphere on a plane of statics then holds on slopes up to tan = mu_r/2.
     """
 
     radius: float
@@ -75,14 +78,15 @@ class ParticleParams:
     density: float
     dt: float
     contact_capacity: int = 16
+    mu_r: float = 0.0
 
     def __post_init__(self):
-        for name in ("radius", "k_n", "k_s", "eta", "mu_s", "mu_k", "density", "dt"):
+        for name in ("radius", "k_n", "k_s", "eta", "mu_s", "mu_k", "density", "dt", "mu_r"):
             object.__setattr__(self, name, _finite_float(name, getattr(self, name)))
         for name in ("radius", "k_n", "density", "dt"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("k_s", "eta", "mu_s", "mu_k"):
+        for name in ("k_s", "eta", "mu_s", "mu_k", "mu_r"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.mu_k > self.mu_s:
@@ -92,7 +96,18 @@ class ParticleParams:
             raise ValueError(f"contact_capacity must be an integer >= 1, "
                              f"got {self.contact_capacity!r}")
         object.__setattr__(self, "contact_capacity", cap)
-        check_dt(self.dt, self.sphere_mass(self.density), self.k_n, self.k_s, self.eta)
+        check_dt(self.dt, self.sphere_mass(self.density), self.k_n, self.k_s, self.eta,
+                 self.mu_r)
+
+    @property
+    def rolling_radius(self) -> float:
+        """R_r = r r / (r + r) = r/2 [m]: the effective radius of two equal spheres."""
+        return 0.5 * self.radius
+
+    @property
+    def rolling_stiffness(self) -> float:
+        """k_r = 2.25 k_n mu_r^2 R_r^2 [N m/rad] (Ai et al. 2011, after Iwashita & Oda 1998)."""
+        return 2.25 * self.k_n * self.mu_r ** 2 * self.rolling_radius ** 2
 
     def sphere_mass(self, density: float) -> float:
         """Mass [kg] of one sphere of this radius at ``density`` [kg/m^3]."""
@@ -111,10 +126,10 @@ class ParticleParams:
     @property
     def safe_dt(self) -> float:
         """Largest dt [s] this engine accepts at the default density (see :func:`safe_dt`)."""
-        return safe_dt(self.particle_mass, self.k_n, self.k_s, self.eta)
+        return safe_dt(self.particle_mass, self.k_n, self.k_s, self.eta, self.mu_r)
 
 
-def safe_dt(mass: float, k_n: float, k_s: float, eta: float) -> float:
+def safe_dt(mass: float, k_n: float, k_s: float, eta: float, mu_r: float = 0.0) -> float:
     """Largest accepted step [s] for spheres of ``mass`` [kg].
 
     One sphere against a static particle is two oscillators: normal, mass m,
@@ -124,10 +139,15 @@ def safe_dt(mass: float, k_n: float, k_s: float, eta: float) -> float:
     contact keep the explicit integrator well inside its stability limit (omega
     dt < 2) for a pair (effective mass halved) and for a particle pressed by a
     dozen neighbours, and the damping bound keeps the explicit dashpot
-    (eta dt / m_eff < 2) stable for a pair of rolling spheres.
+    (eta dt / m_eff < 2) stable for a pair of rolling spheres. With rolling
+    resistance ``mu_r`` the rocking oscillator of a pair (inertia 0.2 m r^2, spring
+    k_r = 2.25 k_n mu_r^2 (r/2)^2) adds t_r/10, t_r = t_n sqrt(0.2/0.5625)/mu_r,
+    which only binds for mu_r > 0.6.
     """
     m_t = 2.0 * mass / 7.0
     t = 0.1 * math.pi * math.sqrt(mass / k_n)
+    if mu_r > 0.0:
+        t = min(t, 0.1 * math.pi * math.sqrt(mass / k_n) * math.sqrt(0.2 / 0.5625) / mu_r)
     if k_s > 0.0:
         t = min(t, 0.1 * math.pi * math.sqrt(m_t / k_s))
     if eta > 0.0:
@@ -135,14 +155,15 @@ def safe_dt(mass: float, k_n: float, k_s: float, eta: float) -> float:
     return t
 
 
-def check_dt(dt: float, mass: float, k_n: float, k_s: float, eta: float) -> None:
+def check_dt(dt: float, mass: float, k_n: float, k_s: float, eta: float,
+             mu_r: float = 0.0) -> None:
     """ValueError, one line naming the safe dt, when ``dt`` exceeds :func:`safe_dt`."""
-    limit = safe_dt(mass, k_n, k_s, eta)
+    limit = safe_dt(mass, k_n, k_s, eta, mu_r)
     if dt > limit:
         raise ValueError(
             f"dt={dt:.6g} s is unstable for spheres of mass {mass:.6g} kg with k_n={k_n:.6g}, "
             f"k_s={k_s:.6g}, eta={eta:.6g}: the safe dt is {limit:.6g} s "
-            f"(min(t_n/10, t_t/10, m_t/(2 eta)), t_n = pi sqrt(m/k_n) = "
+            f"(min(t_n/10, t_t/10, m_t/(2 eta){', t_r/10' if mu_r > 0 else ''}), t_n = pi sqrt(m/k_n) = "
             f"{math.pi * math.sqrt(mass / k_n):.6g} s)")
 
 
@@ -209,15 +230,17 @@ class ParticleState:
     (leading axis 2, ``current`` the live one), stored by row: particle p's list
     is row ``hist_row[c, p]`` (-1: none) of ``hist_count`` (2, P),
     ``hist_partner`` (2, P, C), ``hist_shear`` (2, P, C, 3) [m], ``hist_sliding``
-    (2, P, C); rows follow the grid order of the last sub-step. Statics: ``static_position``, ``static_velocity`` (S, 3),
+    (2, P, C), with rolling resistance ``hist_roll`` (2, P, C, 3) [N m] (else
+    (2, 1, 1, 3), unused); rows follow the grid order of the last sub-step. Statics: ``static_position``, ``static_velocity`` (S, 3),
     ``static_active`` (S,). Contact grids (one of the body particles, rebuilt
     every sub-step; one of the active statics, rebuilt when they changed or move):
     ``*_cell_start``, ``*_grid_shape``, ``*_grid_origin``, ``*_source`` and the
     ``*_sorted_*`` copies in cell order.
     """
 
-    def __init__(self, capacity: int):
+    def __init__(self, capacity: int, rolling: bool = False):
         self.capacity = capacity
+        self.rolling = rolling
         self.body_count = 0
         self.particle_count = 0
         self.static_count = 0
@@ -233,6 +256,7 @@ class ParticleState:
         self.hist_partner = np.zeros((2, 64, capacity), dtype=np.int32)
         self.hist_shear = np.zeros((2, 64, capacity, 3))
         self.hist_sliding = np.zeros((2, 64, capacity), dtype=np.uint8)
+        self.hist_roll = np.zeros((2, 64 if rolling else 1, capacity if rolling else 1, 3))
         for name, (shape, dtype) in _STATIC_FIELDS.items():
             setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
         self._allocate_grid()
@@ -281,7 +305,8 @@ class ParticleState:
             new = max(particles, 2 * cap)
             for name in _PARTICLE_FIELDS:
                 setattr(self, name, _grown(getattr(self, name), new))
-            for name in ("hist_count", "hist_row", "hist_partner", "hist_shear", "hist_sliding"):
+            for name in ("hist_count", "hist_row", "hist_partner", "hist_shear", "hist_sliding") \
+                    + (("hist_roll",) if self.rolling else ()):
                 setattr(self, name, _grown_axis1(getattr(self, name), new))
             grid = True
         cap = self.static_position.shape[0]
@@ -317,18 +342,18 @@ class World:
     parallel_threshold = 8000
 
     def __init__(self, radius, k_n, k_s, eta, mu_s, mu_k, density, gravity=(0.0, -9.81, 0.0),
-                 dt=None, contact_capacity=16, parallel=None):
+                 dt=None, contact_capacity=16, parallel=None, mu_r=0.0):
         if dt is None:
             raise ValueError("dt must be given: the integration step [s]")
         self.params = ParticleParams(radius=radius, k_n=k_n, k_s=k_s, eta=eta, mu_s=mu_s,
                                      mu_k=mu_k, density=density, dt=dt,
-                                     contact_capacity=contact_capacity)
+                                     contact_capacity=contact_capacity, mu_r=mu_r)
         if parallel not in (None, True, False):
             raise ValueError(f"parallel must be None, True or False, got {parallel!r}")
         self.parallel = parallel
         self._gravity = np.zeros(3)
         self.set_gravity(gravity)
-        self.state = ParticleState(self.params.contact_capacity)
+        self.state = ParticleState(self.params.contact_capacity, self.params.mu_r > 0.0)
         self._next_body_id = 0
         self._slot_of_id = np.full(16, -1, dtype=np.int64)
         # grid items, contacts, overflows, non-finite bodies, static grid items
@@ -413,7 +438,7 @@ class World:
             raise ValueError(f"density must be > 0, got {rho}")
         m = p.sphere_mass(rho)
         if density is not None:
-            check_dt(p.dt, m, p.k_n, p.k_s, p.eta)
+            check_dt(p.dt, m, p.k_n, p.k_s, p.eta, p.mu_r)
         own = friction is not None
         if own:
             try:
@@ -501,7 +526,7 @@ class World:
         # forget contacts with removed particles, keep every list packed
         c = st.current
         C = self.params.contact_capacity
-        count, partner, shear, sliding = self._history_by_particle()
+        count, partner, shear, sliding, roll = self._history_by_particle()
         count = count[keep_particle]
         partner = partner[keep_particle]
         shear = shear[keep_particle]
@@ -513,6 +538,8 @@ class World:
         st.hist_partner[c, :np_] = np.take_along_axis(renum, order, 1).astype(np.int32)
         st.hist_shear[c, :np_] = np.take_along_axis(shear, order[:, :, None], 1)
         st.hist_sliding[c, :np_] = np.take_along_axis(sliding, order, 1)
+        if st.rolling:
+            st.hist_roll[c, :np_] = np.take_along_axis(roll[keep_particle], order[:, :, None], 1)
         st.hist_count[c, :np_] = valid.sum(axis=1)
         st.hist_row[c, :np_] = np.arange(np_)
 
@@ -647,7 +674,8 @@ class World:
         if self._kargs is None:
             p, st = self.params, self.state
             self._kargs = (
-                p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, self._gravity,
+                p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.mu_r,
+                p.rolling_stiffness, self._gravity,
                 st.body_count, st.particle_count, st.static_count,
                 st.particle_offset, st.particle_body, st.body_particle_start,
                 st.body_mass, st.body_inertia_inv, st.body_mu_s, st.body_mu_k,
@@ -661,7 +689,7 @@ class World:
                 st.static_sorted_position, st.static_sorted_velocity)
             self._kargs_out = (
                 st.hist_count, st.hist_row, st.hist_partner, st.hist_shear,
-                st.hist_sliding, st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
+                st.hist_sliding, st.hist_roll, st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
                 st.body_angular_momentum, st.body_orientation, st.body_velocity,
                 st.body_angular_velocity, st.particle_position, st.particle_velocity,
                 st.static_position, self._counters)
@@ -720,7 +748,7 @@ class World:
 
     def _history_by_particle(self):
         """The live history in particle order: count (P,), partner (P, C) int64,
-        shear (P, C, 3), sliding (P, C) (copies)."""
+        shear (P, C, 3), sliding (P, C), rolling moment (P, C, 3) or None (copies)."""
         st = self.state
         P, c = st.particle_count, st.current
         row = st.hist_row[c, :P]
@@ -728,17 +756,25 @@ class World:
         r = np.where(has, row, 0)
         count = np.where(has, st.hist_count[c, r], 0)
         return (count, st.hist_partner[c, r].astype(np.int64), st.hist_shear[c, r],
-                st.hist_sliding[c, r])
+                st.hist_sliding[c, r], st.hist_roll[c, r] if st.rolling else None)
 
     def contacts(self):
         """The live contact history: (particle (K,), partner (K,), shear (K, 3) [m],
         sliding (K,) bool). ``partner`` >= 0 is a body particle, -(s+1) static ``s``.
         A body-body contact appears once from each side, with opposite shear."""
         C = self.params.contact_capacity
-        count, partner, shear, sliding = self._history_by_particle()
+        count, partner, shear, sliding, _ = self._history_by_particle()
         used = np.arange(C)[None, :] < count[:, None]
         particle = np.nonzero(used)[0]
         return particle, partner[used], shear[used], sliding[used].astype(bool)
+
+    def rolling_moments(self) -> np.ndarray:
+        """Rolling moment M_r (K, 3) [N m] on the particle of each contact, in the order
+        of :meth:`contacts` (zeros when ``mu_r`` is 0)."""
+        C = self.params.contact_capacity
+        count, _, shear, _, roll = self._history_by_particle()
+        used = np.arange(C)[None, :] < count[:, None]
+        return roll[used] if roll is not None else np.zeros_like(shear[used])
 
     def particle_forces(self):
         """Contact force (P, 3) [N] on each body particle, and torque (P, 3) [N m] about
