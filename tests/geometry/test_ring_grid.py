@@ -66,3 +66,15 @@ def test_radius_query_matches_brute_force(rings, x, z, r):
     found = np.sort(grid.within((x, z), r))
     brute = np.nonzero((grid.positions[:, 0] - x) ** 2 + (grid.positions[:, 1] - z) ** 2 <= r * r)[0]
     np.testing.assert_array_equal(found, brute)
+
+
+@settings(max_examples=200, deadline=None)
+@given(rings=st.integers(1, 30), x=st.floats(-0.3, 0.3), z=st.floats(-0.3, 0.3))
+def test_nearest_vertex_matches_brute_force(rings, x, z):
+    from chahan.geometry.kernels import nearest_vertex
+
+    grid = RingGrid.build(0.12, rings)
+    scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
+    found = nearest_vertex(x, z, *grid.query_buffers(), scratch)
+    d = np.hypot(grid.positions[:, 0] - x, grid.positions[:, 1] - z)
+    assert d[found] == d.min()

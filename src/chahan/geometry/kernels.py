@@ -38,3 +38,40 @@ def query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bu
                         out[count] = v
                     count += 1
     return min(count, capacity)
+
+
+@njit(cache=True)
+def nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch):
+    """The vertex nearest to ``(px, pz)``: searched among those within one bucket (one grid
+    spacing, which always holds a vertex inside the disc), else over all vertices (a point
+    beyond the rim)."""
+    count = query_disc(px, pz, bucket_size, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                       scratch)
+    best = -1
+    best_d = 1e300
+    for m in range(count):
+        v = scratch[m]
+        dx = positions[v, 0] - px
+        dz = positions[v, 1] - pz
+        d = dx * dx + dz * dz
+        if d < best_d:
+            best_d = d
+            best = v
+    if best >= 0:
+        return best
+    for v in range(positions.shape[0]):
+        dx = positions[v, 0] - px
+        dz = positions[v, 1] - pz
+        d = dx * dx + dz * dz
+        if d < best_d:
+            best_d = d
+            best = v
+    return best
+
+
+@njit(cache=True)
+def nearest_vertices(points, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, out):
+    """:func:`nearest_vertex` of each of ``points`` (K, 2), into ``out`` (K,)."""
+    for k in range(points.shape[0]):
+        out[k] = nearest_vertex(points[k, 0], points[k, 1], positions, bucket_start, bucket_items, origin,
+                                bucket_size, bucket_dim, scratch)

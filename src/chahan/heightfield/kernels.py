@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from chahan.geometry.kernels import query_disc
+from chahan.geometry.kernels import nearest_vertex
 
 # Indices into the packed parameter vector (see ConventionalParams.packed()).
 P_DT = 0
@@ -168,20 +168,8 @@ def uphill_scan_mass(heights, sx, sz, radius, spacing, volume, positions, bucket
         s = (k + 0.5) * radius / samples
         px = -sx * s
         pz = -sz * s
-        count = query_disc(px, pz, spacing, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                           scratch)
-        best = -1
-        best_d = 1e300
-        for m in range(count):
-            v = scratch[m]
-            dx = positions[v, 0] - px
-            dz = positions[v, 1] - pz
-            d = dx * dx + dz * dz
-            if d < best_d:
-                best_d = d
-                best = v
-        if best >= 0:
-            total += heights[best]
+        total += heights[nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size,
+                                        bucket_dim, scratch)]
     return math.pi * radius * radius * total / (samples * volume)
 
 

@@ -13,23 +13,9 @@ import math
 import numpy as np
 from numba import njit
 
-from chahan.geometry.kernels import query_disc
+from chahan.geometry.kernels import nearest_vertex, query_disc
 
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
-
-
-@njit(cache=True)
-def _nearest_vertex(px, pz, positions):
-    best = 0
-    best_d = 1e300
-    for i in range(positions.shape[0]):
-        dx = positions[i, 0] - px
-        dz = positions[i, 1] - pz
-        d = dx * dx + dz * dz
-        if d < best_d:
-            best_d = d
-            best = i
-    return best
 
 
 @njit(cache=True)
@@ -39,7 +25,8 @@ def _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_
     count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
                        scratch)
     if count == 0:
-        scratch[0] = _nearest_vertex(px, pz, positions)
+        scratch[0] = nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                                    scratch)
         count = 1
     return count
 

@@ -33,6 +33,7 @@ import numpy as np
 from chahan.config import Config
 from chahan.errors import UserError
 from chahan.geometry import RingGrid
+from chahan.geometry.kernels import nearest_vertices
 from chahan import heightfield
 from chahan.hybrid import kernels as K
 from chahan.hybrid.ingredients import catalogue as ingredient_catalogue
@@ -324,7 +325,7 @@ class HybridModel:
                                self._scratch)
         if taken <= 0.0:
             return
-        nearest = int(np.argmin((grid.positions[:, 0] - point[0]) ** 2 + (grid.positions[:, 1] - point[1]) ** 2))
+        nearest = int(self._nearest_vertices(np.array([point[:2]]))[0])
         q = _yaw_quaternion(direction)
         rot = _rotation_y(q)
         centre = np.array([point[0], self.composite[nearest] + r, point[1]])
@@ -393,8 +394,9 @@ class HybridModel:
         return (surface > 0.5 * r) & (lowest < surface + 2.0 * r)
 
     def _nearest_vertices(self, xz: np.ndarray) -> np.ndarray:
-        d2 = ((self.grid.positions[None, :, :] - xz[:, None, :]) ** 2).sum(axis=2)
-        return np.argmin(d2, axis=1)
+        out = np.empty(len(xz), dtype=np.int64)
+        nearest_vertices(np.ascontiguousarray(xz, dtype=np.float64), *self._query, self._scratch, out)
+        return out
 
     def _confine(self) -> None:
         """Keep every body on the pan bottom (y >= r) and inside the wall below Y_S, with the
