@@ -2,9 +2,10 @@
 
     python benchmarks/bench_ingredients.py [--rings 10 20] [--counts 0 20 100] [--repeats 3] [--quick]
 
-Each case: a fresh Simulation with ``count`` ingredients (the four kinds in turn), the `slosh`
-scenario (the tilt circles the pan: rice and ingredients keep moving, nothing spills), one
-untimed second, then the timed rest; median and spread of the repeats.
+Each case: a fresh Simulation with ``count`` ingredients (the four kinds in turn), the `bench`
+scenario (a shaken tilt that keeps 90-100 lumps alive, so "no ingredients" is the proposed
+model at full work, not an idle particle world), one untimed second, then the timed rest;
+median and spread of the repeats.
 """
 
 import argparse
@@ -19,13 +20,14 @@ from chahan import Simulation, load_config  # noqa: E402
 from chahan.traces import scenario  # noqa: E402
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
+SCENARIO = "bench"  # lumps alive all along: the proposed model at work, with or without ingredients
 
 
 def measure(rings: int, count: int, seconds: float) -> tuple[float, int]:
     sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
     for k in range(count):
         sim.add_ingredient(KINDS[k % len(KINDS)])
-    controls = list(scenario("slosh").controls(sim.config.sim.dt, seconds + 1.0))
+    controls = list(scenario(SCENARIO).controls(sim.config.sim.dt, seconds + 1.0))
     sim.run(controls[:60])
     t0 = time.perf_counter()
     sim.run(controls[60:])

@@ -143,7 +143,7 @@ FIELDS: tuple[Field, ...] = (
     _f("particles.radius_factor", 0.5, "",
        "r: radius of lump and surface particles as a fraction of the grid spacing h (finer grid, smaller particles)",
        0.05, 2.0),
-    _f("particles.stiffness", 50.0, "",
+    _f("particles.stiffness", 20.0, "",
        "k_n = stiffness * m g / r: a particle at rest sinks 1/stiffness of its radius", 1.0, 1.0e5),
     _f("particles.shear_stiffness_ratio", 0.25, "", "k_s / k_n of the tangential spring (32)-(34)", 0.0, 10.0),
     _f("particles.damping_ratio", 0.3, "",

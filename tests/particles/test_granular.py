@@ -130,9 +130,69 @@ def test_heap_stands():
         assert 10.0 < repose_angle(w) < 40.0
 
 
+def poured_heap(mu_s, mu_r=0.5, seed=0, n=600, zeta=0.3):
+    """``n`` spheres poured onto a rough floor (statics 2r apart, 120r wide): batches
+    of 12 every 0.02 s, each sphere dropped at 0.2 m/s from 3r above the heap's
+    top, from random spots of a 2.2r lattice in a disk of radius 5r; then settled
+    until at rest (at most 1 s). Rolling resistance mu_r (Ai et al. 2011), mu_k =
+    0.8 mu_s."""
+    k = 1000.0
+    w = World(radius=R, k_n=k, k_s=0.5 * k, eta=2 * zeta * math.sqrt(k * M), mu_s=mu_s,
+              mu_k=0.8 * mu_s, density=RHO, dt=1.5e-4, mu_r=mu_r)
+    g = np.arange(-60 * R, 60 * R + 1e-9, 2 * R)
+    A, B = np.meshgrid(g, g, indexing="ij")
+    w.add_static(np.stack([A.ravel(), np.full(A.size, -R), B.ravel()], 1))
+    rng = np.random.default_rng(seed)
+    lattice = np.arange(-4, 5) * 2.2 * R
+    X, Z = np.meshgrid(lattice, lattice, indexing="ij")
+    spots = np.stack([X.ravel(), Z.ravel()], 1)
+    spots = spots[np.hypot(spots[:, 0], spots[:, 1]) <= 5.01 * R]
+    added = 0
+    while added < n:
+        top = 0.0
+        if w.particle_count:
+            p = w.particle_positions()
+            near = np.hypot(p[:, 0], p[:, 2]) < 6 * R
+            top = p[near, 1].max() if near.any() else 0.0
+        for xz in spots[rng.choice(len(spots), size=min(12, n - added), replace=False)]:
+            xz = xz + rng.uniform(-0.1, 0.1, 2) * R
+            w.add_body([[0.0, 0.0, 0.0]], [xz[0], top + 3 * R, xz[1]], velocity=(0, -0.2, 0))
+            added += 1
+        w.step(133)  # 0.02 s
+    for _ in range(40):  # settle until at rest; a sphere that rolled off the floor falls
+        w.step(167)
+        on = w.body_positions()[:, 1] > -R
+        v2 = (w.body_velocities()[on] ** 2).sum(axis=1)
+        if 0.5 * (w.body_masses()[on] * v2).sum() < 1e-9 * w.body_count:
+            break
+    return w
+
+
+def test_poured_angle_of_repose_grows_with_mu_s():
+    """Issue 3: the angle of repose of a poured pile grows with mu_s. Spheres with
+    rolling resistance mu_r = 0.5, seeds 0-2: every seed at mu_s = 0.8 stands steeper
+    than every seed at mu_s = 0.2, and the means differ by more than twice the larger
+    seed-to-seed range. (Measured: see docs/particles.md.)"""
+    low = [repose_angle(poured_heap(0.2, seed=s)) for s in range(3)]
+    high = [repose_angle(poured_heap(0.8, seed=s)) for s in range(3)]
+    spread = max(np.ptp(low), np.ptp(high))
+    assert min(high) > max(low), (low, high)
+    assert np.mean(high) - np.mean(low) > 2 * spread, (low, high)
+
+
 if __name__ == "__main__":
-    _report_box()
-    for mu in (0.2, 0.5, 0.8):
-        a = [repose_angle(collapsed_heap(mu, seed=s)) for s in range(3)]
-        print(f"mu_s={mu}: angle of repose {np.mean(a):.1f} deg (seeds 0-2: "
-              + ", ".join(f"{x:.1f}" for x in a) + ")", flush=True)
+    import sys
+
+    if "--column" in sys.argv:
+        _report_box()
+        for mu in (0.2, 0.5, 0.8):
+            a = [repose_angle(collapsed_heap(mu, seed=s)) for s in range(3)]
+            print(f"column of clumps, mu_s={mu}: angle of repose {np.mean(a):.1f} deg "
+                  "(seeds 0-2: " + ", ".join(f"{x:.1f}" for x in a) + ")", flush=True)
+    seeds = range(int(sys.argv[sys.argv.index("--seeds") + 1]) if "--seeds" in sys.argv else 3)
+    for mu_r in (0.0, 0.5):
+        for mu in (0.2, 0.5, 0.8):
+            a = [repose_angle(poured_heap(mu, mu_r, seed=s)) for s in seeds]
+            print(f"poured spheres, mu_r={mu_r}, mu_s={mu}: {np.mean(a):.1f} deg, "
+                  f"range {np.ptp(a):.1f}, std {np.std(a):.1f} (seeds: "
+                  + ", ".join(f"{x:.1f}" for x in a) + ")", flush=True)
