@@ -9,6 +9,13 @@ history, no rotation. 1 thread runs the serial kernels, more threads the
     python benchmarks/bench_particles.py                 # 1k, 10k, 100k; 1 and 2 threads
     python benchmarks/bench_particles.py --quick         # 1k and 10k, fewer repeats
     python benchmarks/bench_particles.py --threads 2 --sizes 100000
+    python benchmarks/bench_particles.py --small         # the proposed model's use
+    python benchmarks/bench_particles.py --profile 10000 # time the stages of one step
+
+``--small``: two-sphere lumps resting on a square lattice of statics 2r apart (300 and
+800 particles in contact tests, a third of them body particles), driven as the
+proposed model drives them: ``set_static`` (the surface, moving) then ``step(20)``,
+1 thread; microseconds per sub-step.
 """
 
 from __future__ import annotations
@@ -146,6 +153,94 @@ def settled_box(n: int, parallel: bool) -> World:
     return w
 
 
+def small_world(total: int, world=World) -> tuple:
+    """Lumps of 2 spheres on a lattice of statics 2r apart: ``total`` particles in
+    contact tests, a third of them body particles. Returns (world, static ids,
+    static points)."""
+    bodies = total // 6
+    statics = total - 2 * bodies
+    side = int(math.ceil(math.sqrt(statics)))
+    g = (np.arange(side) - (side - 1) / 2) * 2 * R
+    A, B = np.meshgrid(g, g, indexing="ij")
+    pts = np.stack([A.ravel(), np.full(A.size, -R), B.ravel()], 1)[:statics]
+    w = world(radius=R, k_n=K_N, k_s=0.5 * K_N, eta=ETA, mu_s=0.5, mu_k=0.4, density=RHO,
+              dt=DT, parallel=False)
+    ids = w.add_static(pts)
+    k = int(math.ceil(math.sqrt(bodies)))
+    for i in range(bodies):
+        x, z = (i % k - (k - 1) / 2) * 4.2 * R, (i // k - (k - 1) / 2) * 2.2 * R
+        w.add_body([[-R, 0, 0], [R, 0, 0]], [x, 1.0 * R, z])
+    w.step(2000)  # settle
+    return w, ids, pts
+
+
+def small_rate(total: int, world=World, calls: int = 300, repeats: int = 5) -> list[float]:
+    """Microseconds per sub-step of ``set_static`` + ``step(20)`` (1 thread)."""
+    numba.set_num_threads(1)
+    w, ids, pts = small_world(total, world)
+    vel = np.zeros_like(pts)
+    vel[:, 1] = 1e-3
+    out = []
+    for _ in range(repeats + 1):
+        t = time.perf_counter()
+        for _ in range(calls):
+            w.set_static(ids, pts, vel)
+            w.step(20)
+        out.append((time.perf_counter() - t) / (20 * calls) * 1e6)
+    return out[1:]
+
+
+def profile(n: int) -> None:
+    """Time the stages of one sub-step (1 thread, serial kernels) on the settled box."""
+    numba.set_num_threads(1)
+    w = settled_box(n, parallel=False)
+    w.step(200 if n <= 10000 else 20)
+    st, p, g = w.state, w.params, w.gravity
+    P, B = st.particle_count, st.body_count
+    reps = max(5, int(2e5 / n))
+
+    def grid():
+        kernels.build_grid(P, st.particle_position, st.static_active, False, 2 * R,
+                           st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
+                           st.body_grid_origin, st.body_source)
+
+    def gather():
+        kernels.gather_body_items(P, st.body_source, st.particle_body, st.particle_position,
+                                  st.particle_velocity, st.body_angular_velocity,
+                                  st.body_sorted_body, st.body_sorted_position,
+                                  st.body_sorted_velocity, st.body_sorted_angular_velocity)
+
+    def contact():
+        kernels.contact_stage_serial(
+            P, st.body_source, st.body_sorted_body, st.body_sorted_position,
+            st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
+            st.body_grid_shape, st.body_grid_origin, st.static_source,
+            st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
+            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], p.radius,
+            p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, st.body_mu_s, st.body_mu_k, p.mu_r,
+            p.rolling_stiffness, p.dt, st.current, st.hist_count, st.hist_row,
+            st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll, st.particle_force,
+            st.particle_torque)
+
+    def integrate():  # dt = 0: the work of a step without moving anything
+        kernels.integrate_stage_serial(
+            B, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
+            st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
+            st.body_position, st.body_momentum, st.body_angular_momentum,
+            st.body_orientation, st.body_velocity, st.body_angular_velocity,
+            st.particle_position, st.particle_velocity)
+
+    print(f"profile: {P} spheres, {w.contact_count()} contacts, 1 thread, ms per call")
+    for name, fn in (("grid", grid), ("gather", gather), ("contacts", contact),
+                     ("integrate", integrate), ("step(1)", lambda: w.step(1))):
+        fn()
+        t = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        ms = (time.perf_counter() - t) / reps * 1e3
+        print(f"  {name:>10} {ms:8.3f} ms  {ms * 1e3 / P:6.3f} us/particle", flush=True)
+
+
 def timed(fn, steps: int, repeats: int) -> list[float]:
     fn(max(1, steps // 4))  # warm-up (compilation is cached separately)
     rates = []
@@ -162,7 +257,19 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="1k and 10k, 3 repeats")
+    ap.add_argument("--small", action="store_true", help="300 and 800 particles, us/sub-step")
+    ap.add_argument("--profile", type=int, default=0, help="stage times at this size")
     args = ap.parse_args()
+    if args.profile:
+        profile(args.profile)
+        return
+    if args.small:
+        for total in (300, 800):
+            r = small_rate(total)
+            print(f"{total} particles in contact tests: {statistics.median(r):.2f} us per "
+                  f"sub-step ({min(r):.2f}-{max(r):.2f}), set_static + step(20), 1 thread",
+                  flush=True)
+        return
     sizes = args.sizes or ([1000, 10000] if args.quick else [1000, 10000, 100000])
     repeats = 3 if args.quick else args.repeats
     print(f"numba {numba.__version__}, threading layer {numba.config.THREADING_LAYER}, "

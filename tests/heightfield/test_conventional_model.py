@@ -119,7 +119,7 @@ def test_collapse_off_runs_the_model_as_printed():
     h = sim.heights.copy()
     g = Control.from_tilt(math.radians(30), 1.0).apparent_gravity(G)
     sim.step(Control.from_tilt(math.radians(30), 1.0))
-    # The printed stages by hand: (3), (6), (7), (5), (8)-(10), (2), minimum size, (2).
+    # The printed stages by hand: (3), (6), (7), (5), (8)-(10), (2), minimum size.
     pk = p.packed
     gmag, beta, sx, sz = ref.apparent_tilt(g, pk[K.P_MAX_TILT])
     volume, gx, gz = ref.centroid(h, grid.positions, grid.areas)
@@ -130,7 +130,6 @@ def test_collapse_off_runs_the_model_as_printed():
     expected = ref.add_deformation_surface(h, grid.positions, (gx + a * sx, gz + a * sz), (sx, sz), a, b)
     expected = ref.correct_volume(expected, grid.areas, volume)
     expected = ref.apply_minimum_size(expected, grid.areas, grid.neighbours, pk[K.P_MIN_HEIGHT])
-    expected = ref.correct_volume(expected, grid.areas, volume)
     np.testing.assert_allclose(sim.heights, expected, rtol=1e-12, atol=1e-18)
     assert b > 0 and a > 0
 

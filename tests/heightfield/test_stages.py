@@ -49,29 +49,43 @@ def test_centroid_travel_bump_surface_volume(setup, seed):
     d = (gx + a * sx, gz + a * sz)
     expected = ref.add_deformation_surface(h, grid.positions, d, (sx, sz), a, b)
     got = h.copy()
-    K.add_deformation_surface(got, grid.positions, d[0], d[1], sx, sz, a, b)
+    added = K.add_deformation_surface(got, grid.positions, grid.areas, d[0], d[1], sx, sz, a, b)
     np.testing.assert_allclose(got, expected, rtol=1e-14)
+    assert added == pytest.approx((expected - h) @ grid.areas, rel=1e-12)
+    rescaled = got.copy()
+    K.rescale(rescaled, h @ grid.areas + added, volume)
+    np.testing.assert_allclose(rescaled, ref.correct_volume(got, grid.areas, volume), rtol=1e-13)
     corrected = got.copy()
     K.correct_volume(corrected, grid.areas, volume)
     np.testing.assert_allclose(corrected, ref.correct_volume(got, grid.areas, volume), rtol=1e-14)
     assert corrected @ grid.areas == pytest.approx(volume, rel=1e-14)
-    scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
-    assert K.uphill_scan_mass(h, sx, sz, grid.radius, grid.spacing, volume, *grid.query_buffers(),
-                              scratch) == pytest.approx(
+    assert K.uphill_scan_mass(h, sx, sz, grid.ring_start, grid.rings, grid.spacing, volume) == pytest.approx(
         ref.uphill_scan_mass(h, grid.positions, (sx, sz), grid.radius, grid.spacing, volume), rel=1e-12)
 
 
 def test_scan_mass_of_an_even_layer_is_one_and_of_a_downhill_pile_zero():
     grid = RingGrid.build(0.12, 20)
-    scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
     even = np.full(grid.vertex_count, 0.005)
     volume = even @ grid.areas
     # The inscribed polygon is 0.05 % short of pi R^2 at n = 20.
-    assert K.uphill_scan_mass(even, 1.0, 0.0, grid.radius, grid.spacing, volume, *grid.query_buffers(),
-                              scratch) == pytest.approx(1.0, rel=2e-3)
+    assert K.uphill_scan_mass(even, 1.0, 0.0, grid.ring_start, grid.rings, grid.spacing, volume) == pytest.approx(
+        1.0, rel=2e-3)
     downhill = np.where(grid.positions[:, 0] > 0.01, 0.01, 0.0)
-    assert K.uphill_scan_mass(downhill, 1.0, 0.0, grid.radius, grid.spacing, downhill @ grid.areas,
-                              *grid.query_buffers(), scratch) == 0.0
+    assert K.uphill_scan_mass(downhill, 1.0, 0.0, grid.ring_start, grid.rings, grid.spacing,
+                              downhill @ grid.areas) == 0.0
+
+
+@pytest.mark.parametrize("rings", [1, 3, 10, 17])
+def test_ring_vertex_is_on_the_nearest_ring_nearest_in_angle(rings):
+    grid = RingGrid.build(0.12, rings)
+    rng = np.random.default_rng(rings)
+    for rho, phi in zip(rng.uniform(0, 0.12, 50), rng.uniform(0, 2 * math.pi, 50)):
+        v = K.ring_vertex(rho, phi, grid.ring_start, grid.rings, grid.spacing)
+        k = int(rho / grid.spacing + 0.5)
+        assert grid.ring_of[v] == k
+        on_ring = np.nonzero(grid.ring_of == k)[0]
+        gap = np.abs(np.angle(np.exp(1j * (np.arctan2(grid.positions[on_ring, 1], grid.positions[on_ring, 0]) - phi))))
+        assert v == on_ring[np.argmin(gap)] or k == 0
 
 
 def test_bump_is_zero_below_the_static_friction_angle():
@@ -94,7 +108,7 @@ def test_deformation_surface_profile_by_hand():
     # One vertex at L = a/2 from the axis gets b sqrt(3)/2 (10); one at L >= a gets nothing.
     positions = np.array([[0.02, 0.0], [0.04, 0.0], [0.0, 0.05]])
     h = np.zeros(3)
-    K.add_deformation_surface(h, positions, 0.0, 0.0, 1.0, 0.0, 0.04, 0.01)
+    K.add_deformation_surface(h, positions, np.ones(3), 0.0, 0.0, 1.0, 0.0, 0.04, 0.01)
     assert h == pytest.approx([0.01 * math.sqrt(0.75), 0.0, 0.01])
 
 
@@ -118,7 +132,8 @@ def test_collapse_matches_reference_and_keeps_volume(setup, seed, reverse):
     g = np.array([1.5, -9.5, -0.8])
     tan_r = math.tan(math.radians(35))
     got = h.copy()
-    K.collapse_slopes(got, grid.areas, grid.edges, grid.edge_vectors, *g, tan_r, 2, reverse)
+    K.collapse_slopes(got, grid.areas, *grid.edge_arrays(), *g, tan_r, 2, reverse,
+                      np.empty(len(grid.edges), dtype=np.int64))
     expected = ref.collapse_slopes(h, grid.positions, grid.areas, grid.edges, g, tan_r, 2, reverse)
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-15)
     assert got @ grid.areas == pytest.approx(h @ grid.areas, rel=1e-13)
@@ -131,19 +146,21 @@ def test_collapse_relaxes_to_the_angle_of_repose(setup):
     h[0] = 0.2  # a spike in the middle of a flat pan
     g = np.array([0.0, -9.81, 0.0])
     tan_r = math.tan(math.radians(35))
+    scratch = np.empty(len(grid.edges), dtype=np.int64)
     for k in range(400):
-        K.collapse_slopes(h, grid.areas, grid.edges, grid.edge_vectors, *g, tan_r, 1, k % 2 == 1)
+        K.collapse_slopes(h, grid.areas, *grid.edge_arrays(), *g, tan_r, 1, k % 2 == 1, scratch)
     assert ref.steepest_slope(h, grid.positions, grid.edges, g) <= math.radians(35) + 1e-6
 
 
 def test_noise_is_reproducible_and_bounded():
     a = np.zeros(1000)
     b = np.zeros(1000)
-    K.add_noise(a, 0.001, seed_state(7))
-    K.add_noise(b, 0.001, seed_state(7))
+    ones = np.ones(1000)
+    assert K.add_noise(a, ones, 0.001, seed_state(7)) == pytest.approx(a.sum())
+    K.add_noise(b, ones, 0.001, seed_state(7))
     assert np.array_equal(a, b) and np.all((a >= 0) & (a < 0.001))
     c = np.zeros(1000)
-    K.add_noise(c, 0.001, seed_state(8))
+    K.add_noise(c, ones, 0.001, seed_state(8))
     assert not np.array_equal(a, c)
     # Roughly uniform: mean 0.0005, sd 0.001/sqrt(12).
     assert abs(a.mean() - 0.0005) < 4 * 0.001 / math.sqrt(12) / math.sqrt(1000)

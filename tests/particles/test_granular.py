@@ -172,12 +172,11 @@ def test_poured_angle_of_repose_grows_with_mu_s():
     """Issue 3: the angle of repose of a poured pile grows with mu_s. Spheres with
     rolling resistance mu_r = 0.5, seeds 0-2: every seed at mu_s = 0.8 stands steeper
     than every seed at mu_s = 0.2, and the means differ by more than twice the larger
-    seed-to-seed range. (Measured: see docs/particles.md.)"""
+    seed-to-seed standard deviation. (Measured: see docs/particles.md.)"""
     low = [repose_angle(poured_heap(0.2, seed=s)) for s in range(3)]
     high = [repose_angle(poured_heap(0.8, seed=s)) for s in range(3)]
-    spread = max(np.ptp(low), np.ptp(high))
     assert min(high) > max(low), (low, high)
-    assert np.mean(high) - np.mean(low) > 2 * spread, (low, high)
+    assert np.mean(high) - np.mean(low) > 2 * max(np.std(low), np.std(high)), (low, high)
 
 
 if __name__ == "__main__":

@@ -70,6 +70,27 @@ def test_dzhanibekov(axis, flips):
         assert lowest > 0.9
 
 
+def test_single_sphere_fast_path_spins_and_falls_exactly():
+    """One-sphere bodies skip the rotation of offsets and the midpoint iteration:
+    L and omega stay put, the orientation turns by 2 atan(|omega| dt / 2) per step
+    about omega, and the fall is symplectic Euler's x_n = x_0 + g dt^2 n(n+1)/2."""
+    w = World(radius=R, k_n=1.0, k_s=0.0, eta=0.0, mu_s=0.0, mu_k=0.0, density=1000.0,
+              gravity=(0.0, -9.81, 0.0), dt=1e-3)
+    omega = np.array([3.0, -7.0, 5.0])
+    b = w.add_body([[0.0, 0.0, 0.0]], [0, 0, 0], angular_velocity=omega)
+    L0 = w.body_angular_momentum(b)
+    n = 1000
+    w.step(n)
+    assert np.array_equal(w.body_angular_momentum(b), L0)
+    assert np.allclose(w.body_angular_velocity(b), omega, rtol=1e-14)
+    angle = n * 2.0 * math.atan(np.linalg.norm(omega) * 1e-3 / 2.0)
+    axis = omega / np.linalg.norm(omega)
+    q = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
+    assert np.abs(w.body_orientation(b) - q).max() < 1e-11
+    assert w.body_position(b)[1] == pytest.approx(-9.81 * 1e-6 * n * (n + 1) / 2, rel=1e-12)
+    assert np.array_equal(w.particle_positions()[0], w.body_position(b))
+
+
 if __name__ == "__main__":
     w = free_world()
     rng = np.random.default_rng(1)

@@ -175,6 +175,17 @@ class RingGrid:
         counts = np.diff(self._bucket_start)
         return int(per_side * per_side * max(1, counts.max()))
 
+    def edge_arrays(self):
+        """(edge_i, edge_j) int32 and (edge_dx, edge_dz) float64, each (E,) and contiguous: the
+        edges as the slope collapse streams them."""
+        arrays = self.__dict__.get("_edge_arrays")
+        if arrays is None:
+            arrays = (np.ascontiguousarray(self.edges[:, 0], dtype=np.int32),
+                      np.ascontiguousarray(self.edges[:, 1], dtype=np.int32),
+                      np.ascontiguousarray(self.edge_vectors[:, 0]), np.ascontiguousarray(self.edge_vectors[:, 1]))
+            object.__setattr__(self, "_edge_arrays", arrays)
+        return arrays
+
     def query_buffers(self):
         """The arrays :func:`chahan.geometry.kernels.query_disc` takes after (px, pz, radius)."""
         return (self.positions, self._bucket_start, self._bucket_items, self._bucket_origin,

@@ -13,7 +13,6 @@ import math
 import numpy as np
 from numba import njit
 
-from chahan.geometry.kernels import nearest_vertex
 
 # Indices into the packed parameter vector (see ConventionalParams.packed()).
 P_DT = 0
@@ -121,19 +120,34 @@ def bump_height(volume, density, gmag, beta, mu_s, mu_k, bump_rate, dt):
 
 
 @njit(cache=True)
-def add_deformation_surface(heights, positions, dx, dz, sx, sz, a, b):
+def add_deformation_surface(heights, positions, areas, dx, dz, sx, sz, a, b):
     """Add the half-elliptic cylinder (5), (8)-(10): axis perpendicular to S through D.
 
     ``L = |S.(P - D)|`` (9); where ``L < a`` the height grows by ``b sqrt(1 - (L/a)^2)`` (10).
-    The cylinder is 2R long, so it spans the whole pan (SPEC 2.4 Decision).
+    The cylinder is 2R long, so it spans the whole pan (SPEC 2.4 Decision). Returns the
+    volume added [m^3].
     """
+    added = 0.0
     if a <= 0.0 or b <= 0.0:
-        return
+        return added
     for i in range(heights.shape[0]):
         ell = abs(sx * (positions[i, 0] - dx) + sz * (positions[i, 1] - dz))
         if ell < a:
             q = ell / a
-            heights[i] += b * math.sqrt(1.0 - q * q)
+            y = b * math.sqrt(1.0 - q * q)
+            heights[i] += y
+            added += y * areas[i]
+    return added
+
+
+@njit(cache=True)
+def rescale(heights, volume, target_volume):
+    """Volume correction (2) when the volume V is known: ``y' = (v / V) y``."""
+    if volume <= 0.0:
+        return
+    scale = target_volume / volume
+    for i in range(heights.shape[0]):
+        heights[i] *= scale
 
 
 @njit(cache=True)
@@ -150,26 +164,40 @@ def correct_volume(heights, areas, target_volume):
 
 
 @njit(cache=True)
-def uphill_scan_mass(heights, sx, sz, radius, spacing, volume, positions, bucket_start, bucket_items, origin,
-                     bucket_size, bucket_dim, scratch):
+def ring_vertex(rho, phi, ring_start, rings, spacing):
+    """The vertex at the ring nearest to radius ``rho`` [m] and, on it, nearest to the angle
+    ``phi`` [rad]: ring k has 6k vertices at angles 2 pi j / 6k (an O(1) look-up)."""
+    k = int(rho / spacing + 0.5)
+    if k <= 0:
+        return 0
+    if k > rings:
+        k = rings
+    m = 6 * k
+    j = int(math.floor(phi / (2.0 * math.pi) * m + 0.5)) % m
+    return ring_start[k] + j
+
+
+@njit(cache=True)
+def uphill_scan_mass(heights, sx, sz, ring_start, rings, spacing, volume):
     """The mass on the scan line of 2.1.4: the line through the pan centre parallel to S,
     walked from the centre uphill (-S) to the rim. Returns the integral of the height along
     it relative to an even layer's, ``(int f ds) / ((V / (pi R^2)) R)``: 0 with the rice all
     downhill, 2/3 of its peak for a centred mound, well above 1 with the rice piled uphill.
 
-    The height at each of 2n sample points is the nearest vertex's (so the measure means
-    the same at every grid size, unlike a band of vertices).
+    The height at each of 2n sample points is its ring vertex's (:func:`ring_vertex`), so the
+    measure means the same at every grid size, unlike a band of vertices.
     """
     if volume <= 0.0:
         return 0.0
-    samples = 2 * int(round(radius / spacing))
+    radius = rings * spacing
+    samples = 2 * rings
+    phi = math.atan2(-sz, -sx)
+    if phi < 0.0:
+        phi += 2.0 * math.pi
     total = 0.0
     for k in range(samples):
         s = (k + 0.5) * radius / samples
-        px = -sx * s
-        pz = -sz * s
-        total += heights[nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size,
-                                        bucket_dim, scratch)]
+        total += heights[ring_vertex(s, phi, ring_start, rings, spacing)]
     return math.pi * radius * radius * total / (samples * volume)
 
 
@@ -185,10 +213,15 @@ def next_uniform(rng_state):
 
 
 @njit(cache=True)
-def add_noise(heights, amplitude, rng_state):
-    """Noise interpolation (2.1.4): a small random height in [0, amplitude) on every vertex."""
+def add_noise(heights, areas, amplitude, rng_state):
+    """Noise interpolation (2.1.4): a small random height in [0, amplitude) on every vertex.
+    Returns the volume added [m^3]."""
+    added = 0.0
     for i in range(heights.shape[0]):
-        heights[i] += amplitude * next_uniform(rng_state)
+        y = amplitude * next_uniform(rng_state)
+        heights[i] += y
+        added += y * areas[i]
+    return added
 
 
 @njit(cache=True)
@@ -213,15 +246,36 @@ def apply_minimum_size(heights, areas, neighbour_start, neighbour_index, min_hei
 
 
 @njit(cache=True, fastmath=True)
-def collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, tan_repose, passes, reverse):
+def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out):
+    """Indices of the edges steeper than the angle of repose, into ``out``; returns how many.
+    Branch-free over all edges (the cheap half of the collapse, and still most of its time)."""
+    n = 0
+    for k in range(edge_i.shape[0]):
+        hi = heights[edge_i[k]]
+        hj = heights[edge_j[k]]
+        ddx = edge_dx[k]
+        ddz = edge_dz[k]
+        dh = hj - hi
+        rise = -(ux * ddx + uy * dh + uz * ddz)
+        length2 = ddx * ddx + dh * dh + ddz * ddz
+        out[n] = k
+        n += np.int64(rise * rise * (1.0 + t2) > t2 * length2) & np.int64(hi + hj > 0.0)
+    return n
+
+
+@njit(cache=True, fastmath=True)
+def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, tan_repose, passes, reverse,
+                    scratch):
     """Slope collapse (SPEC 2.8; Sumner, O'Brien & Hodgins 1999): where the surface between
     two neighbours is steeper than the angle of repose against the apparent gravity, move
     volume from the higher to the lower until it is not. Volume-exact.
 
-    Gauss-Seidel over the edges (E, 2) with their vectors P_j - P_i (E, 2) [m], one pass
-    after another in alternating direction (``reverse`` picks the first), so that no side
-    of the pan is favoured. Elevations are measured along u = -g_app/|g_app|; moving a
-    height d off vertex i lowers its elevation by u_y d.
+    Each pass finds the steep edges (i, j), with their vectors P_j - P_i = (dx, dz) [m], then
+    relaxes them Gauss-Seidel, in alternating direction from pass to pass (``reverse`` picks
+    the first) so that no side of the pan is favoured; an edge made steep by this pass waits
+    for the next. Elevations are measured along u = -g_app/|g_app|; moving a height d off
+    vertex i lowers its elevation by u_y d. The edge arrays are RingGrid.edge_i, edge_j,
+    edge_dx, edge_dz (E,); scratch: (E,) int64.
     """
     gmag = math.sqrt(gx * gx + gy * gy + gz * gz)
     if gmag == 0.0:
@@ -232,25 +286,21 @@ def collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, tan_repose,
     if uy < 0.05:
         return  # pan near vertical or upside down: no heightfield answer
     t2 = tan_repose * tan_repose
-    n_edges = edges.shape[0]
     for p in range(passes):
         backward = (p % 2 == 1) != reverse
-        for k0 in range(n_edges):
-            k = n_edges - 1 - k0 if backward else k0
-            i = edges[k, 0]
-            j = edges[k, 1]
-            hi = heights[i]
-            hj = heights[j]
-            if hi == 0.0 and hj == 0.0:
-                continue
-            ddx = edge_vectors[k, 0]
-            ddz = edge_vectors[k, 1]
-            dh = hj - hi
+        count = _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, scratch)
+        for m0 in range(count):
+            k = scratch[count - 1 - m0] if backward else scratch[m0]
+            i = edge_i[k]
+            j = edge_j[k]
+            ddx = edge_dx[k]
+            ddz = edge_dz[k]
+            dh = heights[j] - heights[i]
             rise = -(ux * ddx + uy * dh + uz * ddz)  # elevation of i above j
             length2 = ddx * ddx + dh * dh + ddz * ddz
             # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2
             if rise * rise * (1.0 + t2) <= t2 * length2:
-                continue
+                continue  # an earlier edge of this pass relaxed it
             horizontal = math.sqrt(max(length2 - rise * rise, 0.0))
             excess = abs(rise) - tan_repose * horizontal
             if rise > 0.0:
@@ -268,9 +318,9 @@ def collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, tan_repose,
 
 
 @njit(cache=True)
-def conventional_step(heights, positions, areas, rim_band, rim_direction, edges, edge_vectors, neighbour_start,
-                      neighbour_index, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, params,
-                      gx, gy, gz, target_volume, noise_enabled, step_index, rng_state, diag):
+def conventional_step(heights, positions, areas, rim_band, rim_direction, edge_i, edge_j, edge_dx, edge_dz,
+                      neighbour_start, neighbour_index, ring_start, scratch, params, gx, gy, gz, target_volume, noise_enabled,
+                      step_index, rng_state, diag):
     """One step of the conventional model on ``heights`` (N,), in place, in SPEC 2's order.
 
     params: (PARAM_COUNT,) packed constants; (gx, gy, gz): apparent gravity in the pan frame
@@ -285,23 +335,20 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edges,
                     params[P_BUMP_RATE], params[P_DT])                                # (7)
     dx = gxc + a * sx                                                                # (5)
     dz = gzc + a * sz
-    add_deformation_surface(heights, positions, dx, dz, sx, sz, a, b)                # (8)-(10)
-    correct_volume(heights, areas, target_volume)                                    # (2)
-    scan = uphill_scan_mass(heights, sx, sz, math.sqrt(positions[positions.shape[0] - 1, 0] ** 2
-                                                        + positions[positions.shape[0] - 1, 1] ** 2),
-                            params[P_SPACING], target_volume, positions, bucket_start, bucket_items, origin,
-                            bucket_size, bucket_dim, scratch)
+    added = add_deformation_surface(heights, positions, areas, dx, dz, sx, sz, a, b)  # (8)-(10)
+    rescale(heights, volume + added, target_volume)                                  # (2)
+    rings = ring_start.shape[0] - 2
+    scan = uphill_scan_mass(heights, sx, sz, ring_start, rings, params[P_SPACING], target_volume)
     condition = b > 0.0 and scan > params[P_NOISE_THRESHOLD]                         # 2.1.4
     noise_applied = False
     if condition and noise_enabled and params[P_NOISE_AMPLITUDE] > 0.0:
-        add_noise(heights, params[P_NOISE_AMPLITUDE], rng_state)
-        correct_volume(heights, areas, target_volume)                                # (2)
+        added = add_noise(heights, areas, params[P_NOISE_AMPLITUDE], rng_state)
+        rescale(heights, target_volume + added, target_volume)                       # (2)
         noise_applied = True
     apply_minimum_size(heights, areas, neighbour_start, neighbour_index, params[P_MIN_HEIGHT])  # 2.1.4
     if params[P_COLLAPSE] > 0.0:
-        collapse_slopes(heights, areas, edges, edge_vectors, gx, gy, gz, params[P_TAN_REPOSE],
-                        int(params[P_COLLAPSE_PASSES]), step_index % 2 == 1)         # SPEC 2.8
-    correct_volume(heights, areas, target_volume)  # removes the rounding of the stages above
+        collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, params[P_TAN_REPOSE],
+                        int(params[P_COLLAPSE_PASSES]), step_index % 2 == 1, scratch)  # SPEC 2.8
     diag[D_VOLUME] = volume
     diag[D_GX] = gxc
     diag[D_GZ] = gzc

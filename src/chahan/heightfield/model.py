@@ -26,7 +26,7 @@ class ConventionalParams:
     packed: (PARAM_COUNT,) the constants in the order kernels.P_* name.
     rim_band: (M,) vertices within ``conventional.rim_band_width`` of the wall.
     rim_direction: (M, 2) their unit directions from the centre.
-    scratch: room for one radius query of the scan line's samples.
+    scratch: (E,) room for the slope collapse's list of steep edges.
     """
 
     packed: np.ndarray
@@ -62,7 +62,7 @@ class ConventionalParams:
         direction = grid.positions[band] / grid.radii[band, None]
         p.setflags(write=False)
         enabled = config.noise.enabled if noise_enabled is None else noise_enabled
-        scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
+        scratch = np.empty(len(grid.edges), dtype=np.int64)
         return cls(packed=p, rim_band=band, rim_direction=direction, noise_enabled=bool(enabled), scratch=scratch)
 
 
@@ -136,8 +136,8 @@ def initial_heights(config: Config, grid: RingGrid) -> np.ndarray:
         before = heights.copy()
         K.apply_minimum_size(heights, grid.areas, grid.neighbour_start, grid.neighbour_index, p[K.P_MIN_HEIGHT])
         if p[K.P_COLLAPSE] > 0:
-            K.collapse_slopes(heights, grid.areas, grid.edges, grid.edge_vectors, 0.0, -config.sim.gravity, 0.0,
-                              p[K.P_TAN_REPOSE], 2, False)
+            K.collapse_slopes(heights, grid.areas, *grid.edge_arrays(), 0.0, -config.sim.gravity, 0.0,
+                              p[K.P_TAN_REPOSE], 2, False, params.scratch)
         K.correct_volume(heights, grid.areas, config.rice.volume)
         if np.array_equal(before, heights) or np.abs(before - heights).max() < 1e-15:
             break
@@ -147,8 +147,8 @@ def initial_heights(config: Config, grid: RingGrid) -> np.ndarray:
 def step(params: ConventionalParams, grid: RingGrid, state: Heightfield, gravity, noise_enabled: bool | None = None):
     """Advance the base grid one step under the apparent gravity (3,) [m/s^2], pan frame."""
     K.conventional_step(
-        state.heights, grid.positions, grid.areas, params.rim_band, params.rim_direction, grid.edges,
-        grid.edge_vectors, grid.neighbour_start, grid.neighbour_index, *grid.query_buffers()[1:],
+        state.heights, grid.positions, grid.areas, params.rim_band, params.rim_direction, *grid.edge_arrays(),
+        grid.neighbour_start, grid.neighbour_index, grid.ring_start,
         params.scratch, params.packed, float(gravity[0]),
         float(gravity[1]), float(gravity[2]), state.target_volume,
         params.noise_enabled if noise_enabled is None else noise_enabled, state.step_index, state.rng_state,

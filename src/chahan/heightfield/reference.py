@@ -44,7 +44,7 @@ def bump_height(volume, density, gmag, beta, mu_s, mu_k, bump_rate, dt):
     return max(m * gmag * (math.sin(beta) - mu_k * math.cos(beta)) * math.sqrt(volume) * bump_rate * dt, 0.0)
 
 
-def add_deformation_surface(heights, positions, d, s, a, b):
+def add_deformation_surface(heights, positions, d, s, a, b):  # the kernel also returns the volume added
     """(5), (8)-(10): heights + b sqrt(1 - (L/a)^2) where L = |S.(P - D)| < a."""
     out = heights.copy()
     if a <= 0 or b <= 0:
@@ -62,14 +62,23 @@ def correct_volume(heights, areas, target):
 
 
 def uphill_scan_mass(heights, positions, s, radius, spacing, volume):
-    """2.1.4's scan line from the centre uphill, nearest-vertex heights at 2n points."""
+    """2.1.4's scan line from the centre uphill: at 2n points, the vertex of the nearest ring
+    nearest in angle (positions are used to find it, not the ring layout)."""
     if volume <= 0:
         return 0.0
-    samples = 2 * int(round(radius / spacing))
-    dist = (np.arange(samples) + 0.5) * radius / samples
-    points = -np.outer(dist, s)
-    nearest = np.argmin(((positions[None, :, :] - points[:, None, :]) ** 2).sum(axis=2), axis=1)
-    return float(np.pi * radius**2 * heights[nearest].sum() / (samples * volume))
+    rings = int(round(radius / spacing))
+    samples = 2 * rings
+    phi = math.atan2(-s[1], -s[0])
+    radii = np.hypot(positions[:, 0], positions[:, 1])
+    angles = np.mod(np.arctan2(positions[:, 1], positions[:, 0]), 2 * math.pi)
+    total = 0.0
+    for k in range(samples):
+        rho = (k + 0.5) * radius / samples
+        ring = min(int(rho / spacing + 0.5), rings)
+        on_ring = np.nonzero(np.abs(radii - ring * spacing) < 1e-9 * radius)[0]
+        gap = np.abs(np.angle(np.exp(1j * (angles[on_ring] - phi))))
+        total += heights[on_ring[np.argmin(gap)]] if ring > 0 else heights[0]
+    return float(np.pi * radius**2 * total / (samples * volume))
 
 
 def apply_minimum_size(heights, areas, neighbours, min_height):
@@ -88,24 +97,31 @@ def apply_minimum_size(heights, areas, neighbours, min_height):
 
 def collapse_slopes(heights, positions, areas, edges, g, tan_repose, passes, reverse):
     """SPEC 2.8 from its definition: elevations along u = -g/|g| of the 3D surface points,
-    steepness against the horizontal distance, one edge at a time in the kernel's order."""
+    steepness against the horizontal distance; each pass lists the steep edges first, then
+    relaxes them one at a time in the kernel's order."""
     h = heights.copy()
     g = np.asarray(g, dtype=float)
     u = -g / np.linalg.norm(g)
     if u[1] < 0.05:
         return h
-    order = np.arange(len(edges))
+
+    def measure(i, j):
+        pi = np.array([positions[i, 0], h[i], positions[i, 1]])
+        pj = np.array([positions[j, 0], h[j], positions[j, 1]])
+        rise = u @ (pi - pj)
+        delta = pj - pi
+        return rise, np.linalg.norm(delta - (u @ delta) * u)
+
     for p in range(passes):
         backward = (p % 2 == 1) != reverse
-        for k in (order[::-1] if backward else order):
+        steep = []
+        for k, (i, j) in enumerate(edges):
+            rise, horizontal = measure(i, j)
+            if abs(rise) > tan_repose * horizontal and h[i] + h[j] > 0:
+                steep.append(k)
+        for k in (steep[::-1] if backward else steep):
             i, j = edges[k]
-            if h[i] == 0 and h[j] == 0:
-                continue
-            pi = np.array([positions[i, 0], h[i], positions[i, 1]])
-            pj = np.array([positions[j, 0], h[j], positions[j, 1]])
-            rise = u @ (pi - pj)
-            delta = pj - pi
-            horizontal = np.linalg.norm(delta - (u @ delta) * u)
+            rise, horizontal = measure(i, j)
             if abs(rise) <= tan_repose * horizontal:
                 continue
             src, dst = (i, j) if rise > 0 else (j, i)

@@ -255,9 +255,10 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     diam = 2.0 * radius
     d = math.sqrt(d2)
     # n_ij = (x_j - x_i)/|x_j - x_i| (30); overlap delta = 2r - d
-    nrx = dx / d
-    nry = dy / d
-    nrz = dz / d
+    inv_d = 1.0 / d  # one division, not three; x -> -x still flips n exactly
+    nrx = dx * inv_d
+    nry = dy * inv_d
+    nrz = dz * inv_d
     delta = diam - d
     # contact point midway: lever arms +-(x_j - x_i)/2
     lx = 0.5 * dx
@@ -581,6 +582,80 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
 
 
 @njit(cache=True)
+def _integrate_sphere(b, dt, gx, gy, gz, particle_force, particle_torque, body_particle_start,
+                      body_mass, body_inertia_inv, body_position, body_momentum,
+                      body_angular_momentum, body_orientation, body_velocity,
+                      body_angular_velocity, particle_position, particle_velocity):
+    """:func:`_integrate_body` for a body of one sphere (offset 0, isotropic inertia):
+    the same scheme with nothing to rotate. With I = c^-1 1, omega = c L in any
+    frame and the free rotation keeps omega (no gyroscopic term), so the implicit
+    midpoint is exact at once; q <- dq_world (x) q (22) with the same half-angle."""
+    p = body_particle_start[b]
+    M = body_mass[b]
+    Px = body_momentum[b, 0] + (M * gx + particle_force[p, 0]) * dt
+    Py = body_momentum[b, 1] + (M * gy + particle_force[p, 1]) * dt
+    Pz = body_momentum[b, 2] + (M * gz + particle_force[p, 2]) * dt
+    vx = Px / M
+    vy = Py / M
+    vz = Pz / M
+    X = body_position[b, 0] + vx * dt
+    Y = body_position[b, 1] + vy * dt
+    Z = body_position[b, 2] + vz * dt
+    Lx = body_angular_momentum[b, 0] + particle_torque[p, 0] * dt
+    Ly = body_angular_momentum[b, 1] + particle_torque[p, 1] * dt
+    Lz = body_angular_momentum[b, 2] + particle_torque[p, 2] * dt
+    c_inv = body_inertia_inv[b, 0, 0]
+    wx = c_inv * Lx
+    wy = c_inv * Ly
+    wz = c_inv * Lz
+    body_momentum[b, 0] = Px
+    body_momentum[b, 1] = Py
+    body_momentum[b, 2] = Pz
+    body_position[b, 0] = X
+    body_position[b, 1] = Y
+    body_position[b, 2] = Z
+    body_angular_momentum[b, 0] = Lx
+    body_angular_momentum[b, 1] = Ly
+    body_angular_momentum[b, 2] = Lz
+    if wx != 0.0 or wy != 0.0 or wz != 0.0:
+        th = 0.5 * dt * math.sqrt(wx * wx + wy * wy + wz * wz)
+        c = 1.0 / math.sqrt(1.0 + th * th)
+        sc = 0.5 * dt * c
+        dx = wx * sc
+        dy = wy * sc
+        dz = wz * sc
+        qs = body_orientation[b, 0]
+        qx = body_orientation[b, 1]
+        qy = body_orientation[b, 2]
+        qz = body_orientation[b, 3]
+        ns = c * qs - dx * qx - dy * qy - dz * qz
+        nxq = c * qx + qs * dx + (dy * qz - dz * qy)
+        nyq = c * qy + qs * dy + (dz * qx - dx * qz)
+        nzq = c * qz + qs * dz + (dx * qy - dy * qx)
+        inv = 1.0 / math.sqrt(ns * ns + nxq * nxq + nyq * nyq + nzq * nzq)
+        body_orientation[b, 0] = ns * inv
+        body_orientation[b, 1] = nxq * inv
+        body_orientation[b, 2] = nyq * inv
+        body_orientation[b, 3] = nzq * inv
+    body_velocity[b, 0] = vx
+    body_velocity[b, 1] = vy
+    body_velocity[b, 2] = vz
+    body_angular_velocity[b, 0] = wx
+    body_angular_velocity[b, 1] = wy
+    body_angular_velocity[b, 2] = wz
+    particle_position[p, 0] = X
+    particle_position[p, 1] = Y
+    particle_position[p, 2] = Z
+    particle_velocity[p, 0] = vx
+    particle_velocity[p, 1] = vy
+    particle_velocity[p, 2] = vz
+    if not (math.isfinite(X + Y + Z) and math.isfinite(Px + Py + Pz)
+            and math.isfinite(Lx + Ly + Lz)):
+        return 1
+    return 0
+
+
+@njit(cache=True)
 def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
                     body_particle_start, body_mass, body_inertia_inv,
                     body_position, body_momentum, body_angular_momentum, body_orientation,
@@ -593,7 +668,14 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     rotational kinetic energy of a torque-free body exactly (Simo & Wong 1991).
     It is the quaternion update (21)-(24) with omega taken at mid-step and the
     angle theta = 2 atan(|omega| dt / 2) (= |omega| dt + O(dt^3)).
+    Bodies of one sphere take the fast path :func:`_integrate_sphere`.
     """
+    if body_particle_start[b + 1] - body_particle_start[b] == 1:
+        return _integrate_sphere(b, dt, gx, gy, gz, particle_force, particle_torque,
+                                 body_particle_start, body_mass, body_inertia_inv,
+                                 body_position, body_momentum, body_angular_momentum,
+                                 body_orientation, body_velocity, body_angular_velocity,
+                                 particle_position, particle_velocity)
     M = body_mass[b]
     X = body_position[b, 0]
     Y = body_position[b, 1]
