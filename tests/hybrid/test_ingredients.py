@@ -147,3 +147,15 @@ def test_no_ingredient_below_the_bottom_or_outside_the_wall_over_100k_random_ste
             assert np.all(np.hypot(pan[low, 0], pan[low, 2]) <= radius - r + 1e-9), "outside the wall"
         assert len(sim.ingredients()) == 6
         assert np.all(np.isfinite(sim.heights))
+
+
+def test_each_kind_keeps_its_own_density_and_friction_in_the_engine():
+    sim = sim_for()
+    h = sim._hybrid
+    for kind in ("egg", "pea"):
+        sim.add_ingredient(kind)
+        spec = catalogue()[kind]
+        body = int(h.ing_body[-1])
+        assert h.world.body_friction(body) == pytest.approx((spec.mu_static, spec.mu_kinetic))
+        sphere = 4.0 / 3.0 * math.pi * sim.particle_radius**3
+        assert h.world.body_mass(body) == pytest.approx(spec.density * sphere * len(spec.cells))

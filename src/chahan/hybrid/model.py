@@ -461,9 +461,8 @@ class HybridModel:
     # ------------------------------------------------------------------ bodies
     def _add_body(self, role: int, offsets, centre, velocity=(0.0, 0.0, 0.0), orientation=(1.0, 0.0, 0.0, 0.0),
                   density=None, friction=None) -> int:
-        body = self.world.add_body(offsets, centre, velocity=velocity, orientation=orientation, density=density)
-        if friction is not None and hasattr(self.world, "set_body_friction"):  # TODO(engine): per-body friction
-            self.world.set_body_friction(body, *friction)
+        body = self.world.add_body(offsets, centre, velocity=velocity, orientation=orientation, density=density,
+                                   friction=friction)
         self._role = np.append(self._role, np.int8(role))
         self._count = np.append(self._count, len(offsets))
         self._drift = np.vstack([self._drift, np.zeros((1, 3))])
