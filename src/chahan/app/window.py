@@ -151,8 +151,6 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
             if session.quit:
                 break
             now = time.perf_counter()
-            session.update(now - last)
-            last = now
             if renderer.grid is not session.sim.grid:  # a reset with another grid (not today)
                 renderer = Renderer(ctx, session.sim.grid, sim.config.pan.radius, sim.config.pan.wall_height,
                                     settings)
@@ -167,6 +165,11 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
             # llvmpipe rasterises on its own threads from the flush on; meanwhile this thread
             # lays out the HUD text (a few times a second, ~5 ms each), shown from the next frame.
             pyglet.gl.glFlush()
+            # ... and the model steps the wall clock owes for the next frame run now too: the
+            # picture is one frame behind the model, and llvmpipe's threads and the model
+            # overlap instead of taking turns (2 cores).
+            session.update(now - last)
+            last = now
             if now >= hud_due or count == 0:
                 hud.set("hud", session.hud_lines())
                 if session.overlay:
