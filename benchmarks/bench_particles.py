@@ -210,8 +210,8 @@ def profile(n: int) -> None:
                                   st.body_sorted_body, st.body_sorted_position,
                                   st.body_sorted_velocity, st.body_sorted_angular_velocity)
 
-    def contact():
-        kernels.contact_stage_serial(
+    def contact(stage=kernels.contact_stage_parallel):
+        stage(
             P, st.body_source, st.body_sorted_body, st.body_sorted_position,
             st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
             st.body_grid_shape, st.body_grid_origin, st.static_source,
@@ -222,8 +222,8 @@ def profile(n: int) -> None:
             st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll, st.particle_force,
             st.particle_torque)
 
-    def integrate():  # dt = 0: the work of a step without moving anything
-        kernels.integrate_stage_serial(
+    def integrate(stage=kernels.integrate_stage_parallel):  # dt = 0: nothing moves
+        stage(
             B, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
             st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
             st.body_position, st.body_momentum, st.body_angular_momentum,
@@ -231,14 +231,21 @@ def profile(n: int) -> None:
             st.particle_position, st.particle_velocity)
 
     print(f"profile: {P} spheres, {w.contact_count()} contacts, 1 thread, ms per call")
+    # the step runs the prange kernels (on one thread here); the plain-loop serial
+    # kernels are timed beside them to show what the refcounting of their calls costs
     for name, fn in (("grid", grid), ("gather", gather), ("contacts", contact),
-                     ("integrate", integrate), ("step(1)", lambda: w.step(1))):
+                     ("contacts, plain-loop kernel",
+                      lambda: contact(kernels.contact_stage_serial)),
+                     ("integrate", integrate),
+                     ("integrate, plain-loop kernel",
+                      lambda: integrate(kernels.integrate_stage_serial)),
+                     ("step(1)", lambda: w.step(1))):
         fn()
         t = time.perf_counter()
         for _ in range(reps):
             fn()
         ms = (time.perf_counter() - t) / reps * 1e3
-        print(f"  {name:>10} {ms:8.3f} ms  {ms * 1e3 / P:6.3f} us/particle", flush=True)
+        print(f"  {name:>28} {ms:8.3f} ms  {ms * 1e3 / P:6.3f} us/particle", flush=True)
 
 
 def timed(fn, steps: int, repeats: int) -> list[float]:

@@ -882,6 +882,12 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
         static_items = counters[4]
     bb = bs = ov = bad = 0
     overflow_total = 0
+    # Both paths run the prange kernels; World.step runs the serial one on one
+    # thread (numba.set_num_threads; inside a kernel it would stop caching). Not the
+    # plain-loop *_stage_serial kernels: there every call of a per-item function
+    # increfs and decrefs each of its ~30 array arguments (atomics), which made
+    # them 2.2x slower than a one-thread prange, whose gufunc passes the arrays
+    # without a refcount (measured: benchmarks/bench_particles.py --profile).
     for _ in range(substeps):
         build_grid(particle_count, particle_position, static_active, False, 2.0 * radius,
                    body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
@@ -890,38 +896,21 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                           particle_velocity, body_angular_velocity, body_sorted_body,
                           body_sorted_position, body_sorted_velocity,
                           body_sorted_angular_velocity)
-        if parallel:
-            bb, bs, ov = contact_stage_parallel(
-                particle_count, body_source, body_sorted_body, body_sorted_position,
-                body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-                body_grid_shape, body_grid_origin, static_source, static_sorted_position,
-                static_sorted_velocity, static_cell_start, static_grid_shape,
-                static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-                body_mu_s, body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force,
-                particle_torque)
-        else:
-            bb, bs, ov = contact_stage_serial(
-                particle_count, body_source, body_sorted_body, body_sorted_position,
-                body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-                body_grid_shape, body_grid_origin, static_source, static_sorted_position,
-                static_sorted_velocity, static_cell_start, static_grid_shape,
-                static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-                body_mu_s, body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force,
-                particle_torque)
+        bb, bs, ov = contact_stage_parallel(
+            particle_count, body_source, body_sorted_body, body_sorted_position,
+            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
+            body_grid_shape, body_grid_origin, static_source, static_sorted_position,
+            static_sorted_velocity, static_cell_start, static_grid_shape,
+            static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
+            body_mu_s, body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force,
+            particle_torque)
         overflow_total += ov
         cur = 1 - cur
-        if parallel:
-            bad += integrate_stage_parallel(
-                body_count, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
-                body_particle_start, body_mass, body_inertia_inv, body_position, body_momentum,
-                body_angular_momentum, body_orientation, body_velocity, body_angular_velocity,
-                particle_position, particle_velocity)
-        else:
-            bad += integrate_stage_serial(
-                body_count, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
-                body_particle_start, body_mass, body_inertia_inv, body_position, body_momentum,
-                body_angular_momentum, body_orientation, body_velocity, body_angular_velocity,
-                particle_position, particle_velocity)
+        bad += integrate_stage_parallel(
+            body_count, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
+            body_particle_start, body_mass, body_inertia_inv, body_position, body_momentum,
+            body_angular_momentum, body_orientation, body_velocity, body_angular_velocity,
+            particle_position, particle_velocity)
         if statics_move:
             advance_statics(static_count, static_items, dt, static_velocity, static_position,
                             static_sorted_velocity, static_sorted_position)

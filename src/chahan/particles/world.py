@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from . import kernels
@@ -714,9 +715,18 @@ class World:
         if par is None:
             par = st.particle_count >= self.parallel_threshold
         rebuild = self._static_dirty or self._static_moving
-        st.current = kernels.step_kernel(par, substeps, rebuild, self._static_moving, *args,
-                                         st.current,
-                                         *self._kargs_out)
+        threads = 0
+        if not par:
+            # the kernels are prange loops (see kernels.step_kernel); serial = one thread
+            threads = numba.get_num_threads()
+            if threads != 1:
+                numba.set_num_threads(1)
+        try:
+            st.current = kernels.step_kernel(par, substeps, rebuild, self._static_moving,
+                                             *args, st.current, *self._kargs_out)
+        finally:
+            if threads > 1:
+                numba.set_num_threads(threads)
         self._static_dirty = False
         if self._counters[3]:
             raise FloatingPointError("particle state stopped being finite (dt too large for "
