@@ -49,7 +49,7 @@ def compare(config, trace, seconds, input_desc, progress=False, setup=None) -> d
             "volume_error_max": totals["volume_error_max"],
             "steps_per_s": report["timing"]["steps_per_s"],
         })
-        if "ingredients" in totals:
+        if setup is not None and "ingredients" in totals:
             rows[-1]["ingredients_in_pan"] = sum(totals["ingredients"]["in_pan"].values())
             rows[-1]["ingredients_spilled"] = sum(totals["ingredients"]["spilled"].values())
     return {"rows": rows, "reports": reports}
