@@ -29,15 +29,16 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from chahan.bench import workloads
 from chahan.particles import World
 from chahan.particles import kernels
 
-R = 0.005
-RHO = 1000.0
-K_N = 1000.0
+R = workloads.ENGINE_RADIUS
+RHO = workloads.ENGINE_DENSITY
+K_N = workloads.ENGINE_K_N
 M = RHO * 4.0 / 3.0 * math.pi * R ** 3
 ETA = 2 * 0.3 * math.sqrt(K_N * M)
-DT = 1e-4
+DT = workloads.ENGINE_DT
 
 
 @njit(cache=True, parallel=True)
@@ -128,29 +129,8 @@ def _gather(n, source, position, velocity, sorted_position, sorted_velocity):
 
 def settled_box(n: int, parallel: bool) -> World:
     """About ``n`` spheres on a cubic lattice with 0.5% overlap (6 contacts each) in a
-    box of statics r apart, relaxed under gravity: a settled pack."""
-    side = round(n ** (1 / 3))
-    ny = max(1, round(n / side ** 2))
-    w = World(radius=R, k_n=K_N, k_s=0.5 * K_N, eta=ETA, mu_s=0.5, mu_k=0.4, density=RHO,
-              dt=DT, contact_capacity=16, parallel=parallel)
-    a = 1.99 * R
-    xs = (np.arange(side) - (side - 1) / 2) * a
-    ys = np.arange(ny) * a
-    X, Y, Z = np.meshgrid(xs, ys, xs, indexing="ij")
-    centres = np.stack([X.ravel(), Y.ravel(), Z.ravel()], 1)
-    for c in centres:
-        w.add_body([[0.0, 0.0, 0.0]], c)
-    half = xs[-1] + a
-    g = np.arange(-half, half + 1e-12, R)
-    h = np.arange(0.0, ys[-1] + 2 * a, R)
-    A, B = np.meshgrid(g, g, indexing="ij")
-    walls = [np.stack([A.ravel(), np.full(A.size, -a), B.ravel()], 1)]
-    for c in (-half, half):
-        A, H = np.meshgrid(g, h, indexing="ij")
-        walls.append(np.stack([np.full(A.size, c), H.ravel(), A.ravel()], 1))
-        walls.append(np.stack([A.ravel(), H.ravel(), np.full(A.size, c)], 1))
-    w.add_static(np.concatenate(walls))
-    return w
+    box of statics r apart (the builder `chahan bench scale` uses too: one of them)."""
+    return workloads.settled_box(n, parallel)
 
 
 def small_world(total: int, world=World) -> tuple:

@@ -74,9 +74,12 @@ def _yaw_quaternion(direction_xz) -> tuple[float, float, float, float]:
 class HybridModel:
     """State and stages of the proposed model for one pan (pan frame, SI units).
 
-    Lumps in the pan live in ``world`` (a :class:`chahan.particles.World`); their
-    metadata arrays (``lump_id``, ``lump_volume`` [m^3], ``lump_tag``) are kept in the
-    engine's slot order. Spilled lumps fly in the world frame (``spill_*`` arrays).
+    Lumps and ingredients in the pan live in ``world`` (a :class:`chahan.particles.World`);
+    ``_role`` tells them apart in the engine's slot order, and their metadata arrays
+    (``lump_id``, ``lump_volume`` [m^3], ``lump_tag``; ``ing_id``, ``ing_kind``) are kept in
+    that order. Spilled lumps fly in the world frame (``spill_*`` arrays), spilled ingredients
+    in ``spilled_ingredients``. With ``lumps=False`` (the conventional model carrying
+    ingredients) no lumps are made and the display is the base grid.
     """
 
     def __init__(self, config: Config, grid: RingGrid, params: heightfield.ConventionalParams,
