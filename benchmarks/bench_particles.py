@@ -211,15 +211,9 @@ def profile(n: int) -> None:
             st.particle_position, st.particle_velocity)
 
     print(f"profile: {P} spheres, {w.contact_count()} contacts, 1 thread, ms per call")
-    # the step runs the prange kernels (on one thread here); the plain-loop serial
-    # kernels are timed beside them to show what the refcounting of their calls costs
+    # the step runs the prange kernels (on one thread here)
     for name, fn in (("grid", grid), ("gather", gather), ("contacts", contact),
-                     ("contacts, plain-loop kernel",
-                      lambda: contact(kernels.contact_stage_serial)),
-                     ("integrate", integrate),
-                     ("integrate, plain-loop kernel",
-                      lambda: integrate(kernels.integrate_stage_serial)),
-                     ("step(1)", lambda: w.step(1))):
+                     ("integrate", integrate), ("step(1)", lambda: w.step(1))):
         fn()
         t = time.perf_counter()
         for _ in range(reps):

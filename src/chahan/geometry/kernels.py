@@ -41,25 +41,14 @@ def query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bu
 
 
 @njit(cache=True)
-def nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch):
-    """The vertex nearest to ``(px, pz)``: searched among those within one bucket (one grid
-    spacing, which always holds a vertex inside the disc), else over all vertices (a point
-    beyond the rim)."""
-    count = query_disc(px, pz, bucket_size, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                       scratch)
+def _closest(px, pz, positions, candidates, count):
+    """The candidate vertex (the first ``count`` of ``candidates``, or all when it is None)
+    nearest to (px, pz); -1 when there is none."""
     best = -1
     best_d = 1e300
-    for m in range(count):
-        v = scratch[m]
-        dx = positions[v, 0] - px
-        dz = positions[v, 1] - pz
-        d = dx * dx + dz * dz
-        if d < best_d:
-            best_d = d
-            best = v
-    if best >= 0:
-        return best
-    for v in range(positions.shape[0]):
+    total = positions.shape[0] if candidates is None else count
+    for m in range(total):
+        v = m if candidates is None else candidates[m]
         dx = positions[v, 0] - px
         dz = positions[v, 1] - pz
         d = dx * dx + dz * dz
@@ -67,6 +56,17 @@ def nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket
             best_d = d
             best = v
     return best
+
+
+@njit(cache=True)
+def nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch):
+    """The vertex nearest to ``(px, pz)``: searched among those within one bucket (one grid
+    spacing, which always holds a vertex inside the disc), else over all vertices (a point
+    beyond the rim)."""
+    count = query_disc(px, pz, bucket_size, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                       scratch)
+    best = _closest(px, pz, positions, scratch, count)
+    return best if best >= 0 else _closest(px, pz, positions, None, 0)
 
 
 @njit(cache=True)

@@ -524,33 +524,6 @@ def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
     return body_contacts, static_contacts, overflow
 
 
-@njit(cache=True)
-def contact_stage_serial(particle_count, body_source, body_sorted_body, body_sorted_position,
-                         body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-                         body_grid_shape, body_grid_origin, static_source,
-                         static_sorted_position, static_sorted_velocity, static_cell_start,
-                         static_grid_shape, static_grid_origin, static_cell_size,
-                         radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
-                         hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
-                         particle_force, particle_torque):
-    """Contact forces of all body particles, serial. Returns (bb, bs, overflow) counts."""
-    bb = 0
-    bs = 0
-    ov = 0
-    for a in range(particle_count):
-        c0, c1, c2 = _contacts_of_item(
-            a, body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
-            body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
-            static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
-            static_grid_shape, static_grid_origin, static_cell_size,
-            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
-            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force, particle_torque)
-        bb += c0
-        bs += c1
-        ov += c2
-    return bb, bs, ov
-
-
 @njit(cache=True, parallel=True)
 def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_sorted_position,
                            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
@@ -783,23 +756,6 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     return 0
 
 
-@njit(cache=True)
-def integrate_stage_serial(body_count, dt, gx, gy, gz, particle_force, particle_torque,
-                           particle_offset, body_particle_start, body_mass, body_inertia_inv,
-                           body_position, body_momentum, body_angular_momentum,
-                           body_orientation, body_velocity, body_angular_velocity,
-                           particle_position, particle_velocity):
-    """Advance every body by dt, serial. Returns the number of non-finite bodies."""
-    bad = 0
-    for b in range(body_count):
-        bad += _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque,
-                               particle_offset, body_particle_start, body_mass,
-                               body_inertia_inv, body_position, body_momentum,
-                               body_angular_momentum, body_orientation, body_velocity,
-                               body_angular_velocity, particle_position, particle_velocity)
-    return bad
-
-
 @njit(cache=True, parallel=True)
 def integrate_stage_parallel(body_count, dt, gx, gy, gz, particle_force, particle_torque,
                              particle_offset, body_particle_start, body_mass, body_inertia_inv,
@@ -883,11 +839,10 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     bb = bs = ov = bad = 0
     overflow_total = 0
     # Both paths run the prange kernels; World.step runs the serial one on one
-    # thread (numba.set_num_threads; inside a kernel it would stop caching). Not the
-    # plain-loop *_stage_serial kernels: there every call of a per-item function
-    # increfs and decrefs each of its ~30 array arguments (atomics), which made
-    # them 2.2x slower than a one-thread prange, whose gufunc passes the arrays
-    # without a refcount (measured: benchmarks/bench_particles.py --profile).
+    # thread (numba.set_num_threads; inside a kernel it would stop caching). A plain
+    # loop calling the per-item functions was 2.2x slower than a one-thread prange:
+    # every call increfs and decrefs each of its ~30 array arguments (atomics), which
+    # the prange's gufunc avoids.
     for _ in range(substeps):
         build_grid(particle_count, particle_position, static_active, False, 2.0 * radius,
                    body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
