@@ -62,7 +62,8 @@ class RingGrid:
         triangles: (T, 3) vertex indices, counter-clockwise seen from +y (normals up).
         areas: (N,) barycentric dual areas [m^2].
         edges: (E, 2) each mesh edge once (i < j).  edge_vectors: (E, 2) P_j - P_i [m].
-        neighbour_start, neighbour_index: CSR lists of each vertex's neighbours.
+        neighbour_start, neighbour_index: CSR lists of each vertex's neighbours (int32: half
+            the cache the minimum size's look-ups need).
     """
 
     radius: float
@@ -126,8 +127,8 @@ class RingGrid:
         both = np.concatenate([edges, edges[:, ::-1]])
         order = np.lexsort((both[:, 1], both[:, 0]))
         both = both[order]
-        neighbour_start = np.searchsorted(both[:, 0], np.arange(count + 1)).astype(np.int64)
-        neighbour_index = both[:, 1].astype(np.int64)
+        neighbour_start = np.searchsorted(both[:, 0], np.arange(count + 1)).astype(np.int32)
+        neighbour_index = both[:, 1].astype(np.int32)
         # Bucket grid for radius queries: about one vertex a bucket.
         bucket_size = radius / n
         bucket_dim = 2 * n + 3

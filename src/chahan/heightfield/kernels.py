@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 
 # Indices into the packed parameter vector (see ConventionalParams.packed()).
@@ -224,46 +225,101 @@ def add_noise(heights, areas, amplitude, rng_state):
     return added
 
 
+@njit(cache=True, inline="always")
+def _is_low(h, min_height):
+    """Whether a height is rice below h_min (0 < h < h_min), branch-free."""
+    return (h > 0.0) & (h < min_height)
+
+
 @njit(cache=True)
 def apply_minimum_size(heights, areas, neighbour_start, neighbour_index, min_height):
     """Minimum size (2.1.4): a vertex lower than h_min gives its volume to its highest
-    neighbour (SPEC 2.7 Decision) and becomes 0. Volume-exact."""
+    neighbour (SPEC 2.7 Decision) and becomes 0. Volume-exact.
+
+    In vertex order, each vertex seeing the heights left by those before it. Few vertices are
+    low, so they are found 64 at a time as a bit mask (a loop LLVM vectorises) and only the
+    set bits visited, each tested again at its turn; a later vertex of the same 64 given
+    volume gets its bit set, as even a dry one can become low so.
+    """
     if min_height <= 0.0:
         return
-    for i in range(heights.shape[0]):
-        h = heights[i]
-        if h > 0.0 and h < min_height:
+    count = heights.shape[0]
+    for c in range((count + 63) // 64):
+        base = 64 * c
+        mask = np.uint64(0)
+        if base + 64 <= count:
+            for b in range(64):
+                mask |= np.uint64(_is_low(heights[base + b], min_height)) << np.uint64(b)
+        else:
+            for b in range(count - base):
+                mask |= np.uint64(_is_low(heights[base + b], min_height)) << np.uint64(b)
+        while mask:
+            i = base + trailing_zeros(mask)
+            mask &= mask - np.uint64(1)
+            h = heights[i]
+            if not _is_low(h, min_height):
+                continue
+            # the first highest neighbour; selects, not branches: which one wins is a guess
             best = -1
             best_h = -1.0
             for k in range(neighbour_start[i], neighbour_start[i + 1]):
                 j = neighbour_index[k]
-                if heights[j] > best_h:
-                    best_h = heights[j]
-                    best = j
+                hj = heights[j]
+                higher = hj > best_h
+                best = j if higher else best
+                best_h = hj if higher else best_h
             if best >= 0:
                 heights[best] += h * areas[i] / areas[best]
                 heights[i] = 0.0
+                if i < best < base + 64:
+                    mask |= np.uint64(1) << np.uint64(best - base)
 
 
-@njit(cache=True, fastmath=True)
+# The steepness test's flags: fused multiply-adds but no reassociation, so each edge rounds
+# the same whether LLVM vectorises the loop or not (an edge can sit exactly on the threshold).
+_CONTRACT = {"contract"}
+
+
+@njit(cache=True, fastmath=_CONTRACT, inline="always")
+def _is_steep(heights, i, j, ddx, ddz, ux, uy, uz, t2):
+    """Whether the edge (i, j), P_j - P_i = (ddx, ddz), is steeper than the angle of repose
+    and has rice at either end (the test of :func:`collapse_slopes`, branch-free)."""
+    hi = heights[i]
+    hj = heights[j]
+    dh = hj - hi
+    rise = -(ux * ddx + uy * dh + uz * ddz)
+    length2 = ddx * ddx + dh * dh + ddz * ddz
+    return (rise * rise * (1.0 + t2) > t2 * length2) & (hi + hj > 0.0)
+
+
+@njit(cache=True, fastmath=_CONTRACT)
 def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out):
-    """Indices of the edges steeper than the angle of repose, into ``out``; returns how many.
-    Branch-free over all edges (the cheap half of the collapse, and still most of its time)."""
+    """Indices of the edges steeper than the angle of repose, ascending, into ``out``; returns
+    how many. The cheap half of the collapse, and still most of its time: the edges are tested
+    64 at a time into a bit mask, a loop with no stores that LLVM vectorises (gathering the
+    heights), and only the set bits are written out."""
+    count = edge_i.shape[0]
     n = 0
-    for k in range(edge_i.shape[0]):
-        hi = heights[edge_i[k]]
-        hj = heights[edge_j[k]]
-        ddx = edge_dx[k]
-        ddz = edge_dz[k]
-        dh = hj - hi
-        rise = -(ux * ddx + uy * dh + uz * ddz)
-        length2 = ddx * ddx + dh * dh + ddz * ddz
+    for c in range(count // 64):
+        mask = np.uint64(0)
+        for b in range(64):
+            k = 64 * c + b
+            # Unsigned indices: numba's wraparound of negative ones costs a quarter more here.
+            steep = _is_steep(heights, np.uint32(edge_i[k]), np.uint32(edge_j[k]), edge_dx[k], edge_dz[k],
+                              ux, uy, uz, t2)
+            mask |= np.uint64(steep) << np.uint64(b)
+        while mask:
+            out[n] = 64 * c + trailing_zeros(mask)
+            n += 1
+            mask &= mask - np.uint64(1)
+    for k in range(count - count % 64, count):
         out[n] = k
-        n += np.int64(rise * rise * (1.0 + t2) > t2 * length2) & np.int64(hi + hj > 0.0)
+        n += np.int64(_is_steep(heights, np.uint32(edge_i[k]), np.uint32(edge_j[k]), edge_dx[k], edge_dz[k],
+                                ux, uy, uz, t2))
     return n
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, error_model="numpy")
 def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, tan_repose, passes, reverse,
                     scratch):
     """Slope collapse (SPEC 2.8; Sumner, O'Brien & Hodgins 1999): where the surface between
@@ -275,7 +331,8 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
     the first) so that no side of the pan is favoured; an edge made steep by this pass waits
     for the next. Elevations are measured along u = -g_app/|g_app|; moving a height d off
     vertex i lowers its elevation by u_y d. The edge arrays are RingGrid.edge_i, edge_j,
-    edge_dx, edge_dz (E,); scratch: (E,) int64.
+    edge_dx, edge_dz (E,); scratch: (E,) int64. (numpy's error model: the areas are positive,
+    so the divisions need no zero checks in the loop.)
     """
     gmag = math.sqrt(gx * gx + gy * gy + gz * gz)
     if gmag == 0.0:
@@ -290,31 +347,33 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
         backward = (p % 2 == 1) != reverse
         count = _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, scratch)
         for m0 in range(count):
-            k = scratch[count - 1 - m0] if backward else scratch[m0]
-            i = edge_i[k]
-            j = edge_j[k]
+            # Unsigned indices skip numba's negative-index wraparound (fewer instructions here).
+            k = np.uint64(scratch[count - 1 - m0] if backward else scratch[m0])
+            i = np.uint32(edge_i[k])
+            j = np.uint32(edge_j[k])
             ddx = edge_dx[k]
             ddz = edge_dz[k]
-            dh = heights[j] - heights[i]
+            hi = heights[i]
+            hj = heights[j]
+            dh = hj - hi
             rise = -(ux * ddx + uy * dh + uz * ddz)  # elevation of i above j
             length2 = ddx * ddx + dh * dh + ddz * ddz
-            # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2
-            if rise * rise * (1.0 + t2) <= t2 * length2:
-                continue  # an earlier edge of this pass relaxed it
             horizontal = math.sqrt(max(length2 - rise * rise, 0.0))
             excess = abs(rise) - tan_repose * horizontal
-            if rise > 0.0:
-                src = i
-                dst = j
-            else:
-                src = j
-                dst = i
+            down = rise > 0.0
+            src = i if down else j
+            dst = j if down else i
+            h_src = hi if down else hj
+            h_dst = hj if down else hi
             ratio = areas[src] / areas[dst]
-            moved = excess / (uy * (1.0 + ratio))
-            if moved > heights[src]:
-                moved = heights[src]
-            heights[src] -= moved
-            heights[dst] += moved * ratio
+            moved = min(excess / (uy * (1.0 + ratio)), h_src)
+            # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2; if not,
+            # an earlier edge of this pass relaxed it and nothing moves (a select: a branch here
+            # would be mispredicted about one time in ten)
+            if rise * rise * (1.0 + t2) <= t2 * length2:
+                moved = 0.0
+            heights[src] = h_src - moved
+            heights[dst] = h_dst + moved * ratio
 
 
 @njit(cache=True)
