@@ -2,8 +2,8 @@
 
 For each size the engine (friction history on) is timed beside a plain
 frictionless spring-dashpot step written here as the reference: point spheres,
-the same contact grids, normal force -(k_n delta + eta d(delta)/dt) only, no
-history, no rotation. 1 thread runs the serial kernels, more threads the
+the same contact grids searched the same way, normal force -(k_n delta + eta
+d(delta)/dt) only, no history, no rotation, on the engine's (sorted) particles. 1 thread runs the serial kernels, more threads the
 ``prange`` ones (numba.set_num_threads).
 
     python benchmarks/bench_particles.py                 # 1k, 10k, 100k; 1 and 2 threads
@@ -51,6 +51,9 @@ def _frictionless_forces(n, source, sorted_position, sorted_velocity, cell_start
         xi = sorted_position[a, 0]
         yi = sorted_position[a, 1]
         zi = sorted_position[a, 2]
+        vix = sorted_velocity[a, 0]
+        viy = sorted_velocity[a, 1]
+        viz = sorted_velocity[a, 2]
         fx = fy = fz = 0.0
         for g in range(2):
             if g == 0:
@@ -60,15 +63,24 @@ def _frictionless_forces(n, source, sorted_position, sorted_velocity, cell_start
                 cs, sh, org, inv, pos, vel = (s_cell_start, s_shape, s_origin, 1.0 / s_cell,
                                               s_position, s_velocity)
             nx, ny, nz = sh[0], sh[1], sh[2]
-            cx = int(math.floor((xi - org[0]) * inv)) % nx
-            cy = int(math.floor((yi - org[1]) * inv)) % ny
-            cz = int(math.floor((zi - org[2]) * inv)) % nz
+            # the engine's search: no integer division in the usual case, and an x-row
+            # of three cells as one range of items unless it wraps
+            cx = kernels._cell_coordinate(xi, org[0], inv, nx)
+            cy = kernels._cell_coordinate(yi, org[1], inv, ny)
+            cz = kernels._cell_coordinate(zi, org[2], inv, nz)
+            nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
             for dz in range(-1, 2):
+                wz = kernels._wrap_neighbour(cz + dz, nz)
                 for dy in range(-1, 2):
-                    base = nx * ((cy + dy) % ny + ny * ((cz + dz) % nz))
-                    for dx in range(-1, 2):
-                        c = base + (cx + dx) % nx
-                        for j in range(cs[c], cs[c + 1]):
+                    base = nx * (kernels._wrap_neighbour(cy + dy, ny) + ny * wz)
+                    for seg in range(nseg):
+                        if nseg == 1:
+                            c0 = base + cx - 1
+                            c1 = base + cx + 2
+                        else:
+                            c0 = base + kernels._wrap_neighbour(cx + seg - 1, nx)
+                            c1 = c0 + 1
+                        for j in range(cs[c0], cs[c1]):
                             if g == 0 and j == a:
                                 continue
                             ddx = pos[j, 0] - xi
@@ -78,10 +90,10 @@ def _frictionless_forces(n, source, sorted_position, sorted_velocity, cell_start
                             if d2 > diam2 or d2 == 0.0:
                                 continue
                             d = math.sqrt(d2)
-                            nxv, nyv, nzv = ddx / d, ddy / d, ddz / d
-                            vn = ((sorted_velocity[a, 0] - vel[j, 0]) * nxv
-                                  + (sorted_velocity[a, 1] - vel[j, 1]) * nyv
-                                  + (sorted_velocity[a, 2] - vel[j, 2]) * nzv)
+                            inv_d = 1.0 / d
+                            nxv, nyv, nzv = ddx * inv_d, ddy * inv_d, ddz * inv_d
+                            vn = ((vix - vel[j, 0]) * nxv + (viy - vel[j, 1]) * nyv
+                                  + (viz - vel[j, 2]) * nzv)
                             f = k_n * (2.0 * radius - d) + eta * vn
                             fx -= f * nxv
                             fy -= f * nyv

@@ -88,6 +88,53 @@ def test_ids_stay_valid_after_removal_and_history_follows():
     assert new > max(before)  # ids are never reused
 
 
+def test_sorting_renumbers_slots_only_and_the_history_follows():
+    w = random_world(12, mu_r=0.3, mixed_friction=True)
+    twin = random_world(12, mu_r=0.3, mixed_friction=True)
+    for x in (w, twin):
+        x.step(30)
+    ids = w.body_ids()
+    before = {int(b): (w.body_position(int(b)), w.body_angular_momentum(int(b)),
+                       w.body_friction(int(b))) for b in ids}
+    w.sort_bodies()
+    new_ids = w.body_ids()
+    assert sorted(new_ids) == sorted(ids) and not np.array_equal(new_ids, ids)
+    # slots now follow the cells of the centres of mass: z, then y, then x
+    cell = np.floor((w.body_positions() - w.body_positions().min(0)) / (2 * 0.005)).astype(int)
+    key = [tuple(c[::-1]) for c in cell]
+    assert key == sorted(key)
+    for b in new_ids:
+        pos, ang, fr = before[int(b)]
+        assert np.array_equal(w.body_position(int(b)), pos)
+        assert np.array_equal(w.body_angular_momentum(int(b)), ang)
+        assert w.body_friction(int(b)) == fr
+    # the renumbered history (shear springs and rolling moments) drives the same forces
+    # as the reference, and the run goes on as the unsorted twin's, to rounding
+    f_ref = reference.world_contact_forces(w)[0]
+    w.step(1)
+    assert np.abs(w.particle_forces()[0] - f_ref).max() <= 1e-10 * np.abs(f_ref).max()
+    w.step(200)
+    twin.step(201)
+    for b in new_ids:
+        assert np.allclose(w.body_position(int(b)), twin.body_position(int(b)),
+                           rtol=0, atol=1e-9)
+
+
+def test_large_worlds_sort_themselves_and_small_ones_keep_their_slots():
+    w = World(dt=1e-5, gravity=(0, 0, 0), **KW)
+    for x in (3.0, 2.0, 1.0):
+        w.add_body([[0, 0, 0]], [x, 0, 0])
+    w.step(5)
+    assert list(w.body_ids()) == [0, 1, 2]  # below World.sort_threshold particles
+    w = World(dt=1e-5, gravity=(0, 0, 0), sort_interval=3, **KW)
+    for x in (3.0, 2.0, 1.0):
+        w.add_body([[0, 0, 0]], [x, 0, 0])
+    w.step(1)
+    assert list(w.body_ids()) == [2, 1, 0]
+    with pytest.raises(ValueError, match="sort_interval"):
+        World(dt=1e-5, sort_interval=-1, **KW)
+
+
 def test_inactive_statics_are_not_in_the_grid():
     w = World(dt=1e-5, gravity=(0, 0, 0), **KW)
     w.add_body([[0, 0, 0]], [0, 0, 0])

@@ -23,6 +23,11 @@ from numba import njit, prange
 
 # ----------------------------------------------------------------------------- helpers
 
+# Contact arithmetic may fuse a multiply and an add (a few per cent faster) but never
+# reorders: each fused operation is as odd under exchanging i and j as the pair it
+# replaces, so Newton's third law still holds bitwise (see _pair_force).
+_CONTRACT = {"contract"}
+
 
 @njit(cache=True)
 def rotation_from_quaternion(s, x, y, z):
@@ -34,7 +39,7 @@ def rotation_from_quaternion(s, x, y, z):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _world_angular_velocity(b, body_orientation, body_inertia_inv, body_angular_momentum):
     """omega = R I(0)^-1 R^T L (eqs. 12, 28) of body slot ``b`` [rad/s]."""
     R = rotation_from_quaternion(body_orientation[b, 0], body_orientation[b, 1],
@@ -55,7 +60,7 @@ def _world_angular_velocity(b, body_orientation, body_inertia_inv, body_angular_
             R[6] * wx + R[7] * wy + R[8] * wz)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _refresh_body(b, body_position, body_momentum, body_angular_momentum, body_orientation,
                   body_mass, body_inertia_inv, body_particle_start, particle_offset,
                   body_velocity, body_angular_velocity, particle_position, particle_velocity):
@@ -110,7 +115,19 @@ def refresh_bodies(slots, body_position, body_momentum, body_angular_momentum, b
 @njit(cache=True)
 def _cell_coordinate(x, origin, inv_cell, n):
     c = int(math.floor((x - origin) * inv_cell))
-    return c % n  # Python semantics: wraps into [0, n)
+    if c < 0 or c >= n:
+        c %= n  # Python semantics: wraps into [0, n); rare (an integer division)
+    return c
+
+
+@njit(cache=True)
+def _wrap_neighbour(c, n):
+    """(c mod n) for a neighbour cell coordinate c in [-1, n], without a division."""
+    if c < 0:
+        return c + n
+    if c >= n:
+        return c - n
+    return c
 
 
 @njit(cache=True)
@@ -230,9 +247,9 @@ def gather_static_items(n, sorted_source, static_position, static_velocity,
 # ----------------------------------------------------------------------------- contacts
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx, wjy, wjz,
-                q, row, cur, old_count, hist_partner, hist_shear, hist_sliding, hist_roll,
+                sx, sy, sz, was_sliding, mx, my, mz,
                 radius, k_n, k_s, eta, mu_s, mu_k, mu_r, k_r, dt):
     """Force on particle i from partner j (id ``q``) at x_j - x_i = (dx, dy, dz),
     d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39), plus the rolling resistance when
@@ -277,18 +294,7 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     Fx = -(fn + eta * wn) * nrx
     Fy = -(fn + eta * wn) * nry
     Fz = -(fn + eta * wn) * nrz
-    # shear spring from the contact history, matched by partner id (32)
-    sx = sy = sz = 0.0
-    was_sliding = False
-    found = -1
-    for h in range(old_count):
-        if hist_partner[cur, row, h] == q:
-            sx = hist_shear[cur, row, h, 0]
-            sy = hist_shear[cur, row, h, 1]
-            sz = hist_shear[cur, row, h, 2]
-            was_sliding = hist_sliding[cur, row, h] != 0
-            found = h
-            break
+    # (sx, sy, sz): the shear spring from the contact history (32), 0 for a new contact
     # [c_ij]_s: projected on the current tangent plane, then advanced by w_t dt
     sn = sx * nrx + sy * nry + sz * nrz
     sx = sx - sn * nrx + wtx * dt
@@ -318,12 +324,7 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     tx = ly * Fz - lz * Fy
     ty = lz * Fx - lx * Fz
     tz = lx * Fy - ly * Fx
-    mx = my = mz = 0.0
     if mu_r > 0.0:
-        if found >= 0:
-            mx = hist_roll[cur, row, found, 0]
-            my = hist_roll[cur, row, found, 1]
-            mz = hist_roll[cur, row, found, 2]
         # turn with the tangent plane, then wind by the rolling relative rotation
         mn = mx * nrx + my * nry + mz * nrz
         ox = wix - wjx
@@ -346,215 +347,215 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     return (Fx, Fy, Fz, tx, ty, tz, sx, sy, sz, sliding, mx, my, mz)
 
 
-@njit(cache=True)
-def _contacts_of_item(a, body_source, body_sorted_body, body_sorted_position,
-                      body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-                      body_grid_shape, body_grid_origin,
-                      static_source, static_sorted_position, static_sorted_velocity,
-                      static_cell_start, static_grid_shape, static_grid_origin,
-                      static_cell_size,
-                      radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
-                      hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
-                      particle_force, particle_torque):
-    """Contact force and torque on the body particle at grid position ``a``.
+@njit(cache=True, inline="always")
+def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, wj, mu_s, mu_k,
+             constants, hist_partner, hist_shear, hist_sliding, hist_roll):
+    """One contact of the body particle at grid position ``a`` with partner ``q``: last
+    step's shear spring and rolling moment from history row ``row`` of buffer ``cur``
+    (zero for a new contact), the force of :func:`_pair_force`, and the new history in
+    slot ``new_count`` of row ``a`` of buffer ``1 - cur`` if there is room. vi, wi, vj,
+    wj: the two particles' velocities and angular velocities (3-tuples); constants:
+    (radius, k_n, k_s, eta, mu_r, k_r, dt).
 
-    Each body particle gathers its own force from all its partners (a body-body
-    pair is evaluated once from each side), so threads never write to the same
-    particle. Reads the particle's contact history from buffer ``cur`` and writes
-    the new one to ``1 - cur``. Friction per pair: body-body contacts take the
-    smaller mu_s and the smaller mu_k of the two bodies (``body_mu_s``,
-    ``body_mu_k`` (B,)), body-static contacts the smaller of the body's and the
-    world's (``mu_s``, ``mu_k``); min is symmetric, so both sides of a pair agree.
-    Returns (body-body contacts, body-static contacts, contacts that found no free
-    history slot).
+    Returns (F (3), torque (3), whether it was written). Inlined into the contact stage
+    by numba (a real call passing arrays would pay for their reference counts; and
+    CPython passes more than 30 arguments as a tuple, which numba's inliner refuses,
+    hence the tuples).
     """
-    p = body_source[a]
-    my_body = body_sorted_body[a]
-    my_mu_s = body_mu_s[my_body]
-    my_mu_k = body_mu_k[my_body]
-    xi = body_sorted_position[a, 0]
-    yi = body_sorted_position[a, 1]
-    zi = body_sorted_position[a, 2]
-    vix = body_sorted_velocity[a, 0]
-    viy = body_sorted_velocity[a, 1]
-    viz = body_sorted_velocity[a, 2]
-    wix = body_sorted_angular_velocity[a, 0]
-    wiy = body_sorted_angular_velocity[a, 1]
-    wiz = body_sorted_angular_velocity[a, 2]
-    diam2 = 4.0 * radius * radius
-    capacity = hist_partner.shape[2]
-    nxt = 1 - cur
-    # history rows follow the grid order, so reading last step's row (where this
-    # particle sat then, nearly where it sits now) and writing row ``a`` both walk
-    # memory in sequence instead of jumping to particle ``p``'s row
-    row = hist_row[cur, p]
-    old_count = hist_count[cur, row] if row >= 0 else 0
-    new_count = 0
-    body_contacts = 0
-    static_contacts = 0
-    overflow = 0
-    fx = fy = fz = 0.0
-    tx = ty = tz = 0.0
-    # body-body contacts: the body particles' grid, cells 2r
-    nx = body_grid_shape[0]
-    ny = body_grid_shape[1]
-    nz = body_grid_shape[2]
-    inv_cell = 0.5 / radius
-    cx = _cell_coordinate(xi, body_grid_origin[0], inv_cell, nx)
-    cy = _cell_coordinate(yi, body_grid_origin[1], inv_cell, ny)
-    cz = _cell_coordinate(zi, body_grid_origin[2], inv_cell, nz)
-    # an x-row of three cells is one contiguous range of items unless it wraps
-    nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
-    for ddz in range(-1, 2):
-        wz_ = (cz + ddz) % nz
-        for ddy in range(-1, 2):
-            base = nx * ((cy + ddy) % ny + ny * wz_)
-            for seg in range(nseg):
-                if nseg == 1:
-                    c0 = base + cx - 1
-                    c1 = base + cx + 2
-                else:
-                    c0 = base + (cx + seg - 1) % nx
-                    c1 = c0 + 1
-                for j in range(body_cell_start[c0], body_cell_start[c1]):
-                    if body_sorted_body[j] == my_body:
-                        continue  # itself, or a sphere of its own rigid body
-                    dx = body_sorted_position[j, 0] - xi
-                    dy = body_sorted_position[j, 1] - yi
-                    dz = body_sorted_position[j, 2] - zi
-                    d2 = dx * dx + dy * dy + dz * dz
-                    if d2 > diam2 or d2 == 0.0:
-                        continue  # apart (d > 2r), or coincident: no normal
-                    q = body_source[j]
-                    other = body_sorted_body[j]
-                    r = _pair_force(
-                        dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz,
-                        body_sorted_velocity[j, 0], body_sorted_velocity[j, 1],
-                        body_sorted_velocity[j, 2], body_sorted_angular_velocity[j, 0],
-                        body_sorted_angular_velocity[j, 1], body_sorted_angular_velocity[j, 2],
-                        q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                        hist_roll, radius, k_n, k_s, eta, min(my_mu_s, body_mu_s[other]),
-                        min(my_mu_k, body_mu_k[other]), mu_r, k_r, dt)
-                    body_contacts += 1
-                    fx += r[0]
-                    fy += r[1]
-                    fz += r[2]
-                    tx += r[3]
-                    ty += r[4]
-                    tz += r[5]
-                    if new_count < capacity:
-                        hist_partner[nxt, a, new_count] = q
-                        hist_shear[nxt, a, new_count, 0] = r[6]
-                        hist_shear[nxt, a, new_count, 1] = r[7]
-                        hist_shear[nxt, a, new_count, 2] = r[8]
-                        hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
-                        if mu_r > 0.0:
-                            hist_roll[nxt, a, new_count, 0] = r[10]
-                            hist_roll[nxt, a, new_count, 1] = r[11]
-                            hist_roll[nxt, a, new_count, 2] = r[12]
-                        new_count += 1
-                    else:
-                        overflow += 1
-    # body-static contacts: the statics' grid, cells 2r + their largest travel
-    static_mu_s = min(my_mu_s, mu_s)
-    static_mu_k = min(my_mu_k, mu_k)
-    nx = static_grid_shape[0]
-    ny = static_grid_shape[1]
-    nz = static_grid_shape[2]
-    inv_cell = 1.0 / static_cell_size
-    cx = _cell_coordinate(xi, static_grid_origin[0], inv_cell, nx)
-    cy = _cell_coordinate(yi, static_grid_origin[1], inv_cell, ny)
-    cz = _cell_coordinate(zi, static_grid_origin[2], inv_cell, nz)
-    # an x-row of three cells is one contiguous range of items unless it wraps
-    nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
-    for ddz in range(-1, 2):
-        wz_ = (cz + ddz) % nz
-        for ddy in range(-1, 2):
-            base = nx * ((cy + ddy) % ny + ny * wz_)
-            for seg in range(nseg):
-                if nseg == 1:
-                    c0 = base + cx - 1
-                    c1 = base + cx + 2
-                else:
-                    c0 = base + (cx + seg - 1) % nx
-                    c1 = c0 + 1
-                for j in range(static_cell_start[c0], static_cell_start[c1]):
-                    dx = static_sorted_position[j, 0] - xi
-                    dy = static_sorted_position[j, 1] - yi
-                    dz = static_sorted_position[j, 2] - zi
-                    d2 = dx * dx + dy * dy + dz * dz
-                    if d2 > diam2 or d2 == 0.0:
-                        continue
-                    q = -(static_source[j] + 1)
-                    r = _pair_force(
-                        dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz,
-                        static_sorted_velocity[j, 0], static_sorted_velocity[j, 1],
-                        static_sorted_velocity[j, 2], 0.0, 0.0, 0.0,
-                        q, row, cur, old_count, hist_partner, hist_shear, hist_sliding,
-                        hist_roll, radius, k_n, k_s, eta, static_mu_s, static_mu_k, mu_r, k_r,
-                        dt)
-                    static_contacts += 1
-                    fx += r[0]
-                    fy += r[1]
-                    fz += r[2]
-                    tx += r[3]
-                    ty += r[4]
-                    tz += r[5]
-                    if new_count < capacity:
-                        hist_partner[nxt, a, new_count] = q
-                        hist_shear[nxt, a, new_count, 0] = r[6]
-                        hist_shear[nxt, a, new_count, 1] = r[7]
-                        hist_shear[nxt, a, new_count, 2] = r[8]
-                        hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
-                        if mu_r > 0.0:
-                            hist_roll[nxt, a, new_count, 0] = r[10]
-                            hist_roll[nxt, a, new_count, 1] = r[11]
-                            hist_roll[nxt, a, new_count, 2] = r[12]
-                        new_count += 1
-                    else:
-                        overflow += 1
-    hist_count[nxt, a] = new_count
-    hist_row[nxt, p] = a
-    particle_force[p, 0] = fx
-    particle_force[p, 1] = fy
-    particle_force[p, 2] = fz
-    particle_torque[p, 0] = tx
-    particle_torque[p, 1] = ty
-    particle_torque[p, 2] = tz
-    return body_contacts, static_contacts, overflow
+    radius, k_n, k_s, eta, mu_r, k_r, dt = constants
+    # the search walks the cells in the same order every step, so the match is nearly
+    # always at this contact's own index
+    h = new_count
+    if h >= old_count or hist_partner[cur, row, h] != q:
+        h = 0
+        while h < old_count and hist_partner[cur, row, h] != q:
+            h += 1
+    sx = sy = sz = 0.0
+    mx = my = mz = 0.0
+    was_sliding = False
+    if h < old_count:
+        sx = hist_shear[cur, row, h, 0]
+        sy = hist_shear[cur, row, h, 1]
+        sz = hist_shear[cur, row, h, 2]
+        was_sliding = hist_sliding[cur, row, h] != 0
+        if mu_r > 0.0:
+            mx = hist_roll[cur, row, h, 0]
+            my = hist_roll[cur, row, h, 1]
+            mz = hist_roll[cur, row, h, 2]
+    r = _pair_force(dx, dy, dz, d2, vi[0], vi[1], vi[2], wi[0], wi[1], wi[2], vj[0], vj[1],
+                    vj[2], wj[0], wj[1], wj[2], sx, sy, sz, was_sliding, mx, my, mz, radius,
+                    k_n, k_s, eta, mu_s, mu_k, mu_r, k_r, dt)
+    written = new_count < hist_partner.shape[2]
+    if written:
+        nxt = 1 - cur
+        hist_partner[nxt, a, new_count] = q
+        hist_shear[nxt, a, new_count, 0] = r[6]
+        hist_shear[nxt, a, new_count, 1] = r[7]
+        hist_shear[nxt, a, new_count, 2] = r[8]
+        hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
+        if mu_r > 0.0:
+            hist_roll[nxt, a, new_count, 0] = r[10]
+            hist_roll[nxt, a, new_count, 1] = r[11]
+            hist_roll[nxt, a, new_count, 2] = r[12]
+    return r[0], r[1], r[2], r[3], r[4], r[5], written
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=_CONTRACT)
 def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_sorted_position,
                            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
                            body_grid_shape, body_grid_origin, static_source,
                            static_sorted_position, static_sorted_velocity, static_cell_start,
                            static_grid_shape, static_grid_origin, static_cell_size,
-                           radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
-                           hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
-                           particle_force, particle_torque):
-    """Contact forces of all body particles, ``prange`` over grid order."""
+                           radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r,
+                           dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
+                           hist_roll, particle_force, particle_torque):
+    """Contact force and torque on every body particle, ``prange`` over grid order.
+
+    Each body particle gathers its own force from all its partners (a body-body pair
+    is evaluated once from each side), so threads never write to the same particle:
+    first its body partners from the body particles' grid (cells 2r), then the statics
+    from theirs (cells 2r plus their largest travel). Reads each particle's contact
+    history from buffer ``cur`` and writes the new one to ``1 - cur``. Friction per
+    pair: body-body contacts take the smaller mu_s and the smaller mu_k of the two
+    bodies (``body_mu_s``, ``body_mu_k`` (B,)), body-static contacts the smaller of the
+    body's and the world's (``mu_s``, ``mu_k``); min is symmetric, so both sides of a
+    pair agree. Returns (body-body contacts, body-static contacts, contacts that found
+    no free history slot).
+
+    The per-particle work is written out in the loop body, not called: a call that
+    passes numba arrays pays for their reference counts, a third of this stage's time.
+    """
+    diam2 = 4.0 * radius * radius
+    constants = (radius, k_n, k_s, eta, mu_r, k_r, dt)
+    body_inv_cell = 0.5 / radius
+    static_inv_cell = 1.0 / static_cell_size
+    bnx = body_grid_shape[0]
+    bny = body_grid_shape[1]
+    bnz = body_grid_shape[2]
+    snx = static_grid_shape[0]
+    sny = static_grid_shape[1]
+    snz = static_grid_shape[2]
+    nxt = 1 - cur
     bb = 0
     bs = 0
     ov = 0
     for a in prange(particle_count):
-        c0, c1, c2 = _contacts_of_item(
-            a, body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
-            body_sorted_angular_velocity, body_cell_start, body_grid_shape, body_grid_origin,
-            static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
-            static_grid_shape, static_grid_origin, static_cell_size,
-            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
-            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force, particle_torque)
-        bb += c0
-        bs += c1
-        ov += c2
+        p = body_source[a]
+        my_body = body_sorted_body[a]
+        my_mu_s = body_mu_s[my_body]
+        my_mu_k = body_mu_k[my_body]
+        static_mu_s = min(my_mu_s, mu_s)
+        static_mu_k = min(my_mu_k, mu_k)
+        xi = body_sorted_position[a, 0]
+        yi = body_sorted_position[a, 1]
+        zi = body_sorted_position[a, 2]
+        vi = (body_sorted_velocity[a, 0], body_sorted_velocity[a, 1],
+              body_sorted_velocity[a, 2])
+        wi = (body_sorted_angular_velocity[a, 0], body_sorted_angular_velocity[a, 1],
+              body_sorted_angular_velocity[a, 2])
+        # history rows follow the grid order, so reading last step's row (where this
+        # particle sat then, nearly where it sits now) and writing row ``a`` both walk
+        # memory in sequence instead of jumping to particle ``p``'s row
+        row = hist_row[cur, p]
+        old_count = hist_count[cur, row] if row >= 0 else 0
+        n = 0
+        fx = fy = fz = 0.0
+        tx = ty = tz = 0.0
+        # body partners: the body particles' grid; an x-row of three cells is one
+        # contiguous range of items unless it wraps
+        cx = _cell_coordinate(xi, body_grid_origin[0], body_inv_cell, bnx)
+        cy = _cell_coordinate(yi, body_grid_origin[1], body_inv_cell, bny)
+        cz = _cell_coordinate(zi, body_grid_origin[2], body_inv_cell, bnz)
+        nseg = 1 if (cx >= 1 and cx <= bnx - 2) else 3
+        for ddz in range(-1, 2):
+            wz_ = _wrap_neighbour(cz + ddz, bnz)
+            for ddy in range(-1, 2):
+                base = bnx * (_wrap_neighbour(cy + ddy, bny) + bny * wz_)
+                for seg in range(nseg):
+                    c0 = base + cx - 1 if nseg == 1 else base + _wrap_neighbour(cx + seg - 1, bnx)
+                    c1 = c0 + 3 if nseg == 1 else c0 + 1
+                    for j in range(body_cell_start[c0], body_cell_start[c1]):
+                        other = body_sorted_body[j]
+                        if other == my_body:
+                            continue  # itself, or a sphere of its own rigid body
+                        dx = body_sorted_position[j, 0] - xi
+                        dy = body_sorted_position[j, 1] - yi
+                        dz = body_sorted_position[j, 2] - zi
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 > diam2 or d2 == 0.0:
+                            continue  # apart (d > 2r), or coincident: no normal
+                        vj = (body_sorted_velocity[j, 0], body_sorted_velocity[j, 1],
+                              body_sorted_velocity[j, 2])
+                        wj = (body_sorted_angular_velocity[j, 0],
+                              body_sorted_angular_velocity[j, 1],
+                              body_sorted_angular_velocity[j, 2])
+                        pair_mu_s = min(my_mu_s, body_mu_s[other])
+                        pair_mu_k = min(my_mu_k, body_mu_k[other])
+                        r = _contact(a, row, cur, old_count, n, body_source[j], dx, dy, dz, d2,
+                                     vi, wi, vj, wj, pair_mu_s, pair_mu_k, constants,
+                                     hist_partner, hist_shear, hist_sliding, hist_roll)
+                        bb += 1
+                        fx += r[0]
+                        fy += r[1]
+                        fz += r[2]
+                        tx += r[3]
+                        ty += r[4]
+                        tz += r[5]
+                        if r[6]:
+                            n += 1
+                        else:
+                            ov += 1
+        # statics: their grid, cells 2r plus their largest travel
+        cx = _cell_coordinate(xi, static_grid_origin[0], static_inv_cell, snx)
+        cy = _cell_coordinate(yi, static_grid_origin[1], static_inv_cell, sny)
+        cz = _cell_coordinate(zi, static_grid_origin[2], static_inv_cell, snz)
+        nseg = 1 if (cx >= 1 and cx <= snx - 2) else 3
+        for ddz in range(-1, 2):
+            wz_ = _wrap_neighbour(cz + ddz, snz)
+            for ddy in range(-1, 2):
+                base = snx * (_wrap_neighbour(cy + ddy, sny) + sny * wz_)
+                for seg in range(nseg):
+                    c0 = base + cx - 1 if nseg == 1 else base + _wrap_neighbour(cx + seg - 1, snx)
+                    c1 = c0 + 3 if nseg == 1 else c0 + 1
+                    for j in range(static_cell_start[c0], static_cell_start[c1]):
+                        dx = static_sorted_position[j, 0] - xi
+                        dy = static_sorted_position[j, 1] - yi
+                        dz = static_sorted_position[j, 2] - zi
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 > diam2 or d2 == 0.0:
+                            continue
+                        vj = (static_sorted_velocity[j, 0], static_sorted_velocity[j, 1],
+                              static_sorted_velocity[j, 2])
+                        q = -(static_source[j] + 1)
+                        r = _contact(a, row, cur, old_count, n, q, dx, dy, dz, d2,
+                                     vi, wi, vj, (0.0, 0.0, 0.0), static_mu_s, static_mu_k,
+                                     constants, hist_partner, hist_shear, hist_sliding, hist_roll)
+                        bs += 1
+                        fx += r[0]
+                        fy += r[1]
+                        fz += r[2]
+                        tx += r[3]
+                        ty += r[4]
+                        tz += r[5]
+                        if r[6]:
+                            n += 1
+                        else:
+                            ov += 1
+        hist_count[nxt, a] = n
+        hist_row[nxt, p] = a
+        particle_force[p, 0] = fx
+        particle_force[p, 1] = fy
+        particle_force[p, 2] = fz
+        particle_torque[p, 0] = tx
+        particle_torque[p, 1] = ty
+        particle_torque[p, 2] = tz
     return bb, bs, ov
 
 
 # ----------------------------------------------------------------------------- integration
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _integrate_sphere(b, dt, gx, gy, gz, particle_force, particle_torque, body_particle_start,
                       body_mass, body_inertia_inv, body_position, body_momentum,
                       body_angular_momentum, body_orientation, body_velocity,
@@ -628,7 +629,7 @@ def _integrate_sphere(b, dt, gx, gy, gz, particle_force, particle_torque, body_p
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
                     body_particle_start, body_mass, body_inertia_inv,
                     body_position, body_momentum, body_angular_momentum, body_orientation,
@@ -806,10 +807,11 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 static_position, counters):
     """``substeps`` steps of dt. Returns the live history buffer index.
 
-    The statics' grid is built once per call, with cells 2r plus the farthest any
-    active static moves in this call, so it stays exact while they move; it is
-    reused across calls while ``rebuild_static`` is False (statics unchanged and at
-    rest); ``statics_move`` False skips moving them (all velocities zero). The body
+    The statics' grid is built with cells 2r plus the farthest any active static
+    moves until it is built again, so it stays exact while they move: once per call,
+    or every few sub-steps when they move fast (see below); it is reused across calls
+    while ``rebuild_static`` is False (statics unchanged and at rest);
+    ``statics_move`` False skips moving them (all velocities zero). The body
     particles' grid is rebuilt every sub-step.
     counters (5,): out [grid items, contacts, overflows, non-finite bodies] and
     in/out [static items].
@@ -817,6 +819,9 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     gx = gravity[0]
     gy = gravity[1]
     gz = gravity[2]
+    static_items = counters[4]
+    every = substeps + 1  # sub-steps between rebuilds of the statics' grid: never
+    travel = 0.0          # the farthest an active static moves in a sub-step [m]
     if rebuild_static:
         vmax2 = 0.0
         for s in range(static_count):
@@ -824,26 +829,36 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 v2 = (static_velocity[s, 0] ** 2 + static_velocity[s, 1] ** 2
                       + static_velocity[s, 2] ** 2)
                 vmax2 = max(vmax2, v2)
-        margin = math.sqrt(vmax2) * dt * substeps
-        # the margin is rounded up so the kinematic updates' rounding cannot beat it
-        static_grid_size[0] = 2.0 * radius + margin * (1.0 + 1e-9) + 1e-12 * radius
-        static_items = build_grid(static_count, static_position, static_active, True,
-                                  static_grid_size[0], static_key, static_item,
-                                  static_cell_start, static_grid_shape, static_grid_origin,
-                                  static_source)
-        gather_static_items(static_items, static_source, static_position, static_velocity,
-                            static_sorted_position, static_sorted_velocity)
-        counters[4] = static_items
-    else:
-        static_items = counters[4]
+        travel = math.sqrt(vmax2) * dt
+        # cells of 2r plus the statics' travel until the next rebuild: rebuilt often
+        # enough that this margin stays under half a radius (fast surface particles
+        # would otherwise blow the cells up and every body particle would test
+        # dozens of statics), and once per call if they move slowly
+        every = substeps
+        if travel * substeps > 0.5 * radius:
+            every = max(1, int(0.5 * radius / travel))
+    bb = bs = ov = bad = 0
+    overflow_total = 0
     bb = bs = ov = bad = 0
     overflow_total = 0
     # Both paths run the prange kernels; World.step runs the serial one on one
     # thread (numba.set_num_threads; inside a kernel it would stop caching). A plain
-    # loop calling the per-item functions was 2.2x slower than a one-thread prange:
+    # loop calling per-item functions was 2.2x slower than a one-thread prange:
     # every call increfs and decrefs each of its ~30 array arguments (atomics), which
-    # the prange's gufunc avoids.
-    for _ in range(substeps):
+    # the prange's gufunc avoids (and its body calls no function with arrays).
+    for sub in range(substeps):
+        if sub % every == 0:
+            margin = travel * min(every, substeps - sub)
+            # rounded up so the kinematic updates' rounding cannot beat it
+            static_grid_size[0] = 2.0 * radius + margin * (1.0 + 1e-9) + 1e-12 * radius
+            static_items = build_grid(static_count, static_position, static_active, True,
+                                      static_grid_size[0], static_key, static_item,
+                                      static_cell_start, static_grid_shape,
+                                      static_grid_origin, static_source)
+            gather_static_items(static_items, static_source, static_position,
+                                static_velocity, static_sorted_position,
+                                static_sorted_velocity)
+            counters[4] = static_items
         build_grid(particle_count, particle_position, static_active, False, 2.0 * radius,
                    body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
                    body_source)
@@ -876,6 +891,17 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     counters[2] = overflow_total
     counters[3] = bad
     return cur
+
+
+@njit(cache=True)
+def renumber_partners(hist_count, hist_partner, new_of_old):
+    """Body-particle partners p >= 0 of one history buffer (rows (P,), (P, C)) become
+    ``new_of_old[p]``; statics (< 0) and unused slots are left as they are."""
+    for row in range(new_of_old.shape[0]):
+        for h in range(hist_count[row]):
+            q = hist_partner[row, h]
+            if q >= 0:
+                hist_partner[row, h] = new_of_old[q]
 
 
 @njit(cache=True)

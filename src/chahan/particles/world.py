@@ -329,21 +329,28 @@ class World:
     against :func:`safe_dt`), contact_capacity (contacts remembered per body
     particle; see :meth:`contact_overflow_count`), parallel (True: ``prange``
     kernels on numba's threads, ``numba.set_num_threads``; False: serial; None:
-    parallel from ``World.parallel_threshold`` body particles on).
+    parallel from ``World.parallel_threshold`` body particles on), sort_interval
+    (sub-steps between :meth:`sort_bodies`; 0: never; None: every
+    ``World.default_sort_interval`` from ``World.sort_threshold`` body particles on,
+    where it makes a settled pack of 100 000 spheres step 1.8x faster).
 
     Determinism: each particle's force and each body's update is computed by one
     thread, in a fixed order, so a run is bitwise identical for any number of
     threads and for ``parallel`` True or False.
 
     Body ids are ints that stay valid, and keep naming the same body, when other
-    bodies are removed. Bulk accessors return rows in slot order, which
-    :meth:`body_ids` gives. Static ids are ints 0..S-1 in the order added.
+    bodies are removed or the slots sorted. Bulk accessors return rows in slot order,
+    which :meth:`body_ids` gives. Static ids are ints 0..S-1 in the order added.
     """
 
     parallel_threshold = 8000
+    # sort_interval None: sort_bodies every default_sort_interval sub-steps from
+    # sort_threshold body particles on (below it the step's arrays fit in cache)
+    sort_threshold = 8000
+    default_sort_interval = 200
 
     def __init__(self, radius, k_n, k_s, eta, mu_s, mu_k, density, gravity=(0.0, -9.81, 0.0),
-                 dt=None, contact_capacity=16, parallel=None, mu_r=0.0):
+                 dt=None, contact_capacity=16, parallel=None, mu_r=0.0, sort_interval=None):
         if dt is None:
             raise ValueError("dt must be given: the integration step [s]")
         self.params = ParticleParams(radius=radius, k_n=k_n, k_s=k_s, eta=eta, mu_s=mu_s,
@@ -352,6 +359,13 @@ class World:
         if parallel not in (None, True, False):
             raise ValueError(f"parallel must be None, True or False, got {parallel!r}")
         self.parallel = parallel
+        if sort_interval is not None and (sort_interval.__class__ is bool
+                                          or not isinstance(sort_interval, (int, np.integer))
+                                          or sort_interval < 0):
+            raise ValueError(f"sort_interval must be None or an integer >= 0, "
+                             f"got {sort_interval!r}")
+        self.sort_interval = sort_interval
+        self._steps_since_sort = 1 << 62  # sort at the first step
         self._gravity = np.zeros(3)
         self.set_gravity(gravity)
         self.state = ParticleState(self.params.contact_capacity, self.params.mu_r > 0.0)
@@ -550,6 +564,55 @@ class World:
         self._slot_of_id[st.body_id[:nb]] = np.arange(nb)
         self._kargs = None
 
+    def sort_bodies(self) -> None:
+        """Renumber the body slots in the order of the contact grid's cells (by the cell
+        of each body's centre of mass: x fastest, then y, then z), so that the step's
+        particle loops read and write memory in sequence instead of jumping across it.
+
+        Ids, state and contact history are kept; only the slot order changes, and so the
+        row order of the bulk accessors (:meth:`body_ids` names the rows). Steps after it
+        sum each particle's contact forces in another order, so they agree with an
+        unsorted run to rounding, not bitwise. ``World(sort_interval=...)`` says how
+        often :meth:`step` calls it.
+        """
+        st = self.state
+        B = st.body_count
+        if B < 2:
+            return
+        x = st.body_position[:B]
+        cell = np.floor((x - x.min(axis=0)) / (2.0 * self.params.radius)).astype(np.int64)
+        self._permute_bodies(np.lexsort((cell[:, 0], cell[:, 1], cell[:, 2])))
+
+    def _permute_bodies(self, order: np.ndarray) -> None:
+        """New slot i is old slot ``order[i]`` (a permutation of the B live slots)."""
+        st = self.state
+        B, P = st.body_count, st.particle_count
+        start = st.body_particle_start[: B + 1]
+        counts = np.diff(start)
+        # old particle index of each new particle, body by body
+        new_counts = counts[order]
+        new_start = np.concatenate([[0], np.cumsum(new_counts)])
+        old_of_new = (np.repeat(start[order] - new_start[:-1], new_counts)
+                      + np.arange(P))
+        new_of_old = np.empty(P, dtype=np.int64)
+        new_of_old[old_of_new] = np.arange(P)
+        slot_of_old = np.empty(B, dtype=np.int64)
+        slot_of_old[order] = np.arange(B)
+        for name in _BODY_FIELDS:
+            a = getattr(st, name)
+            a[:B] = a[:B][order]
+        st.body_particle_start[: B + 1] = new_start
+        for name in _PARTICLE_FIELDS:
+            a = getattr(st, name)
+            a[:P] = a[:P][old_of_new]
+        st.particle_body[:P] = slot_of_old[st.particle_body[:P]]
+        # the history rows stay where they are (grid order); their owners and the body
+        # partners they name are renumbered
+        c = st.current
+        st.hist_row[c, :P] = st.hist_row[c, :P][old_of_new]
+        kernels.renumber_partners(st.hist_count[c], st.hist_partner[c], new_of_old)
+        self._slot_of_id[st.body_id[:B]] = np.arange(B)
+
     def _slots(self, bodies) -> np.ndarray:
         ids = np.asarray(bodies)
         if ids.size == 0:
@@ -709,8 +772,16 @@ class World:
             substeps = int(substeps)
         if substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-        args = self._kargs if self._kargs is not None else self._kernel_args()
         st = self.state
+        interval = self.sort_interval
+        if interval is None:
+            interval = self.default_sort_interval if st.particle_count >= self.sort_threshold \
+                else 0
+        if interval and self._steps_since_sort >= interval:
+            self.sort_bodies()
+            self._steps_since_sort = 0
+        self._steps_since_sort += substeps
+        args = self._kargs if self._kargs is not None else self._kernel_args()
         par = self.parallel
         if par is None:
             par = st.particle_count >= self.parallel_threshold
