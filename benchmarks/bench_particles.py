@@ -1,10 +1,12 @@
 """Benchmark of chahan.particles: steps/s of settled spheres in a box of statics.
 
-For each size the engine (friction history on) is timed beside a plain
-frictionless spring-dashpot step written here as the reference: point spheres,
-the same contact grids searched the same way, normal force -(k_n delta + eta
-d(delta)/dt) only, no history, no rotation, on the engine's (sorted) particles. 1 thread runs the serial kernels, more threads the
-``prange`` ones (numba.set_num_threads).
+For each size the engine (friction history on) is timed as shipped (Verlet lists,
+World's default skin), then with skin 0 (its grids searched every sub-step), beside a
+plain frictionless spring-dashpot step written here as the reference: point spheres,
+the engine's contact grids searched every sub-step as the engine's skin-0 path does,
+normal force -(k_n delta + eta d(delta)/dt) only, no history, no rotation, on the
+engine's (sorted) particles. 1 thread runs the kernels on one thread, more threads
+the ``prange`` ones in parallel (numba.set_num_threads).
 
     python benchmarks/bench_particles.py                 # 1k, 10k, 100k; 1 and 2 threads
     python benchmarks/bench_particles.py --quick         # 1k and 10k, fewer repeats
@@ -183,16 +185,18 @@ def small_rate(total: int, world=World, calls: int = 300, repeats: int = 5) -> l
 
 
 def profile(n: int) -> None:
-    """Time the stages of one sub-step (1 thread, serial kernels) on the settled box."""
+    """Time the stages of one sub-step (1 thread) on the settled box: with the grids
+    searched (skin 0) and with Verlet lists (the engine's default skin)."""
     numba.set_num_threads(1)
     w = settled_box(n, parallel=False)
     w.step(200 if n <= 10000 else 20)
     st, p, g = w.state, w.params, w.gravity
     P, B = st.particle_count, st.body_count
     reps = max(5, int(2e5 / n))
+    reach = 2 * R + w.skin
 
     def grid():
-        kernels.build_grid(P, st.particle_position, st.static_active, False, 2 * R,
+        kernels.build_grid(P, st.particle_position, st.static_active, False, reach,
                            st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
                            st.body_grid_origin, st.body_source)
 
@@ -202,36 +206,49 @@ def profile(n: int) -> None:
                                   st.body_sorted_body, st.body_sorted_position,
                                   st.body_sorted_velocity, st.body_sorted_angular_velocity)
 
-    def contact(stage=kernels.contact_stage_parallel):
-        stage(
+    def lists():
+        kernels.build_neighbour_lists(
+            P, st.body_sorted_body, st.body_sorted_position, st.body_cell_start,
+            st.body_grid_shape, st.body_grid_origin, reach, st.static_sorted_position,
+            st.static_cell_start, st.static_grid_shape, st.static_grid_origin,
+            st.static_grid_size[0], reach, st.body_list, st.body_list_count, st.static_list,
+            st.static_list_count, st.list_position)
+
+    def contact(use_lists):
+        kernels.contact_stage_parallel(
             P, st.body_source, st.body_sorted_body, st.body_sorted_position,
             st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
-            st.body_grid_shape, st.body_grid_origin, st.static_source,
+            st.body_grid_shape, st.body_grid_origin, reach, st.static_source,
             st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
-            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], p.radius,
+            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], use_lists,
+            st.body_list, st.body_list_count, st.static_list, st.static_list_count, p.radius,
             p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, st.body_mu_s, st.body_mu_k, p.mu_r,
             p.rolling_stiffness, p.dt, st.current, st.hist_count, st.hist_row,
             st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll, st.particle_force,
             st.particle_torque)
 
-    def integrate(stage=kernels.integrate_stage_parallel):  # dt = 0: nothing moves
-        stage(
+    def integrate():  # dt = 0: nothing moves
+        kernels.integrate_stage_parallel(
             B, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
             st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
             st.body_position, st.body_momentum, st.body_angular_momentum,
             st.body_orientation, st.body_velocity, st.body_angular_velocity,
             st.particle_position, st.particle_velocity)
 
-    print(f"profile: {P} spheres, {w.contact_count()} contacts, 1 thread, ms per call")
-    # the step runs the prange kernels (on one thread here)
-    for name, fn in (("grid", grid), ("gather", gather), ("contacts", contact),
-                     ("integrate", integrate), ("step(1)", lambda: w.step(1))):
+    print(f"profile: {P} spheres, {w.contact_count()} contacts, skin {w.skin / R:.2f} r, "
+          f"1 thread, ms per call")
+    builds = w.neighbour_list_builds()
+    for name, fn in (("grid (cells 2r + skin)", grid), ("gather", gather),
+                     ("Verlet lists", lists), ("contacts, lists", lambda: contact(True)),
+                     ("contacts, cells", lambda: contact(False)), ("integrate", integrate),
+                     ("step(1)", lambda: w.step(1)), ("step(20) / 20", lambda: w.step(20))):
         fn()
         t = time.perf_counter()
         for _ in range(reps):
             fn()
-        ms = (time.perf_counter() - t) / reps * 1e3
+        ms = (time.perf_counter() - t) / reps * 1e3 / (20 if "20" in name else 1)
         print(f"  {name:>28} {ms:8.3f} ms  {ms * 1e3 / P:6.3f} us/particle", flush=True)
+    print(f"  list builds in those {(reps + 1) * 21} steps: {w.neighbour_list_builds() - builds}")
 
 
 def timed(fn, steps: int, repeats: int) -> list[float]:
@@ -268,7 +285,7 @@ def main() -> None:
     print(f"numba {numba.__version__}, threading layer {numba.config.THREADING_LAYER}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads available, dt={DT} s")
     print(f"{'spheres':>8} {'threads':>7} {'contacts':>9} {'engine steps/s':>22} "
-          f"{'frictionless steps/s':>22} {'ratio':>6}")
+          f"{'frictionless steps/s':>22} {'ratio':>6} {'engine, skin 0':>22} {'ratio':>6}")
     for n in sizes:
         steps = max(5, int(2e6 / n))
         for threads in args.threads:
@@ -276,16 +293,20 @@ def main() -> None:
             w = settled_box(n, parallel=threads > 1)
             w.step(200 if n <= 10000 else 20)  # relax and build the history
             eng = timed(lambda k: w.step(k), steps, repeats)
+            w.set_skin(0.0)  # the same step searching the grids every sub-step
+            grid = timed(lambda k: w.step(k), steps, repeats)
+            w.set_skin(World.default_skin * R)
             st = w.state
             P = st.particle_count
             pos = st.particle_position[:P].copy()
             vel = st.particle_velocity[:P].copy()
             force = np.zeros_like(pos)
             ref = timed(lambda k: frictionless_steps(w, k, pos, vel, force), steps, repeats)
-            e, r = statistics.median(eng), statistics.median(ref)
+            e, g, r = (statistics.median(x) for x in (eng, grid, ref))
             print(f"{P:>8} {threads:>7} {w.contact_count():>9} "
                   f"{e:>12.1f} ({min(eng):.0f}-{max(eng):.0f}) "
-                  f"{r:>12.1f} ({min(ref):.0f}-{max(ref):.0f}) {e / r:>6.2f}", flush=True)
+                  f"{r:>12.1f} ({min(ref):.0f}-{max(ref):.0f}) {e / r:>6.2f} "
+                  f"{g:>12.1f} ({min(grid):.0f}-{max(grid):.0f}) {g / r:>6.2f}", flush=True)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
 

@@ -95,3 +95,40 @@ def test_parallel_is_bitwise_serial(mu_r):
     for other in runs[1:]:
         for a, b in zip(runs[0], other):
             assert np.array_equal(a, b)
+
+
+def _at_rest_statics(w):
+    """Stop random_world's statics, so the Verlet lists can outlive a step call."""
+    ids = np.arange(w.static_count)
+    w.set_static(ids, w.static_positions())
+    return w
+
+
+def test_verlet_lists_kept_across_calls_match_the_reference():
+    w = _at_rest_statics(random_world(4, skin=0.004))
+    w.step(1)
+    builds = w.neighbour_list_builds()
+    assert _check_steps(w, steps=40) > 1000
+    assert w.neighbour_list_builds() - builds < 40  # kept between calls, rebuilt as needed
+
+
+def test_overflowing_verlet_lists_fall_back_to_the_cells(monkeypatch):
+    from chahan.particles.world import ParticleState
+    monkeypatch.setattr(ParticleState, "body_list_capacity", 1)
+    monkeypatch.setattr(ParticleState, "static_list_capacity", 1)
+    w = _at_rest_statics(random_world(6, skin=0.004))
+    assert _check_steps(w, steps=10) > 300
+    assert (w.state.body_list_count[: w.particle_count] > 1).any()
+
+
+def test_verlet_lists_follow_the_grid_search_through_rebuilds():
+    """A fast, dense tangle rebuilds its lists within step calls; the run stays the
+    grid-searched run's (to rounding: the partners are summed in another order)."""
+    lists, cells = (_at_rest_statics(random_world(8, skin=skin)) for skin in (0.001, 0.0))
+    for k in (1, 7, 30, 2, 60):
+        for w in (lists, cells):
+            w.step(k)
+    assert lists.neighbour_list_builds() > 10 and cells.neighbour_list_builds() == 0
+    for b in lists.body_ids():
+        assert np.allclose(lists.body_position(int(b)), cells.body_position(int(b)),
+                           rtol=0, atol=1e-9)

@@ -103,7 +103,9 @@ class HybridModel:
         self.substeps = max(1, math.ceil(self.dt / (0.95 * limit)))
         self.world = World(radius=r, k_n=k_n, k_s=k_s, eta=eta, mu_s=pc.mu_static, mu_k=pc.mu_kinetic,
                            density=c.rice.density, gravity=(0.0, -self.g, 0.0), dt=self.dt / self.substeps,
-                           parallel=False, sort_interval=0)  # the tables below follow slot order
+                           parallel=False, sort_interval=0, skin=0.0)
+        # (slot order: the tables below follow it. No Verlet lists: the surface moves, so
+        # its statics' grid and the lists go stale every sub-step or two; measured no faster)
         self.conversion_radius = pp.conversion_radius
         self.inner_radius = pp.inner_radius_fraction * grid.radius
         self.wall_height = c.pan.wall_height

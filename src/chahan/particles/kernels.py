@@ -130,6 +130,31 @@ def _wrap_neighbour(c, n):
     return c
 
 
+@njit(cache=True, inline="always")
+def _home_cell(x, y, z, origin, inv_cell, shape):
+    """Cell (cx, cy, cz) of the point (x, y, z) in a grid, and how many item ranges an
+    x-row of three cells around it takes: 1 (contiguous) unless it wraps (3)."""
+    nx = shape[0]
+    cx = _cell_coordinate(x, origin[0], inv_cell, nx)
+    cy = _cell_coordinate(y, origin[1], inv_cell, shape[1])
+    cz = _cell_coordinate(z, origin[2], inv_cell, shape[2])
+    return cx, cy, cz, 1 if (cx >= 1 and cx <= nx - 2) else 3
+
+
+@njit(cache=True, inline="always")
+def _row_items(cell_start, shape, cx, cy, cz, ddz, ddy, seg, nseg):
+    """Item range [lo, hi) of the x-row of cells (cx - 1 .. cx + 1, cy + ddy, cz + ddz),
+    or of its cell ``seg`` when it wraps (``nseg`` 3): the 27 cells around (cx, cy, cz)
+    are 9 such rows."""
+    nx = shape[0]
+    ny = shape[1]
+    base = nx * (_wrap_neighbour(cy + ddy, ny) + ny * _wrap_neighbour(cz + ddz, shape[2]))
+    if nseg == 1:
+        return cell_start[base + cx - 1], cell_start[base + cx + 2]
+    c = base + _wrap_neighbour(cx + seg - 1, nx)
+    return cell_start[c], cell_start[c + 1]
+
+
 @njit(cache=True)
 def build_grid(count, position, active, use_mask, cell_size,
                item_key, item_source, cell_start, grid_shape, grid_origin, sorted_source):
@@ -347,6 +372,83 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     return (Fx, Fy, Fz, tx, ty, tz, sx, sy, sz, sliding, mx, my, mz)
 
 
+@njit(cache=True, parallel=True)
+def build_neighbour_lists(particle_count, body_sorted_body, body_sorted_position,
+                          body_cell_start, body_grid_shape, body_grid_origin, body_cell_size,
+                          static_sorted_position, static_cell_start, static_grid_shape,
+                          static_grid_origin, static_cell_size, cutoff, body_list,
+                          body_list_count, static_list, static_list_count, list_position):
+    """Verlet lists (Verlet 1967): for each body particle at grid position ``a``, the grid
+    positions of the body particles of other bodies (``body_list`` (P, Kb)) and of the
+    statics (``static_list`` (P, Ks)) within ``cutoff`` = 2r + skin of it now, from the
+    two grids (cells >= cutoff). A count above the capacity (Kb or Ks) means the list
+    overflowed and the contact stage searches that particle's cells instead. The
+    particles' positions now go to ``list_position`` (P, 3), for the skin check.
+    ``prange``; each particle writes only its own rows."""
+    cut2 = cutoff * cutoff
+    kb = body_list.shape[1]
+    ks = static_list.shape[1]
+    body_inv_cell = 1.0 / body_cell_size
+    static_inv_cell = 1.0 / static_cell_size
+    for a in prange(particle_count):
+        my_body = body_sorted_body[a]
+        xi = body_sorted_position[a, 0]
+        yi = body_sorted_position[a, 1]
+        zi = body_sorted_position[a, 2]
+        list_position[a, 0] = xi
+        list_position[a, 1] = yi
+        list_position[a, 2] = zi
+        n = 0
+        cx, cy, cz, nseg = _home_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
+                                      body_grid_shape)
+        for ddz in range(-1, 2):
+            for ddy in range(-1, 2):
+                for seg in range(nseg):
+                    lo, hi = _row_items(body_cell_start, body_grid_shape, cx, cy, cz, ddz, ddy,
+                                        seg, nseg)
+                    for j in range(lo, hi):
+                        if body_sorted_body[j] == my_body:
+                            continue
+                        dx = body_sorted_position[j, 0] - xi
+                        dy = body_sorted_position[j, 1] - yi
+                        dz = body_sorted_position[j, 2] - zi
+                        if dx * dx + dy * dy + dz * dz <= cut2:
+                            if n < kb:
+                                body_list[a, n] = j
+                            n += 1
+        body_list_count[a] = n
+        n = 0
+        cx, cy, cz, nseg = _home_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
+                                      static_grid_shape)
+        for ddz in range(-1, 2):
+            for ddy in range(-1, 2):
+                for seg in range(nseg):
+                    lo, hi = _row_items(static_cell_start, static_grid_shape, cx, cy, cz, ddz,
+                                        ddy, seg, nseg)
+                    for j in range(lo, hi):
+                        dx = static_sorted_position[j, 0] - xi
+                        dy = static_sorted_position[j, 1] - yi
+                        dz = static_sorted_position[j, 2] - zi
+                        if dx * dx + dy * dy + dz * dz <= cut2:
+                            if n < ks:
+                                static_list[a, n] = j
+                            n += 1
+        static_list_count[a] = n
+
+
+@njit(cache=True, parallel=True)
+def list_drift(particle_count, body_source, particle_position, list_position):
+    """The farthest any body particle has moved since its Verlet list was built [m]."""
+    worst = 0.0
+    for a in prange(particle_count):
+        p = body_source[a]
+        dx = particle_position[p, 0] - list_position[a, 0]
+        dy = particle_position[p, 1] - list_position[a, 1]
+        dz = particle_position[p, 2] - list_position[a, 2]
+        worst = max(worst, dx * dx + dy * dy + dz * dz)
+    return math.sqrt(worst)
+
+
 @njit(cache=True, inline="always")
 def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, wj, mu_s, mu_k,
              constants, hist_partner, hist_shear, hist_sliding, hist_roll):
@@ -363,8 +465,8 @@ def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, w
     hence the tuples).
     """
     radius, k_n, k_s, eta, mu_r, k_r, dt = constants
-    # the search walks the cells in the same order every step, so the match is nearly
-    # always at this contact's own index
+    # the search walks the same partners in the same order every step, so the match is
+    # nearly always at this contact's own index
     h = new_count
     if h >= old_count or hist_partner[cur, row, h] != q:
         h = 0
@@ -403,9 +505,10 @@ def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, w
 @njit(cache=True, parallel=True, fastmath=_CONTRACT)
 def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_sorted_position,
                            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-                           body_grid_shape, body_grid_origin, static_source,
+                           body_grid_shape, body_grid_origin, body_cell_size, static_source,
                            static_sorted_position, static_sorted_velocity, static_cell_start,
                            static_grid_shape, static_grid_origin, static_cell_size,
+                           use_lists, body_list, body_list_count, static_list, static_list_count,
                            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r,
                            dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
                            hist_roll, particle_force, particle_torque):
@@ -413,28 +516,25 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
 
     Each body particle gathers its own force from all its partners (a body-body pair
     is evaluated once from each side), so threads never write to the same particle:
-    first its body partners from the body particles' grid (cells 2r), then the statics
-    from theirs (cells 2r plus their largest travel). Reads each particle's contact
-    history from buffer ``cur`` and writes the new one to ``1 - cur``. Friction per
-    pair: body-body contacts take the smaller mu_s and the smaller mu_k of the two
-    bodies (``body_mu_s``, ``body_mu_k`` (B,)), body-static contacts the smaller of the
-    body's and the world's (``mu_s``, ``mu_k``); min is symmetric, so both sides of a
-    pair agree. Returns (body-body contacts, body-static contacts, contacts that found
-    no free history slot).
+    first its body partners, then the statics. The candidates are the particle's Verlet
+    lists (``use_lists``, see :func:`build_neighbour_lists`) or else the 27 cells
+    around it in each grid (cells >= 2r plus whatever the items moved since the grid
+    was built). Reads each particle's contact history from buffer ``cur`` and writes the
+    new one to ``1 - cur``. Friction per pair: body-body contacts take the smaller mu_s
+    and the smaller mu_k of the two bodies (``body_mu_s``, ``body_mu_k`` (B,)),
+    body-static contacts the smaller of the body's and the world's (``mu_s``,
+    ``mu_k``); min is symmetric, so both sides of a pair agree. Returns (body-body
+    contacts, body-static contacts, contacts that found no free history slot).
 
     The per-particle work is written out in the loop body, not called: a call that
     passes numba arrays pays for their reference counts, a third of this stage's time.
     """
     diam2 = 4.0 * radius * radius
     constants = (radius, k_n, k_s, eta, mu_r, k_r, dt)
-    body_inv_cell = 0.5 / radius
+    body_inv_cell = 1.0 / body_cell_size
     static_inv_cell = 1.0 / static_cell_size
-    bnx = body_grid_shape[0]
-    bny = body_grid_shape[1]
-    bnz = body_grid_shape[2]
-    snx = static_grid_shape[0]
-    sny = static_grid_shape[1]
-    snz = static_grid_shape[2]
+    kb = body_list.shape[1]
+    ks = static_list.shape[1]
     nxt = 1 - cur
     bb = 0
     bs = 0
@@ -461,20 +561,21 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
         n = 0
         fx = fy = fz = 0.0
         tx = ty = tz = 0.0
-        # body partners: the body particles' grid; an x-row of three cells is one
-        # contiguous range of items unless it wraps
-        cx = _cell_coordinate(xi, body_grid_origin[0], body_inv_cell, bnx)
-        cy = _cell_coordinate(yi, body_grid_origin[1], body_inv_cell, bny)
-        cz = _cell_coordinate(zi, body_grid_origin[2], body_inv_cell, bnz)
-        nseg = 1 if (cx >= 1 and cx <= bnx - 2) else 3
-        for ddz in range(-1, 2):
-            wz_ = _wrap_neighbour(cz + ddz, bnz)
-            for ddy in range(-1, 2):
-                base = bnx * (_wrap_neighbour(cy + ddy, bny) + bny * wz_)
-                for seg in range(nseg):
-                    c0 = base + cx - 1 if nseg == 1 else base + _wrap_neighbour(cx + seg - 1, bnx)
-                    c1 = c0 + 3 if nseg == 1 else c0 + 1
-                    for j in range(body_cell_start[c0], body_cell_start[c1]):
+        # body partners: the list (one range), or the 9 x-rows of the 27 cells around
+        listed = use_lists and body_list_count[a] <= kb
+        cx, cy, cz, nseg = _home_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
+                                      body_grid_shape)
+        rows = 1 if listed else 3
+        for ddz in range(rows):
+            for ddy in range(rows):
+                for seg in range(1 if listed else nseg):
+                    if listed:
+                        lo, hi = 0, body_list_count[a]
+                    else:
+                        lo, hi = _row_items(body_cell_start, body_grid_shape, cx, cy, cz,
+                                            ddz - 1, ddy - 1, seg, nseg)
+                    for t in range(lo, hi):
+                        j = body_list[a, t] if listed else t
                         other = body_sorted_body[j]
                         if other == my_body:
                             continue  # itself, or a sphere of its own rigid body
@@ -505,19 +606,21 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                             n += 1
                         else:
                             ov += 1
-        # statics: their grid, cells 2r plus their largest travel
-        cx = _cell_coordinate(xi, static_grid_origin[0], static_inv_cell, snx)
-        cy = _cell_coordinate(yi, static_grid_origin[1], static_inv_cell, sny)
-        cz = _cell_coordinate(zi, static_grid_origin[2], static_inv_cell, snz)
-        nseg = 1 if (cx >= 1 and cx <= snx - 2) else 3
-        for ddz in range(-1, 2):
-            wz_ = _wrap_neighbour(cz + ddz, snz)
-            for ddy in range(-1, 2):
-                base = snx * (_wrap_neighbour(cy + ddy, sny) + sny * wz_)
-                for seg in range(nseg):
-                    c0 = base + cx - 1 if nseg == 1 else base + _wrap_neighbour(cx + seg - 1, snx)
-                    c1 = c0 + 3 if nseg == 1 else c0 + 1
-                    for j in range(static_cell_start[c0], static_cell_start[c1]):
+        # statics, the same way from their list or their grid
+        listed = use_lists and static_list_count[a] <= ks
+        cx, cy, cz, nseg = _home_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
+                                      static_grid_shape)
+        rows = 1 if listed else 3
+        for ddz in range(rows):
+            for ddy in range(rows):
+                for seg in range(1 if listed else nseg):
+                    if listed:
+                        lo, hi = 0, static_list_count[a]
+                    else:
+                        lo, hi = _row_items(static_cell_start, static_grid_shape, cx, cy, cz,
+                                            ddz - 1, ddy - 1, seg, nseg)
+                    for t in range(lo, hi):
+                        j = static_list[a, t] if listed else t
                         dx = static_sorted_position[j, 0] - xi
                         dy = static_sorted_position[j, 1] - yi
                         dz = static_sorted_position[j, 2] - zi
@@ -804,7 +907,8 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 particle_force, particle_torque,
                 body_position, body_momentum, body_angular_momentum, body_orientation,
                 body_velocity, body_angular_velocity, particle_position, particle_velocity,
-                static_position, counters):
+                static_position, skin, keep_lists, body_list, body_list_count, static_list,
+                static_list_count, list_position, counters):
     """``substeps`` steps of dt. Returns the live history buffer index.
 
     The statics' grid is built with cells 2r plus the farthest any active static
@@ -812,16 +916,20 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     or every few sub-steps when they move fast (see below); it is reused across calls
     while ``rebuild_static`` is False (statics unchanged and at rest);
     ``statics_move`` False skips moving them (all velocities zero). The body
-    particles' grid is rebuilt every sub-step.
-    counters (5,): out [grid items, contacts, overflows, non-finite bodies] and
-    in/out [static items].
+    particles' grid is rebuilt every sub-step, unless ``skin`` > 0 [m]: then the
+    contact stage walks Verlet lists of the partners within 2r + skin, and both grids
+    and the lists are rebuilt only when some pair may have closed the skin (and at the
+    start of a call unless ``keep_lists`` (nothing moved them since the last call), and
+    whenever the statics' grid is rebuilt).
+    counters (6,): out [grid items, contacts, overflows, non-finite bodies], in/out
+    [static items], and incremented [list builds].
     """
     gx = gravity[0]
     gy = gravity[1]
     gz = gravity[2]
     static_items = counters[4]
-    every = substeps + 1  # sub-steps between rebuilds of the statics' grid: never
-    travel = 0.0          # the farthest an active static moves in a sub-step [m]
+    every = 0    # sub-steps between rebuilds of the statics' grid (0: reuse it)
+    travel = 0.0  # the farthest an active static moves in a sub-step [m]
     if rebuild_static:
         vmax2 = 0.0
         for s in range(static_count):
@@ -839,18 +947,23 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
             every = max(1, int(0.5 * radius / travel))
     bb = bs = ov = bad = 0
     overflow_total = 0
-    bb = bs = ov = bad = 0
-    overflow_total = 0
+    use_lists = skin > 0.0
+    reach = 2.0 * radius + skin  # the lists' cutoff, and the least cell of both grids
+    fresh = True                 # the Verlet lists must be built before this sub-step
+    if use_lists and keep_lists:  # (statics at rest: only the bodies' drift counts)
+        fresh = 2.0 * list_drift(particle_count, body_source, particle_position,
+                                 list_position) >= skin
+    since = 0                    # sub-steps since they were
     # Both paths run the prange kernels; World.step runs the serial one on one
     # thread (numba.set_num_threads; inside a kernel it would stop caching). A plain
     # loop calling per-item functions was 2.2x slower than a one-thread prange:
     # every call increfs and decrefs each of its ~30 array arguments (atomics), which
     # the prange's gufunc avoids (and its body calls no function with arrays).
     for sub in range(substeps):
-        if sub % every == 0:
+        if every and sub % every == 0:
             margin = travel * min(every, substeps - sub)
             # rounded up so the kinematic updates' rounding cannot beat it
-            static_grid_size[0] = 2.0 * radius + margin * (1.0 + 1e-9) + 1e-12 * radius
+            static_grid_size[0] = reach + margin * (1.0 + 1e-9) + 1e-12 * radius
             static_items = build_grid(static_count, static_position, static_active, True,
                                       static_grid_size[0], static_key, static_item,
                                       static_cell_start, static_grid_shape,
@@ -859,21 +972,35 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                                 static_velocity, static_sorted_position,
                                 static_sorted_velocity)
             counters[4] = static_items
-        build_grid(particle_count, particle_position, static_active, False, 2.0 * radius,
-                   body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
-                   body_source)
+            fresh = True  # the statics' list entries are positions in this grid
+        if fresh or not use_lists:
+            # the body particles' grid: in grid order from here until it is rebuilt
+            build_grid(particle_count, particle_position, static_active, False, reach,
+                       body_key, body_item, body_cell_start, body_grid_shape,
+                       body_grid_origin, body_source)
         gather_body_items(particle_count, body_source, particle_body, particle_position,
                           particle_velocity, body_angular_velocity, body_sorted_body,
                           body_sorted_position, body_sorted_velocity,
                           body_sorted_angular_velocity)
+        if use_lists and fresh:
+            build_neighbour_lists(particle_count, body_sorted_body, body_sorted_position,
+                                  body_cell_start, body_grid_shape, body_grid_origin, reach,
+                                  static_sorted_position, static_cell_start,
+                                  static_grid_shape, static_grid_origin, static_grid_size[0],
+                                  reach, body_list, body_list_count, static_list,
+                                  static_list_count, list_position)
+            fresh = False
+            since = 0
+            counters[5] += 1
         bb, bs, ov = contact_stage_parallel(
             particle_count, body_source, body_sorted_body, body_sorted_position,
             body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-            body_grid_shape, body_grid_origin, static_source, static_sorted_position,
+            body_grid_shape, body_grid_origin, reach, static_source, static_sorted_position,
             static_sorted_velocity, static_cell_start, static_grid_shape,
-            static_grid_origin, static_grid_size[0], radius, k_n, k_s, eta, mu_s, mu_k,
-            body_mu_s, body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll, particle_force,
-            particle_torque)
+            static_grid_origin, static_grid_size[0], use_lists, body_list, body_list_count,
+            static_list, static_list_count, radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s,
+            body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear,
+            hist_sliding, hist_roll, particle_force, particle_torque)
         overflow_total += ov
         cur = 1 - cur
         bad += integrate_stage_parallel(
@@ -886,6 +1013,13 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                             static_sorted_velocity, static_sorted_position)
         if bad:
             break
+        if use_lists:
+            # a pair missing from the lists was farther than 2r + skin apart when they
+            # were built; it can touch once the two have closed the skin between them
+            since += 1
+            drift = list_drift(particle_count, body_source, particle_position, list_position)
+            if drift + max(drift, travel * since) >= skin:
+                fresh = True
     counters[0] = particle_count + static_items
     counters[1] = bb // 2 + bs  # body-body pairs are seen from both sides
     counters[2] = overflow_total

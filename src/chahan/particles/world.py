@@ -262,6 +262,11 @@ class ParticleState:
             setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
         self._allocate_grid()
 
+    # Verlet list entries per body particle; a particle with more partners within
+    # 2r + skin (a dense cluster pressed into a wall of statics) searches its cells
+    body_list_capacity = 24
+    static_list_capacity = 32
+
     def _allocate_grid(self) -> None:
         # 4 cells per item: a settled pile fills about one cell per sphere, so only
         # loose or spread-out configurations reach the cap and wrap
@@ -277,6 +282,12 @@ class ParticleState:
         self.body_sorted_position = np.zeros((P, 3))
         self.body_sorted_velocity = np.zeros((P, 3))
         self.body_sorted_angular_velocity = np.zeros((P, 3))
+        # Verlet lists (World(skin > 0)), in grid order: partners' grid positions
+        self.body_list = np.zeros((P, self.body_list_capacity), dtype=np.int32)
+        self.body_list_count = np.zeros(P, dtype=np.int64)
+        self.static_list = np.zeros((P, self.static_list_capacity), dtype=np.int32)
+        self.static_list_count = np.zeros(P, dtype=np.int64)
+        self.list_position = np.zeros((P, 3))
         self.static_key = np.zeros(S, dtype=np.int64)
         self.static_item = np.zeros(S, dtype=np.int64)
         self.static_cell_start = np.zeros(max(4 * S, 1 << 15) + 1, dtype=np.int64)
@@ -332,7 +343,10 @@ class World:
     parallel from ``World.parallel_threshold`` body particles on), sort_interval
     (sub-steps between :meth:`sort_bodies`; 0: never; None: every
     ``World.default_sort_interval`` from ``World.sort_threshold`` body particles on,
-    where it makes a settled pack of 100 000 spheres step 1.8x faster).
+    where it makes a settled pack of 100 000 spheres step 1.8x faster), skin [m]
+    (Verlet lists of the partners within 2r + skin, rebuilt when some pair may have
+    closed the skin; None: ``World.default_skin`` radii; 0: search the contact grids
+    every sub-step, best when particles cross a good part of a radius per sub-step).
 
     Determinism: each particle's force and each body's update is computed by one
     thread, in a fixed order, so a run is bitwise identical for any number of
@@ -348,9 +362,12 @@ class World:
     # sort_threshold body particles on (below it the step's arrays fit in cache)
     sort_threshold = 8000
     default_sort_interval = 200
+    # skin None: this many radii
+    default_skin = 0.2
 
     def __init__(self, radius, k_n, k_s, eta, mu_s, mu_k, density, gravity=(0.0, -9.81, 0.0),
-                 dt=None, contact_capacity=16, parallel=None, mu_r=0.0, sort_interval=None):
+                 dt=None, contact_capacity=16, parallel=None, mu_r=0.0, sort_interval=None,
+                 skin=None):
         if dt is None:
             raise ValueError("dt must be given: the integration step [s]")
         self.params = ParticleParams(radius=radius, k_n=k_n, k_s=k_s, eta=eta, mu_s=mu_s,
@@ -365,6 +382,8 @@ class World:
             raise ValueError(f"sort_interval must be None or an integer >= 0, "
                              f"got {sort_interval!r}")
         self.sort_interval = sort_interval
+        self.skin = 0.0
+        self.set_skin(self.default_skin * self.params.radius if skin is None else skin)
         self._steps_since_sort = 1 << 62  # sort at the first step
         self._gravity = np.zeros(3)
         self.set_gravity(gravity)
@@ -372,9 +391,10 @@ class World:
         self._next_body_id = 0
         self._slot_of_id = np.full(16, -1, dtype=np.int64)
         # grid items, contacts, overflows, non-finite bodies, static grid items
-        self._counters = np.zeros(5, dtype=np.int64)
+        self._counters = np.zeros(6, dtype=np.int64)
         self._kargs = None
         self._static_dirty = True   # the statics' grid must be rebuilt
+        self._lists_valid = False   # the Verlet lists hold for the bodies as they are
         self._static_moving = False  # some static has a non-zero velocity
 
     # ------------------------------------------------------------------ counts
@@ -514,6 +534,7 @@ class World:
     def remove_bodies(self, bodies) -> None:
         """Remove the bodies of ids ``bodies`` (K,) in one compaction (O(P) numpy)."""
         slots = self._slots(bodies)
+        self._lists_valid = False
         st = self.state
         B, P = st.body_count, st.particle_count
         keep_body = np.ones(B, dtype=bool)
@@ -585,6 +606,7 @@ class World:
 
     def _permute_bodies(self, order: np.ndarray) -> None:
         """New slot i is old slot ``order[i]`` (a permutation of the B live slots)."""
+        self._lists_valid = False
         st = self.state
         B, P = st.body_count, st.particle_count
         start = st.body_particle_start[: B + 1]
@@ -736,6 +758,7 @@ class World:
 
     def _kernel_args(self):
         if self._kargs is None:
+            self._lists_valid = False
             p, st = self.params, self.state
             self._kargs = (
                 p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.mu_r,
@@ -756,7 +779,9 @@ class World:
                 st.hist_sliding, st.hist_roll, st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
                 st.body_angular_momentum, st.body_orientation, st.body_velocity,
                 st.body_angular_velocity, st.particle_position, st.particle_velocity,
-                st.static_position, self._counters)
+                st.static_position, self.skin)
+            self._kargs_lists = (st.body_list, st.body_list_count,
+                st.static_list, st.static_list_count, st.list_position, self._counters)
             self._static_dirty = True
         return self._kargs
 
@@ -792,9 +817,12 @@ class World:
             threads = numba.get_num_threads()
             if threads != 1:
                 numba.set_num_threads(1)
+        keep = self._lists_valid and not rebuild
         try:
             st.current = kernels.step_kernel(par, substeps, rebuild, self._static_moving,
-                                             *args, st.current, *self._kargs_out)
+                                             *args, st.current, *self._kargs_out, keep,
+                                             *self._kargs_lists)
+            self._lists_valid = self.skin > 0.0
         finally:
             if threads > 1:
                 numba.set_num_threads(threads)
@@ -813,6 +841,19 @@ class World:
         """Particles put into the contact grid in the last sub-step, body particles plus
         active statics: the thesis's Table 1 "particles in contact tests"."""
         return int(self._counters[0])
+
+    def set_skin(self, skin) -> None:
+        """Verlet-list skin [m] from the next step on (0: search the grids every sub-step)."""
+        skin = _finite_float("skin", skin)
+        if skin < 0.0:
+            raise ValueError(f"skin must be >= 0, got {skin}")
+        self.skin = skin
+        self._kargs = None
+
+    def neighbour_list_builds(self) -> int:
+        """Verlet list builds so far (0 with ``skin`` 0: the grids are searched every
+        sub-step)."""
+        return int(self._counters[5])
 
     def contact_overflow_count(self) -> int:
         """Contacts over all sub-steps of the last :meth:`step` that found no free
@@ -867,6 +908,7 @@ class World:
     # ------------------------------------------------------------------ setters
 
     def _refresh(self, slots: np.ndarray) -> None:
+        self._lists_valid = False
         st = self.state
         kernels.refresh_bodies(slots, st.body_position, st.body_momentum,
                                st.body_angular_momentum, st.body_orientation, st.body_mass,
