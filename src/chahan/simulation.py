@@ -47,6 +47,7 @@ class Simulation:
 
     def __init__(self, config: Config | None = None, model: str = "conventional"):
         self.config = config if config is not None else default_config()
+        self._gravity, self._dt = self.config.sim.gravity, self.config.sim.dt  # read every step
         self.model = check_model(model)
         self.grid = RingGrid.build(self.config.pan.radius, self.config.grid.rings)
         self._params = heightfield.ConventionalParams.from_config(self.config, self.grid)
@@ -63,14 +64,14 @@ class Simulation:
     # --- stepping --------------------------------------------------------------------
     def step(self, control: Control) -> None:
         """Advance one fixed step ``dt`` with this step's pan pose and acceleration."""
-        gravity = control.apparent_gravity(self.config.sim.gravity)
+        gravity = control.apparent_gravity(self._gravity)
         if self._hybrid is None:
             heightfield.step(self._params, self.grid, self._base, gravity)
         else:
             self._hybrid.step(control, gravity)
         self.control = control
         self.step_count += 1
-        self.time = self.step_count * self.config.sim.dt
+        self.time = self.step_count * self._dt
 
     def run(self, controls) -> None:
         """Step once for each Control of an iterable."""

@@ -83,3 +83,66 @@ def test_warped_volume(grid, seed):
     cur = prev + np.where(rng.random(grid.vertex_count) < 0.2, 0.002, 0.0)
     got = K.warped_volume(prev, cur, grid.areas, 0.00025, 0.025, *grid.query_buffers(), scratch(grid))
     assert got == pytest.approx(ref.warped_volume(prev, cur, grid.areas, grid.positions, 0.00025, 0.025), rel=1e-12)
+
+
+def test_activate_near_sets_what_testing_every_particle_sets():
+    # The model's own surface particles: the vertices' and the wall's rows (searched by arc).
+    from chahan import Simulation, load_config
+
+    h = Simulation(load_config(overrides={"grid.rings": 12}), model="proposed")._hybrid
+    grid, r, n = h.grid, h.particle_radius, h.grid.vertex_count
+    wall = h.surface_points[n:]
+    rng = np.random.default_rng(3)
+    rho = np.concatenate([rng.uniform(0.0, grid.radius, 300), grid.radius + rng.uniform(-4 * r, 2 * r, 300)])
+    phi = rng.uniform(-np.pi, np.pi, len(rho))
+    # on every bearing, the rows' seams included (phi = +-pi), at the wall's heights and between
+    phi[:8] = [np.pi, -np.pi, 0.0, np.pi / 2, -np.pi / 2, np.nextafter(np.pi, 0), 1e-17, -1e-17]
+    rho[:8] = grid.radius
+    particles = np.column_stack([rho * np.cos(phi), rng.uniform(-r, h.wall_height + 2 * r, len(rho)),
+                                 rho * np.sin(phi)])
+    role = rng.integers(0, 2, len(particles)).astype(np.int8)
+    for reach in (3.0 * r, 0.5 * r, 2.5 * grid.radius):
+        got = rng.random(n + len(wall)) < 0.1
+        expected = ref.activate_near(particles[role == 1], reach, wall, grid.positions, got.copy())
+        K.activate_near(particles, role, 1, reach, wall, h._wall_per_row, grid.radius, *grid.query_buffers(),
+                        np.empty(grid.max_in_disc(reach), dtype=np.int64), got)
+        np.testing.assert_array_equal(got, expected)
+        assert got[n:].any() or reach < r
+
+
+@pytest.mark.parametrize("spheres", [1, 2, 5, 8])
+def test_spilled_lumps_fly_and_land_as_the_numpy_step(spheres):
+    rng = np.random.default_rng(spheres)
+    s = 40
+    particles = rng.uniform(-0.5, 0.5, (s, spheres, 3))
+    particles[: s // 2, :, 1] = rng.uniform(-0.01, 0.02, (s // 2, spheres))  # near the counter: some land
+    particles[-3:, :, 0] += 3.2  # some leave the simulated space
+    velocity = rng.normal(0.0, 1.0, (s, 3))
+    landed = np.where(rng.random(s) < 0.3, rng.uniform(0.0, 3.0, s), -1.0)
+    want = [a.copy() for a in (particles, velocity, landed)]
+    gone_want = ref.fly_spilled(*want, 9.81, 1 / 60, 0.003, 0.3, 2.0)
+    gone = np.zeros(s, dtype=np.bool_)
+    count = K.fly_spilled(particles, velocity, landed, 9.81, 1 / 60, 0.003, 0.3, 2.0, gone)
+    for got, expected in zip((particles, velocity, landed, gone), (*want, gone_want)):
+        np.testing.assert_array_equal(got, expected)  # the same arithmetic: bit for bit
+    assert count == gone.sum() and 0 < count < s
+
+
+def test_drift_is_added_as_the_numpy_step():
+    rng = np.random.default_rng(5)
+    b = 30
+    positions = rng.uniform(-0.12, 0.12, (b, 3))
+    velocities, drift = rng.normal(0.0, 0.1, (b, 3)), np.where(rng.random((b, 1)) < 0.5, 0.01, 0.0) * np.ones(3)
+    rows, on_rice = np.array([2, 5, 11]), np.array([True, False, True])
+    moved = np.array([0.02, 0.0, -0.01])
+    want_v, want_d = ref.add_drift(positions, velocities, drift, moved, 0.1, rows, on_rice)
+    K.add_drift(positions, velocities, drift, moved, 0.1, rows, on_rice)
+    np.testing.assert_array_equal(velocities, want_v)
+    np.testing.assert_array_equal(drift, want_d)
+
+
+def test_min_distance():
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=(20, 3)), rng.normal(size=(4, 3))
+    assert K.min_distance(a, b) == np.min(np.linalg.norm(a[None] - b[:, None], axis=2))
+    assert K.min_distance(a[:0], b) == np.inf

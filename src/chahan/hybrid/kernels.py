@@ -99,6 +99,9 @@ def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, posi
     ``v < sum H_j1 A_j`` the bump is scaled to carry exactly ``v`` and ``H_j2 = 0``.
     lump_xz: (L, 2); lump_volume: (L,).
     """
+    # exp(-(d/h)^2 / 2) of each vertex in the disc: the bump's volume needs it before the
+    # heights can be written, and the exponential is most of this kernel's work
+    gauss = np.empty(scratch.shape[0])
     for m in range(lump_xz.shape[0]):
         v = lump_volume[m]
         if v <= 0.0:
@@ -113,7 +116,8 @@ def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, posi
             j = scratch[k]
             dx = (positions[j, 0] - px) / spacing
             dz = (positions[j, 1] - pz) / spacing
-            bump_volume += spacing * _INV_SQRT_2PI * math.exp(-0.5 * (dx * dx + dz * dz)) * areas[j]
+            gauss[k] = math.exp(-0.5 * (dx * dx + dz * dz))
+            bump_volume += spacing * _INV_SQRT_2PI * gauss[k] * areas[j]
             area += areas[j]
         if v < bump_volume:
             scale = v / bump_volume
@@ -122,10 +126,7 @@ def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, posi
             scale = 1.0
             layer = (v - bump_volume) / area
         for k in range(count):
-            j = scratch[k]
-            dx = (positions[j, 0] - px) / spacing
-            dz = (positions[j, 1] - pz) / spacing
-            display[j] += scale * spacing * _INV_SQRT_2PI * math.exp(-0.5 * (dx * dx + dz * dz)) + layer
+            display[scratch[k]] += scale * spacing * _INV_SQRT_2PI * gauss[k] + layer
 
 
 @njit(cache=True)
@@ -226,25 +227,184 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
 
 
 @njit(cache=True)
-def activate_near(targets, reach, wall_points, pan_radius, positions, bucket_start, bucket_items, origin,
-                  bucket_size, bucket_dim, scratch, active):
+def activate_near(particles, particle_role, target_role, reach, wall_points, wall_per_row, pan_radius, positions,
+                  bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active):
     """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
-    the vertex particles (the first N, one per vertex) within ``reach`` [m] of any target
-    (Q, 3) in plan, and the wall particles (W, 3; after them) within ``reach`` in space."""
+    the vertex particles (the first N, one per vertex) within ``reach`` [m] in plan of any
+    target (the rows of ``particles`` (P, 3) whose ``particle_role`` (P,) is
+    ``target_role``), and the wall particles (W, 3; after them) within ``reach`` in space.
+
+    The wall particles come in rows of ``wall_per_row``, each row at one height and evenly
+    spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle
+    W within ``reach`` of a target T lies within asin(reach / |W|) of T's bearing
+    (|W - T| >= |W| sin(angle between them)), so each row is searched over that arc only,
+    with a particle to spare each side against rounding, and a row farther than ``reach`` in
+    height not at all: the same particles are set as by testing every one (the reference's
+    brute force), without a pass over the whole wall per target near the rim.
+    """
     n_vertices = positions.shape[0]
     r2 = reach * reach
-    for q in range(targets.shape[0]):
-        tx = targets[q, 0]
-        ty = targets[q, 1]
-        tz = targets[q, 2]
+    rows = wall_points.shape[0] // wall_per_row if wall_per_row > 0 else 0
+    step = 2.0 * math.pi / wall_per_row if wall_per_row > 0 else 0.0
+    half = wall_per_row  # particles searched each side of the bearing: the whole row ...
+    if rows > 0:
+        wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2)
+        if reach < wall_radius:  # ... unless the arc is shorter
+            half = int(math.asin(reach / wall_radius) / step) + 2
+    whole = 2 * half + 1 >= wall_per_row
+    for q in range(particles.shape[0]):
+        if particle_role[q] != target_role:
+            continue
+        tx = particles[q, 0]
+        ty = particles[q, 1]
+        tz = particles[q, 2]
         count = query_disc(tx, tz, reach, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
                            scratch)
         for m in range(count):
             active[scratch[m]] = True
-        if math.sqrt(tx * tx + tz * tz) > pan_radius - reach:
-            for w in range(wall_points.shape[0]):
+        if math.sqrt(tx * tx + tz * tz) <= pan_radius - reach:
+            continue
+        bearing = math.atan2(tz, tx)
+        for row in range(rows):
+            first = row * wall_per_row
+            dy = wall_points[first, 1] - ty
+            if dy * dy > r2:
+                continue  # the whole row: dx^2 + dy^2 + dz^2 >= dy^2, rounding included
+            if whole:
+                lo = 0
+                hi = wall_per_row - 1
+            else:
+                start = math.atan2(wall_points[first, 2], wall_points[first, 0])
+                centre = int(math.floor((bearing - start) / step))
+                lo = centre - half
+                hi = centre + half
+            for i in range(lo, hi + 1):
+                w = first + i % wall_per_row
                 dx = wall_points[w, 0] - tx
                 dy = wall_points[w, 1] - ty
                 dz = wall_points[w, 2] - tz
                 if dx * dx + dy * dy + dz * dz <= r2:
                     active[n_vertices + w] = True
+
+
+@njit(cache=True)
+def follow_surface(previous, current, radius, dt, points, velocities):
+    """Stage 4 (3.5, SPEC 4.4 Decision): vertex particle i (the first N rows of ``points``
+    and ``velocities`` (S, 3)) sits a radius under last step's composite height
+    ``previous[i]`` and rises at the height's rate (current - previous) / dt [m/s]."""
+    for i in range(previous.shape[0]):
+        points[i, 1] = previous[i] - radius
+        velocities[i, 1] = (current[i] - previous[i]) / dt
+
+
+@njit(cache=True)
+def beyond_rim(positions, inner_radius, wall_height, out):
+    """(44)'s test for each body centre of ``positions`` (B, 3): farther than ``inner_radius``
+    (R') from the axis and at or above ``wall_height`` (Y_S); into ``out`` (B,) bool.
+    Returns how many."""
+    count = 0
+    for b in range(positions.shape[0]):
+        out[b] = math.hypot(positions[b, 0], positions[b, 2]) > inner_radius and positions[b, 1] >= wall_height
+        if out[b]:
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
+    """(43)'s carried velocity, in place: each body's velocity (B, 3) becomes its own (less
+    last step's ``drift`` (B, 3)) plus this step's, ``moved`` (3,) [m/s] for a body whose
+    centre (``positions`` (B, 3)) lies within ``inner_radius`` (R') of the axis and 0 for
+    one beyond; of the ingredients (slot rows ``rows`` (I,)) only those ``on_rice`` (I,) are
+    carried. ``drift`` becomes this step's."""
+    carried = np.empty(positions.shape[0], dtype=np.bool_)
+    for b in range(positions.shape[0]):
+        carried[b] = math.hypot(positions[b, 0], positions[b, 2]) < inner_radius
+    for i in range(rows.shape[0]):
+        carried[rows[i]] = carried[rows[i]] and on_rice[i]
+    for b in range(positions.shape[0]):
+        for k in range(3):
+            now = moved[k] if carried[b] else 0.0
+            velocities[b, k] = (velocities[b, k] - drift[b, k]) + now
+            drift[b, k] = now
+
+
+@njit(cache=True)
+def ingredients_on_rice(particles, body_start, bodies, body_positions, composite, radius, positions, bucket_start,
+                        bucket_items, origin, bucket_size, bucket_dim, scratch, out):
+    """Which ingredients ride on the rice, so that (43)'s carried velocity applies to them
+    (issue 8): for each body slot of ``bodies`` (I,), its lowest sphere is within a
+    diameter of the rice surface under its centre (the composite height C at the vertex
+    nearest to it) and there is rice there (C > r/2). particles: (P, 3); body_start:
+    (B+1,) the first particle of each body slot; body_positions: (B, 3). out: (I,) bool."""
+    for i in range(bodies.shape[0]):
+        b = bodies[i]
+        lowest = np.inf
+        for p in range(body_start[b], body_start[b + 1]):
+            lowest = min(lowest, particles[p, 1] - radius)
+        nearest = nearest_vertex(body_positions[b, 0], body_positions[b, 2], positions, bucket_start, bucket_items,
+                                 origin, bucket_size, bucket_dim, scratch)
+        surface = composite[nearest]
+        out[i] = surface > 0.5 * radius and lowest < surface + 2.0 * radius
+
+
+@njit(cache=True)
+def fly_spilled(particles, velocity, landed, g, dt, radius, half_size, lifetime, gone):
+    """Stage 6 in the world frame (after (44)): the spilled lumps, one step, in place. A
+    flying one (``landed`` < 0) falls (v_y -= g dt, x += v dt) and lands when its lowest
+    sphere centre is below y = r with its centre within ``half_size`` of the counter's in x
+    and z (lifted onto the counter, at rest, ``landed`` = 0); a landed one counts its
+    resting time [s]. ``gone`` (S,): it has rested ``lifetime`` [s], fallen 1 m below the
+    counter or left |x|, |z| <= 3 m (tested on the lowest sphere and the centre before
+    landing). particles: (S, L, 3); velocity: (S, 3); landed: (S,). Returns how many are
+    gone."""
+    lumps = particles.shape[0]
+    spheres = particles.shape[1]
+    fall = g * dt
+    count = 0
+    for s in range(lumps):
+        flying = landed[s] < 0
+        if flying:
+            velocity[s, 1] -= fall
+            for m in range(spheres):
+                for k in range(3):
+                    particles[s, m, k] += velocity[s, k] * dt
+        lowest = particles[s, 0, 1]
+        cx = particles[s, 0, 0]
+        cz = particles[s, 0, 2]
+        for m in range(1, spheres):
+            lowest = min(lowest, particles[s, m, 1])
+            cx += particles[s, m, 0]
+            cz += particles[s, m, 2]
+        cx /= spheres
+        cz /= spheres
+        if flying:
+            if abs(cx) <= half_size and abs(cz) <= half_size and lowest < radius:
+                lift = radius - lowest
+                for m in range(spheres):
+                    particles[s, m, 1] += lift
+                for k in range(3):
+                    velocity[s, k] = 0.0
+                landed[s] = 0.0
+        else:
+            landed[s] += dt
+        gone[s] = landed[s] >= lifetime or lowest < -1.0 or abs(cx) > 3.0 or abs(cz) > 3.0
+        if gone[s]:
+            count += 1
+    return count
+
+
+@njit(cache=True)
+def min_distance(a, b):
+    """The smallest distance [m] from a row of ``a`` (P, 3) to a row of ``b`` (Q, 3); inf
+    when either is empty (placing a new body clear of the others)."""
+    best = np.inf
+    for i in range(a.shape[0]):
+        for j in range(b.shape[0]):
+            dx = a[i, 0] - b[j, 0]
+            dy = a[i, 1] - b[j, 1]
+            dz = a[i, 2] - b[j, 2]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d < best:
+                best = d
+    return best

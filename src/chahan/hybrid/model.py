@@ -33,7 +33,7 @@ import numpy as np
 from chahan.config import Config
 from chahan.errors import UserError
 from chahan.geometry import RingGrid
-from chahan.geometry.kernels import nearest_vertices
+from chahan.geometry.kernels import nearest_vertex, nearest_vertices
 from chahan import heightfield
 from chahan.hybrid import kernels as K
 from chahan.hybrid.ingredients import catalogue as ingredient_catalogue
@@ -47,6 +47,9 @@ SPILLED = "spilled"
 LUMP = 0
 INGREDIENT = 1
 _MAX_LANDED_POINTS = 20000
+_NO_POINTS = np.zeros((0, 2))
+_NO_POINTS.flags.writeable = False
+_NO_FLAGS = np.zeros(0, dtype=np.bool_)
 
 
 def lump_offsets(count: int, radius: float) -> np.ndarray:
@@ -109,6 +112,12 @@ class HybridModel:
         self.conversion_radius = pp.conversion_radius
         self.inner_radius = pp.inner_radius_fraction * grid.radius
         self.wall_height = c.pan.wall_height
+        # read every step: a Config lookup is two Python-level getattrs (the config is read-only)
+        self._contact_cos = pp.contact_cos
+        self._overflow = pp.overflow
+        self._drift_gain = pp.drift_gain
+        self._stop_speed = pp.stop_speed
+        self._mu_bottom = c.rice.mu_kinetic
         self._offsets = lump_offsets(pp.lump_particles, r)
         self._scratch = np.empty(max(grid.max_in_disc(max(self.conversion_radius, c.metrics.warp_distance)), 64),
                                  dtype=np.int64)
@@ -123,6 +132,7 @@ class HybridModel:
         self._role = np.zeros(0, dtype=np.int8)
         self._count = np.zeros(0, dtype=np.int64)
         self._drift = np.zeros((0, 3))
+        self._layout_cache = None  # see _layout
         # lumps in the pan, in slot order
         self.lump_body = np.zeros(0, dtype=np.int64)
         self.lump_id = np.zeros(0, dtype=np.int64)
@@ -192,6 +202,7 @@ class HybridModel:
         self.surface_active = np.zeros(len(points), dtype=bool)
         self.surface_ids = self.world.add_static(points, self.surface_velocities, active=False)
         self.wall_count = len(wall)
+        self._wall_per_row = per_row  # rows of evenly spaced angles, counter-clockwise (K.activate_near)
 
     # ------------------------------------------------------------------ the step
     def step(self, control, gravity) -> None:
@@ -203,10 +214,10 @@ class HybridModel:
         self.composite_grid()                                # 3, (40)
         self.surface_particles(d.downhill)                   # 4 and 8, (47)
         reset = self.tag_reset(d.noise_condition)            # 3.8 last paragraph
-        self._generation_points = np.zeros((0, 2))
+        self._generation_points = _NO_POINTS
         if self.lumps_enabled and d.noise_condition and not reset:
             self.grid_to_lumps(d)                            # 5, (41)(42)
-        if self.lumps_enabled and self.config.proposed.overflow:
+        if self.lumps_enabled and self._overflow:
             self.overflow_to_lumps(d)                        # 5, the thesis's missing spawn condition
         self.lump_motion(gravity, d)                         # 6, (43)-(45); ingredients too
         self.move_spilled(control)                           # 6, the world frame; 8: leaving the space
@@ -225,10 +236,13 @@ class HybridModel:
         volume = self.base.target_volume
         in_lumps = float(self.lump_volume.sum())
         scale = (volume - in_lumps) / volume if volume > 0 else 0.0
-        self._previous_composite = self.composite.copy() if self._previous_composite is not None else None
-        np.multiply(self.base.heights, max(scale, 0.0), out=self.composite)
         if self._previous_composite is None:
+            np.multiply(self.base.heights, max(scale, 0.0), out=self.composite)
             self._previous_composite = self.composite.copy()
+            return
+        # last step's C becomes the previous one and its buffer takes the new C: no copy
+        self._previous_composite, self.composite = self.composite, self._previous_composite
+        np.multiply(self.base.heights, max(scale, 0.0), out=self.composite)
 
     def surface_particles(self, downhill) -> None:
         """Stages 4 and 8: the vertex particles sit just under C (their tops on the rice
@@ -237,15 +251,15 @@ class HybridModel:
         (P/|P|).S >= U take part in contacts (47)."""
         n = self.grid.vertex_count
         r = self.particle_radius
-        self.surface_points[:n, 1] = self._previous_composite - r
-        self.surface_velocities[:n, 1] = (self.composite - self._previous_composite) / self.dt
+        K.follow_surface(self._previous_composite, self.composite, r, self.dt, self.surface_points,
+                         self.surface_velocities)
         s = np.array(downhill)
-        self.surface_active = (self._surface_direction @ s) >= self.config.proposed.contact_cos
+        self.surface_active = (self._surface_direction @ s) >= self._contact_cos
         if len(self.ing_body):
             # Ingredients touch the whole rice surface near them, not only its downhill part.
-            n = self.grid.vertex_count
-            K.activate_near(self._particles_of(INGREDIENT), 3.0 * r, self.surface_points[n:], self.grid.radius,
-                            *self._query, self._scratch, self.surface_active)
+            K.activate_near(self.world.particle_positions(), self._layout()[2], INGREDIENT, 3.0 * r,
+                            self.surface_points[n:], self._wall_per_row, self.grid.radius, *self._query,
+                            self._scratch, self.surface_active)
         self.world.set_static(self.surface_ids, self.surface_points, self.surface_velocities,
                               active=self.surface_active)
 
@@ -330,7 +344,7 @@ class HybridModel:
                                self._scratch)
         if taken <= 0.0:
             return
-        nearest = int(self._nearest_vertices(np.array([point[:2]]))[0])
+        nearest = nearest_vertex(float(point[0]), float(point[1]), *self._query, self._scratch)
         q = _yaw_quaternion(direction)
         rot = _rotation_y(q)
         centre = np.array([point[0], self.composite[nearest] + r, point[1]])
@@ -339,7 +353,7 @@ class HybridModel:
         existing = self.world.particle_positions()
         for _ in range(3):
             mine = centre + self._offsets @ rot.T
-            if len(existing) == 0 or np.min(np.linalg.norm(existing[None, :, :] - mine[:, None, :], axis=2)) >= 1.98 * r:
+            if K.min_distance(existing, mine) >= 1.98 * r:
                 break
             centre[1] += 2.0 * r
         else:
@@ -362,70 +376,62 @@ class HybridModel:
         a lump beyond R' and at or above Y_S spills (44), and the pan loses its volume (45).
         Ingredients move in the same world: carried with the bulk only while they lie on
         rice (they ride on it), held by the same bottom and wall, spilled by the same rule."""
-        g = np.array(d.centroid)
+        g = d.centroid
         moved = np.zeros(3)
         if self._previous_centroid is not None:
-            delta = g - self._previous_centroid
-            moved = np.array([delta[0], 0.0, delta[1]]) * self.config.proposed.drift_gain
-            speed = float(np.hypot(*delta)) / self.dt
-            self._still_steps = self._still_steps + 1 if speed < self.config.proposed.stop_speed else 0
+            dx, dz = g[0] - self._previous_centroid[0], g[1] - self._previous_centroid[1]
+            moved = np.array([dx, 0.0, dz]) * self._drift_gain
+            speed = float(np.hypot(dx, dz)) / self.dt
+            self._still_steps = self._still_steps + 1 if speed < self._stop_speed else 0
         self._previous_centroid = g
         self.world.set_gravity(gravity)
         if len(self._role) == 0:
             return
-        positions = self.world.body_positions()
-        carried = np.hypot(positions[:, 0], positions[:, 2]) < self.inner_radius
-        if len(self.ing_body):
-            carried[self._role == INGREDIENT] &= self._on_rice()
-        drift = np.where(carried[:, None], moved[None, :], 0.0)
-        own = self.world.body_velocities() - self._drift
-        self.world.set_body_velocities(self.world.body_ids(), own + drift)
-        self._drift = drift
+        velocities = self.world.body_velocities()
+        rows = self._layout()[3]
+        K.add_drift(self.world.body_positions(), velocities, self._drift, moved, self.inner_radius, rows,
+                    self._on_rice() if len(rows) else _NO_FLAGS)
+        self.world.set_body_velocities(self.world.body_ids(), velocities)
         self.world.step(self.substeps)
-        self._confine()
-        self._spill()
+        self._spill(self._confine(abs(float(gravity[1]))))
 
     def _on_rice(self) -> np.ndarray:
         """(I,) bool: the ingredient's lowest sphere is within a diameter of the rice surface
         under its centre, and there is rice there."""
-        r = self.particle_radius
-        positions = self.world.body_positions()[self._role == INGREDIENT]
-        particles = self._particles_of(INGREDIENT)
-        slot = np.repeat(np.arange(len(self.ing_body)), self._count[self._role == INGREDIENT])
-        lowest = np.full(len(self.ing_body), np.inf)
-        np.minimum.at(lowest, slot, particles[:, 1] - r)
-        nearest = self._nearest_vertices(positions[:, [0, 2]])
-        surface = self.composite[nearest]
-        return (surface > 0.5 * r) & (lowest < surface + 2.0 * r)
+        _, start, _, rows, _ = self._layout()
+        out = np.empty(len(rows), dtype=np.bool_)
+        K.ingredients_on_rice(self.world.particle_positions(), start, rows, self.world.body_positions(), self.composite,
+                              self.particle_radius, *self._query, self._scratch, out)
+        return out
 
     def _nearest_vertices(self, xz: np.ndarray) -> np.ndarray:
         out = np.empty(len(xz), dtype=np.int64)
         nearest_vertices(np.ascontiguousarray(xz, dtype=np.float64), *self._query, self._scratch, out)
         return out
 
-    def _confine(self) -> None:
+    def _confine(self, g_normal: float) -> np.ndarray:
         """Keep every body on the pan bottom (y >= r) and inside the wall below Y_S, with the
-        rice's kinetic friction mu' on the bottom: the surface particles do this where they
-        take part in contacts (47), this holds where they do not."""
+        rice's kinetic friction mu' on the bottom (``g_normal`` [m/s^2] the gravity into it):
+        the surface particles do this where they take part in contacts (47), this holds where
+        they do not. Returns the bodies' positions (B, 3) after it, as the engine holds them."""
         positions = self.world.body_positions()
         velocities = self.world.body_velocities()
         fixed = np.zeros(len(positions), dtype=np.bool_)
-        slot = np.repeat(np.arange(len(self._role)), self._count)
-        count = K.confine_bodies(self.world.particle_positions(), slot, positions, velocities,
+        count = K.confine_bodies(self.world.particle_positions(), self._layout()[0], positions, velocities,
                                  self.particle_radius, self.grid.radius, self.wall_height,
-                                 self.config.rice.mu_kinetic, abs(float(self.world.gravity[1])), self.dt, fixed)
+                                 self._mu_bottom, g_normal, self.dt, fixed)
         if count:
-            ids = self.world.body_ids()
-            self.world.set_body_positions(ids[fixed], positions[fixed])
-            self.world.set_body_velocities(ids[fixed], velocities[fixed])
+            ids = self.world.body_ids()[fixed]
+            self.world.set_body_positions(ids, positions[fixed])
+            self.world.set_body_velocities(ids, velocities[fixed])
+        return positions
 
-    def _spill(self) -> None:
+    def _spill(self, positions: np.ndarray) -> None:
         """(44): r' > R' and height >= Y_S -> the body leaves the pan; for a lump (45)
-        V' = V - v_i, applied to F by a uniform rescale (an ingredient carries no rice)."""
-        positions = self.world.body_positions()
-        radial = np.hypot(positions[:, 0], positions[:, 2])
-        out = (radial > self.inner_radius) & (positions[:, 1] >= self.wall_height)
-        if not out.any():
+        V' = V - v_i, applied to F by a uniform rescale (an ingredient carries no rice).
+        positions: (B, 3) the bodies' centres."""
+        out = np.empty(len(positions), dtype=np.bool_)
+        if not K.beyond_rim(positions, self.inner_radius, self.wall_height, out):
             return
         rot = self.control.orientation
         origin = np.array([0.0, self.config.pan.height_above_counter, 0.0])
@@ -471,6 +477,7 @@ class HybridModel:
         self._role = np.append(self._role, np.int8(role))
         self._count = np.append(self._count, len(offsets))
         self._drift = np.vstack([self._drift, np.zeros((1, 3))])
+        self._layout_cache = None
         return body
 
     def _remove_slots(self, mask) -> None:
@@ -485,6 +492,21 @@ class HybridModel:
         self.ing_body, self.ing_id, self.ing_kind = self.ing_body[ings], self.ing_id[ings], self.ing_kind[ings]
         keep = ~mask
         self._role, self._count, self._drift = self._role[keep], self._count[keep], self._drift[keep]
+        self._layout_cache = None
+
+    def _layout(self) -> tuple[np.ndarray, ...]:
+        """Where each body's particles lie in the engine's particle order, from ``_role`` and
+        ``_count``: (slot (P,) the body row of each particle, start (B+1,) the first particle
+        of each body row, role (P,) each particle's body's role, ingredient rows (I,), lump
+        rows (L, 1)). Several stages need it every step; it changes only when bodies come or go."""
+        if self._layout_cache is None:
+            rows = np.arange(len(self._role))
+            start = np.zeros(len(self._role) + 1, dtype=np.int64)
+            np.cumsum(self._count, out=start[1:])
+            self._layout_cache = (np.repeat(rows, self._count), start,
+                                  np.repeat(self._role, self._count),
+                                  rows[self._role == INGREDIENT], rows[self._role == LUMP, None])
+        return self._layout_cache
 
     def _remove_pan_lumps(self, mask) -> None:
         """Remove the lumps of ``mask`` (L,) (rows of the lump tables)."""
@@ -494,7 +516,7 @@ class HybridModel:
 
     def _particles_of(self, role: int) -> np.ndarray:
         """(P_role, 3) pan-frame positions of the particles of every body of this role."""
-        return self.world.particle_positions()[np.repeat(self._role == role, self._count)]
+        return self.world.particle_positions()[self._layout()[2] == role]
 
     def _particles_by_body(self, role: int) -> list[np.ndarray]:
         counts = self._count[self._role == role]
@@ -510,21 +532,10 @@ class HybridModel:
         self._move_spilled_ingredients()
         if len(self.spill_id) == 0:
             return
-        pp, r, dt = self.config.proposed, self.particle_radius, self.dt
-        flying = self.spill_landed < 0
-        self.spill_velocity[flying, 1] -= self.g * dt
-        self.spill_particles[flying] += self.spill_velocity[flying, None, :] * dt
-        lowest = self.spill_particles[:, :, 1].min(axis=1)
-        centre = self.spill_particles.mean(axis=1)
-        on_counter = (np.abs(centre[:, 0]) <= pp.counter_half_size) & (np.abs(centre[:, 2]) <= pp.counter_half_size)
-        landing = flying & on_counter & (lowest < r)
-        self.spill_particles[landing, :, 1] += (r - lowest[landing])[:, None]
-        self.spill_velocity[landing] = 0.0
-        self.spill_landed[landing] = 0.0
-        self.spill_landed[~flying] += dt
-        gone = (self.spill_landed >= pp.landed_lifetime) | (lowest < -1.0) | \
-            (np.abs(centre[:, 0]) > 3.0) | (np.abs(centre[:, 2]) > 3.0)
-        if gone.any():
+        pp = self.config.proposed
+        gone = np.empty(len(self.spill_id), dtype=np.bool_)
+        if K.fly_spilled(self.spill_particles, self.spill_velocity, self.spill_landed, self.g, self.dt,
+                         self.particle_radius, pp.counter_half_size, pp.landed_lifetime, gone):
             rested = gone & (self.spill_landed >= 0)
             if rested.any():
                 self.landed_rice = np.concatenate([self.landed_rice, self.spill_particles[rested].reshape(-1, 3)])
@@ -535,6 +546,8 @@ class HybridModel:
                 setattr(self, name, getattr(self, name)[keep])
 
     def _move_spilled_ingredients(self) -> None:
+        if not self.spilled_ingredients:
+            return
         r, dt, half = self.particle_radius, self.dt, self.config.proposed.counter_half_size
         for item in self.spilled_ingredients:
             if item["landed"]:
@@ -592,9 +605,9 @@ class HybridModel:
         grid = self.grid
         np.copyto(self.display_heights, self.composite)
         if len(self.lump_body):
-            positions = self.world.body_positions()[self._role == LUMP]
-            K.add_lump_display(self.display_heights, grid.areas, np.ascontiguousarray(positions[:, [0, 2]]),
-                               self.lump_volume, self.conversion_radius, grid.spacing, *self._query, self._scratch)
+            xz = self.world.body_positions()[self._layout()[4], [0, 2]]  # (L, 2), contiguous
+            K.add_lump_display(self.display_heights, grid.areas, xz, self.lump_volume, self.conversion_radius,
+                               grid.spacing, *self._query, self._scratch)
 
     # ------------------------------------------------------------------ switching
     def set_noise(self, noise: bool) -> None:
@@ -662,11 +675,11 @@ class HybridModel:
                 y = surface - offsets[:, 1].min() + 3.0 * r
             centre = np.array([x, y, z])
             mine = centre + offsets
-            if len(existing) == 0 or np.min(np.linalg.norm(existing[None] - mine[:, None], axis=2)) >= 2.0 * r:
+            if K.min_distance(existing, mine) >= 2.0 * r:
                 break
             if position is not None:
                 centre[1] += 2.0 * r * (attempt + 1)  # a given spot: stack above what is there
-                if np.min(np.linalg.norm(existing[None] - (centre + offsets)[:, None], axis=2)) >= 2.0 * r:
+                if K.min_distance(existing, centre + offsets) >= 2.0 * r:
                     break
         body = self._add_body(INGREDIENT, offsets, centre, density=spec.density,
                               friction=(spec.mu_static, spec.mu_kinetic))

@@ -59,3 +59,39 @@ def warped_volume(previous, current, areas, positions, occupied_height, distance
         if not np.any(d <= distance):
             total += (current[i] - previous[i]) * areas[i]
     return total
+
+
+def activate_near(targets, reach, wall_points, vertex_xz, active):
+    """Every vertex particle within ``reach`` in plan and every wall particle within ``reach``
+    in space of any target (Q, 3), tested one by one; ``active`` (N + W,) in place."""
+    n = len(vertex_xz)
+    for t in targets:
+        plan = (vertex_xz[:, 0] - t[0]) ** 2 + (vertex_xz[:, 1] - t[2]) ** 2
+        active[:n] |= plan <= reach * reach
+        d = wall_points - t
+        active[n:] |= (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= reach * reach
+    return active
+
+
+def fly_spilled(particles, velocity, landed, g, dt, radius, half_size, lifetime):
+    """The spilled lumps' step as whole-array numpy, in place; returns ``gone`` (S,)."""
+    flying = landed < 0
+    velocity[flying, 1] -= g * dt
+    particles[flying] += velocity[flying, None, :] * dt
+    lowest = particles[:, :, 1].min(axis=1)
+    centre = particles.mean(axis=1)
+    on_counter = (np.abs(centre[:, 0]) <= half_size) & (np.abs(centre[:, 2]) <= half_size)
+    landing = flying & on_counter & (lowest < radius)
+    particles[landing, :, 1] += (radius - lowest[landing])[:, None]
+    velocity[landing] = 0.0
+    landed[landing] = 0.0
+    landed[~flying] += dt
+    return (landed >= lifetime) | (lowest < -1.0) | (np.abs(centre[:, 0]) > 3.0) | (np.abs(centre[:, 2]) > 3.0)
+
+
+def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
+    """(43)'s carried velocity as numpy: returns (velocities, drift) new."""
+    carried = np.hypot(positions[:, 0], positions[:, 2]) < inner_radius
+    carried[rows] &= on_rice
+    now = np.where(carried[:, None], moved[None, :], 0.0)
+    return (velocities - drift) + now, now
