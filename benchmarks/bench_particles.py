@@ -218,7 +218,7 @@ def profile(n: int) -> None:
         kernels.contact_stage_parallel(
             P, st.body_source, st.body_sorted_body, st.body_sorted_position,
             st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
-            st.body_grid_shape, st.body_grid_origin, reach, st.static_source,
+            st.body_grid_shape, st.body_grid_origin, reach, False, st.static_source,
             st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
             st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], use_lists,
             st.body_list, st.body_list_count, st.static_list, st.static_list_count, p.radius,

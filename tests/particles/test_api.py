@@ -181,6 +181,12 @@ def test_setters_and_bulk_accessors():
     assert np.allclose(v[4], (1.0, -3.0 * R, 0)) and np.allclose(v[5], (1.0, 3.0 * R, 0))
     e = 0.5 * w.body_masses().sum() * 1.0 + 0.5 * (w.body_angular_momentum(ids[2])[2] * 3.0)
     assert w.kinetic_energy() == pytest.approx(e)
+    # None: every body in slot order, as body_ids()
+    w.remove_body(ids[0])
+    v = np.arange(12.0).reshape(4, 3)
+    w.set_body_velocities(None, v)
+    assert np.allclose(w.body_velocities(), v)
+    assert np.allclose(w.body_velocity(ids[3]), v[2])
 
 
 def test_body_friction_is_validated_defaults_to_the_world_and_survives_removal():

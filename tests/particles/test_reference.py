@@ -132,3 +132,14 @@ def test_verlet_lists_follow_the_grid_search_through_rebuilds():
     for b in lists.body_ids():
         assert np.allclose(lists.body_position(int(b)), cells.body_position(int(b)),
                            rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("far", [0, 30])
+def test_sparse_worlds_search_coarse_cells_exactly(far):
+    """Searched every sub-step (skin 0), a sparse world's body grid takes cells of twice the
+    reach and 8 of them (the coarse search); it finds the same contacts as the reference,
+    also with far particles wrapping the capped grid."""
+    w = random_world(9, n_bodies=150, box=0.25, far=far, skin=0.0)
+    w.step(1)
+    assert _check_steps(w, steps=8) > 20
+    assert w.state.body_grid_size[0] == pytest.approx(2 * 2 * 0.005)

@@ -391,7 +391,7 @@ class HybridModel:
         rows = self._layout()[3]
         K.add_drift(self.world.body_positions(), velocities, self._drift, moved, self.inner_radius, rows,
                     self._on_rice() if len(rows) else _NO_FLAGS)
-        self.world.set_body_velocities(self.world.body_ids(), velocities)
+        self.world.set_body_velocities(None, velocities)  # every body, in slot order
         self.world.step(self.substeps)
         self._spill(self._confine(abs(float(gravity[1]))))
 

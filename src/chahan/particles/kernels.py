@@ -155,6 +155,38 @@ def _row_items(cell_start, shape, cx, cy, cz, ddz, ddy, seg, nseg):
     return cell_start[c], cell_start[c + 1]
 
 
+@njit(cache=True, inline="always")
+def _coarse_cell(x, y, z, origin, inv_cell, shape):
+    """In a grid of cells at least twice the search radius, the lower cell (x0, y0, z0) of
+    the 2 x 2 x 2 cells the search ball around (x, y, z) can reach (each axis: its own
+    cell and the neighbour on the side it lies nearer), and how many item ranges an x-row
+    of those two cells takes: 1 unless it wraps (2). May be -1 (wraps)."""
+    nx = shape[0]
+    fx = (x - origin[0]) * inv_cell
+    fy = (y - origin[1]) * inv_cell
+    fz = (z - origin[2]) * inv_cell
+    cx = _cell_coordinate(x, origin[0], inv_cell, nx)
+    cy = _cell_coordinate(y, origin[1], inv_cell, shape[1])
+    cz = _cell_coordinate(z, origin[2], inv_cell, shape[2])
+    x0 = cx - 1 if fx - math.floor(fx) < 0.5 else cx
+    y0 = cy - 1 if fy - math.floor(fy) < 0.5 else cy
+    z0 = cz - 1 if fz - math.floor(fz) < 0.5 else cz
+    return x0, y0, z0, 1 if (x0 >= 0 and x0 + 1 <= nx - 1) else 2
+
+
+@njit(cache=True, inline="always")
+def _coarse_row(cell_start, shape, x0, y, z, seg, nseg):
+    """Item range [lo, hi) of the x-row of cells (x0, x0 + 1) at (y, z) (each in -1..n:
+    wrapped), or of its cell ``seg`` when it wraps (``nseg`` 2)."""
+    nx = shape[0]
+    ny = shape[1]
+    base = nx * (_wrap_neighbour(y, ny) + ny * _wrap_neighbour(z, shape[2]))
+    if nseg == 1:
+        return cell_start[base + x0], cell_start[base + x0 + 2]
+    c = base + _wrap_neighbour(x0 + seg, nx)
+    return cell_start[c], cell_start[c + 1]
+
+
 @njit(cache=True)
 def build_grid(count, position, active, use_mask, cell_size,
                item_key, item_source, cell_start, grid_shape, grid_origin, sorted_source):
@@ -505,7 +537,8 @@ def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, w
 @njit(cache=True, parallel=True, fastmath=_CONTRACT)
 def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_sorted_position,
                            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-                           body_grid_shape, body_grid_origin, body_cell_size, static_source,
+                           body_grid_shape, body_grid_origin, body_cell_size, coarse,
+                           static_source,
                            static_sorted_position, static_sorted_velocity, static_cell_start,
                            static_grid_shape, static_grid_origin, static_cell_size,
                            use_lists, body_list, body_list_count, static_list, static_list_count,
@@ -519,7 +552,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
     first its body partners, then the statics. The candidates are the particle's Verlet
     lists (``use_lists``, see :func:`build_neighbour_lists`) or else the 27 cells
     around it in each grid (cells >= 2r plus whatever the items moved since the grid
-    was built). Reads each particle's contact history from buffer ``cur`` and writes the
+    was built); with ``coarse``, the body particles' grid has cells of at least twice
+    that, and 8 of them hold every candidate. Reads each particle's contact history from buffer ``cur`` and writes the
     new one to ``1 - cur``. Friction per pair: body-body contacts take the smaller mu_s
     and the smaller mu_k of the two bodies (``body_mu_s``, ``body_mu_k`` (B,)),
     body-static contacts the smaller of the body's and the world's (``mu_s``,
@@ -561,16 +595,27 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
         n = 0
         fx = fy = fz = 0.0
         tx = ty = tz = 0.0
-        # body partners: the list (one range), or the 9 x-rows of the 27 cells around
+        # body partners: the list (one range), or the 9 x-rows of the 27 cells around,
+        # or in a coarse grid (cells twice the reach: a sparse world) 4 rows of 2 cells
         listed = use_lists and body_list_count[a] <= kb
-        cx, cy, cz, nseg = _home_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
-                                      body_grid_shape)
-        rows = 1 if listed else 3
+        if coarse:
+            cx, cy, cz, nseg = _coarse_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
+                                            body_grid_shape)
+            rows = 2
+        else:
+            cx, cy, cz, nseg = _home_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
+                                          body_grid_shape)
+            rows = 3
+        if listed:
+            rows = 1
         for ddz in range(rows):
             for ddy in range(rows):
                 for seg in range(1 if listed else nseg):
                     if listed:
                         lo, hi = 0, body_list_count[a]
+                    elif coarse:
+                        lo, hi = _coarse_row(body_cell_start, body_grid_shape, cx, cy + ddy,
+                                             cz + ddz, seg, nseg)
                     else:
                         lo, hi = _row_items(body_cell_start, body_grid_shape, cx, cy, cz,
                                             ddz - 1, ddy - 1, seg, nseg)
@@ -902,7 +947,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 body_sorted_angular_velocity,
                 static_key, static_item, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size, static_source, static_sorted_position,
-                static_sorted_velocity,
+                static_sorted_velocity, body_grid_size,
                 cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
                 particle_force, particle_torque,
                 body_position, body_momentum, body_angular_momentum, body_orientation,
@@ -949,6 +994,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
     overflow_total = 0
     use_lists = skin > 0.0
     reach = 2.0 * radius + skin  # the lists' cutoff, and the least cell of both grids
+    coarse = False               # the body particles' grid has cells of twice the reach
     fresh = True                 # the Verlet lists must be built before this sub-step
     if use_lists and keep_lists:  # (statics at rest: only the bodies' drift counts)
         fresh = 2.0 * list_drift(particle_count, body_source, particle_position,
@@ -974,10 +1020,18 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
             counters[4] = static_items
             fresh = True  # the statics' list entries are positions in this grid
         if fresh or not use_lists:
-            # the body particles' grid: in grid order from here until it is rebuilt
-            build_grid(particle_count, particle_position, static_active, False, reach,
-                       body_key, body_item, body_cell_start, body_grid_shape,
-                       body_grid_origin, body_source)
+            # the body particles' grid: in grid order from here until it is rebuilt.
+            # Searched every sub-step, a sparse one (under one particle in 8 cells of
+            # the reach, by the last grid) is cheaper as cells of twice the reach: 4 item
+            # ranges to visit, not 9
+            if not use_lists:
+                cells = (body_grid_shape[0] * body_grid_shape[1] * body_grid_shape[2]
+                         * (body_grid_size[0] / reach) ** 3)
+                coarse = 8 * particle_count < cells
+            body_grid_size[0] = 2.0 * reach if coarse else reach
+            build_grid(particle_count, particle_position, static_active, False,
+                       body_grid_size[0], body_key, body_item, body_cell_start,
+                       body_grid_shape, body_grid_origin, body_source)
         gather_body_items(particle_count, body_source, particle_body, particle_position,
                           particle_velocity, body_angular_velocity, body_sorted_body,
                           body_sorted_position, body_sorted_velocity,
@@ -995,8 +1049,8 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
         bb, bs, ov = contact_stage_parallel(
             particle_count, body_source, body_sorted_body, body_sorted_position,
             body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-            body_grid_shape, body_grid_origin, reach, static_source, static_sorted_position,
-            static_sorted_velocity, static_cell_start, static_grid_shape,
+            body_grid_shape, body_grid_origin, body_grid_size[0], coarse, static_source,
+            static_sorted_position, static_sorted_velocity, static_cell_start, static_grid_shape,
             static_grid_origin, static_grid_size[0], use_lists, body_list, body_list_count,
             static_list, static_list_count, radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s,
             body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear,

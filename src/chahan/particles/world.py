@@ -277,6 +277,7 @@ class ParticleState:
         self.body_cell_start = np.zeros(max(4 * P, 1 << 15) + 1, dtype=np.int64)
         self.body_grid_shape = np.full(3, 3, dtype=np.int64)
         self.body_grid_origin = np.zeros(3)
+        self.body_grid_size = np.zeros(1)  # its cell [m]; 0: none built yet
         self.body_source = np.zeros(P, dtype=np.int64)
         self.body_sorted_body = np.zeros(P, dtype=np.int64)
         self.body_sorted_position = np.zeros((P, 3))
@@ -636,6 +637,12 @@ class World:
         self._slot_of_id[st.body_id[:B]] = np.arange(B)
 
     def _slots(self, bodies) -> np.ndarray:
+        if bodies is None:  # every body, in slot order: no id look-up
+            B = self.state.body_count
+            every = self.__dict__.get("_every_slot")
+            if every is None or every.shape[0] != B:
+                every = self._every_slot = np.arange(B, dtype=np.int64)
+            return every
         ids = np.asarray(bodies)
         if ids.size == 0:
             return np.zeros(0, dtype=np.int64)
@@ -773,7 +780,7 @@ class World:
                 st.body_sorted_angular_velocity,
                 st.static_key, st.static_item, st.static_cell_start, st.static_grid_shape,
                 st.static_grid_origin, st.static_grid_size, st.static_source,
-                st.static_sorted_position, st.static_sorted_velocity)
+                st.static_sorted_position, st.static_sorted_velocity, st.body_grid_size)
             self._kargs_out = (
                 st.hist_count, st.hist_row, st.hist_partner, st.hist_shear,
                 st.hist_sliding, st.hist_roll, st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
@@ -924,7 +931,9 @@ class World:
         self._refresh(slots)
 
     def set_body_velocities(self, bodies, velocities) -> None:
-        """Set the centre-of-mass velocities (K, 3) [m/s] of ``bodies`` (K,) ids."""
+        """Set the centre-of-mass velocities (K, 3) [m/s] of ``bodies`` (K,) ids (None:
+        every body, rows in slot order as :meth:`body_ids`; the plural setters all take
+        None so)."""
         slots = self._slots(bodies)
         v = _finite_array("velocities", velocities, (slots.shape[0], 3))
         self.state.body_momentum[slots] = self.state.body_mass[slots, None] * v
