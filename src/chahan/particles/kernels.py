@@ -40,10 +40,8 @@ def rotation_from_quaternion(s, x, y, z):
 
 
 @njit(cache=True, inline='always')
-def _world_angular_velocity(b, body_orientation, body_inertia_inv, body_angular_momentum):
-    """omega = R I(0)^-1 R^T L (eqs. 12, 28) of body slot ``b`` [rad/s]."""
-    R = rotation_from_quaternion(body_orientation[b, 0], body_orientation[b, 1],
-                                 body_orientation[b, 2], body_orientation[b, 3])
+def _world_angular_velocity(b, R, body_inertia_inv, body_angular_momentum):
+    """omega = R I(0)^-1 R^T L (eqs. 12, 28) of body slot ``b`` [rad/s], R its rotation."""
     Lx = body_angular_momentum[b, 0]
     Ly = body_angular_momentum[b, 1]
     Lz = body_angular_momentum[b, 2]
@@ -72,13 +70,12 @@ def _refresh_body(b, body_position, body_momentum, body_angular_momentum, body_o
     body_velocity[b, 0] = vx
     body_velocity[b, 1] = vy
     body_velocity[b, 2] = vz
-    wx, wy, wz = _world_angular_velocity(b, body_orientation, body_inertia_inv,
-                                         body_angular_momentum)
+    R = rotation_from_quaternion(body_orientation[b, 0], body_orientation[b, 1],
+                                 body_orientation[b, 2], body_orientation[b, 3])
+    wx, wy, wz = _world_angular_velocity(b, R, body_inertia_inv, body_angular_momentum)
     body_angular_velocity[b, 0] = wx
     body_angular_velocity[b, 1] = wy
     body_angular_velocity[b, 2] = wz
-    R = rotation_from_quaternion(body_orientation[b, 0], body_orientation[b, 1],
-                                 body_orientation[b, 2], body_orientation[b, 3])
     X = body_position[b, 0]
     Y = body_position[b, 1]
     Z = body_position[b, 2]
@@ -553,7 +550,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
     lists (``use_lists``, see :func:`build_neighbour_lists`) or else the 27 cells
     around it in each grid (cells >= 2r plus whatever the items moved since the grid
     was built); with ``coarse``, the body particles' grid has cells of at least twice
-    that, and 8 of them hold every candidate. Reads each particle's contact history from buffer ``cur`` and writes the
+    that, and 8 of them hold every candidate; without lists the statics' grid always
+    has (see :func:`step_kernel`). Reads each particle's contact history from buffer ``cur`` and writes the
     new one to ``1 - cur``. Friction per pair: body-body contacts take the smaller mu_s
     and the smaller mu_k of the two bodies (``body_mu_s``, ``body_mu_k`` (B,)),
     body-static contacts the smaller of the body's and the world's (``mu_s``,
@@ -651,16 +649,25 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                             n += 1
                         else:
                             ov += 1
-        # statics, the same way from their list or their grid
+        # statics, the same way from their list or their grid, which is coarse whenever
+        # there are no lists
         listed = use_lists and static_list_count[a] <= ks
-        cx, cy, cz, nseg = _home_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
-                                      static_grid_shape)
-        rows = 1 if listed else 3
+        if use_lists:
+            cx, cy, cz, nseg = _home_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
+                                          static_grid_shape)
+            rows = 1 if listed else 3
+        else:
+            cx, cy, cz, nseg = _coarse_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
+                                            static_grid_shape)
+            rows = 2
         for ddz in range(rows):
             for ddy in range(rows):
                 for seg in range(1 if listed else nseg):
                     if listed:
                         lo, hi = 0, static_list_count[a]
+                    elif not use_lists:
+                        lo, hi = _coarse_row(static_cell_start, static_grid_shape, cx, cy + ddy,
+                                             cz + ddz, seg, nseg)
                     else:
                         lo, hi = _row_items(static_cell_start, static_grid_shape, cx, cy, cz,
                                             ddz - 1, ddy - 1, seg, nseg)
@@ -1010,6 +1017,11 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
             margin = travel * min(every, substeps - sub)
             # rounded up so the kinematic updates' rounding cannot beat it
             static_grid_size[0] = reach + margin * (1.0 + 1e-9) + 1e-12 * radius
+            if not use_lists:
+                # searched every sub-step: cells of twice that, 8 of them around each
+                # particle (4 item ranges, not 9; statics lie in sheets, so a cell holds
+                # few: measured 5-6 % off the proposed model's engine time)
+                static_grid_size[0] *= 2.0
             static_items = build_grid(static_count, static_position, static_active, True,
                                       static_grid_size[0], static_key, static_item,
                                       static_cell_start, static_grid_shape,
