@@ -3,7 +3,8 @@
 For each size the engine (friction history on) is timed as shipped (Verlet lists,
 World's default skin), then with skin 0 (its grids searched every sub-step), beside a
 plain frictionless spring-dashpot step written here as the reference: point spheres,
-the engine's contact grids searched every sub-step as the engine's skin-0 path does,
+grids of cells 2r (its own of the statics, the body particles' rebuilt every step),
+searched as the engine searches a dense grid (27 cells, no integer division),
 normal force -(k_n delta + eta d(delta)/dt) only, no history, no rotation, on the
 engine's (sorted) particles. 1 thread runs the kernels on one thread, more threads
 the ``prange`` ones in parallel (numba.set_num_threads).
@@ -113,8 +114,25 @@ def _frictionless_integrate(n, dt, g, m, force, position, velocity):
             position[p, d] += velocity[p, d] * dt
 
 
-def frictionless_steps(w: World, steps: int, position, velocity, force):
-    """The reference: ``steps`` frictionless spring-dashpot steps on w's spheres."""
+def static_grid(w: World):
+    """The reference's own grid of w's (resting) statics, cells 2r: (sorted positions,
+    sorted velocities, cell starts, shape, origin, cell size)."""
+    st = w.state
+    S = st.static_count
+    key, item, source = (np.zeros(S, dtype=np.int64) for _ in range(3))
+    start = np.zeros(max(4 * S, 1 << 15) + 1, dtype=np.int64)
+    shape, origin = np.full(3, 3, dtype=np.int64), np.zeros(3)
+    count = kernels.build_grid(S, st.static_position, st.static_active, True, 2 * R, key, item,
+                               start, shape, origin, source)
+    pos, vel = np.zeros((count, 3)), np.zeros((count, 3))
+    kernels.gather_static_items(count, source, st.static_position, st.static_velocity, pos, vel)
+    return pos, vel, start, shape, origin, 2 * R
+
+
+def frictionless_steps(w: World, statics, steps: int, position, velocity, force):
+    """The reference: ``steps`` frictionless spring-dashpot steps on w's spheres, the
+    statics' grid ``statics`` (:func:`static_grid`), the body particles' rebuilt every step
+    (in the engine's arrays: time the engine before this)."""
     st = w.state
     n = st.particle_count
     for _ in range(steps):
@@ -125,10 +143,7 @@ def frictionless_steps(w: World, steps: int, position, velocity, force):
                 st.body_sorted_velocity)
         _frictionless_forces(n, st.body_source, st.body_sorted_position,
                              st.body_sorted_velocity, st.body_cell_start, st.body_grid_shape,
-                             st.body_grid_origin, st.static_sorted_position,
-                             st.static_sorted_velocity, st.static_cell_start,
-                             st.static_grid_shape, st.static_grid_origin,
-                             st.static_grid_size[0], R, K_N, ETA, force)
+                             st.body_grid_origin, *statics, R, K_N, ETA, force)
         _frictionless_integrate(n, DT, w.gravity, M, force, position, velocity)
 
 
@@ -301,7 +316,9 @@ def main() -> None:
             pos = st.particle_position[:P].copy()
             vel = st.particle_velocity[:P].copy()
             force = np.zeros_like(pos)
-            ref = timed(lambda k: frictionless_steps(w, k, pos, vel, force), steps, repeats)
+            statics = static_grid(w)
+            ref = timed(lambda k: frictionless_steps(w, statics, k, pos, vel, force), steps,
+                        repeats)
             e, g, r = (statistics.median(x) for x in (eng, grid, ref))
             print(f"{P:>8} {threads:>7} {w.contact_count():>9} "
                   f"{e:>12.1f} ({min(eng):.0f}-{max(eng):.0f}) "

@@ -305,9 +305,11 @@ def gather_static_items(n, sorted_source, static_position, static_velocity,
 def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx, wjy, wjz,
                 sx, sy, sz, was_sliding, mx, my, mz,
                 radius, k_n, k_s, eta, mu_s, mu_k, mu_r, k_r, dt):
-    """Force on particle i from partner j (id ``q``) at x_j - x_i = (dx, dy, dz),
+    """Force on particle i from partner j at x_j - x_i = (dx, dy, dz),
     d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39), plus the rolling resistance when
-    ``mu_r > 0`` (see below).
+    ``mu_r > 0`` (see below). (sx, sy, sz), was_sliding and (mx, my, mz): the pair's
+    shear spring, sliding flag and rolling moment from last step's history (zeros for
+    a new contact). Scalars only, so numba inlines it.
 
     Returns (F (3), lever x F + rolling moment (3), new shear spring (3), sliding,
     new rolling moment (3)).
