@@ -481,6 +481,12 @@ def list_drift(particle_count, body_source, particle_position, list_position):
 
 
 @njit(cache=True, inline="always")
+def _sum6(a, b):
+    """The first six components of ``b`` added to the 6-tuple ``a`` (force, torque)."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5])
+
+
+@njit(cache=True, inline="always")
 def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, wj, mu_s, mu_k,
              constants, hist_partner, hist_shear, hist_sliding, hist_roll):
     """One contact of the body particle at grid position ``a`` with partner ``q``: last
@@ -593,8 +599,7 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
         row = hist_row[cur, p]
         old_count = hist_count[cur, row] if row >= 0 else 0
         n = 0
-        fx = fy = fz = 0.0
-        tx = ty = tz = 0.0
+        ft = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # force and torque
         # body partners: the list (one range), or the 9 x-rows of the 27 cells around,
         # or in a coarse grid (cells twice the reach: a sparse world) 4 rows of 2 cells
         listed = use_lists and body_list_count[a] <= kb
@@ -641,16 +646,11 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                                      vi, wi, vj, wj, pair_mu_s, pair_mu_k, constants,
                                      hist_partner, hist_shear, hist_sliding, hist_roll)
                         bb += 1
-                        fx += r[0]
-                        fy += r[1]
-                        fz += r[2]
-                        tx += r[3]
-                        ty += r[4]
-                        tz += r[5]
+                        ft = _sum6(ft, r)
                         if r[6]:
                             n += 1
                         else:
-                            ov += 1
+                            ov += 1  # no history slot left
         # statics, the same way from their list or their grid, which is coarse whenever
         # there are no lists
         listed = use_lists and static_list_count[a] <= ks
@@ -688,24 +688,19 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                                      vi, wi, vj, (0.0, 0.0, 0.0), static_mu_s, static_mu_k,
                                      constants, hist_partner, hist_shear, hist_sliding, hist_roll)
                         bs += 1
-                        fx += r[0]
-                        fy += r[1]
-                        fz += r[2]
-                        tx += r[3]
-                        ty += r[4]
-                        tz += r[5]
+                        ft = _sum6(ft, r)
                         if r[6]:
                             n += 1
                         else:
-                            ov += 1
+                            ov += 1  # no history slot left
         hist_count[nxt, a] = n
         hist_row[nxt, p] = a
-        particle_force[p, 0] = fx
-        particle_force[p, 1] = fy
-        particle_force[p, 2] = fz
-        particle_torque[p, 0] = tx
-        particle_torque[p, 1] = ty
-        particle_torque[p, 2] = tz
+        particle_force[p, 0] = ft[0]
+        particle_force[p, 1] = ft[1]
+        particle_force[p, 2] = ft[2]
+        particle_torque[p, 0] = ft[3]
+        particle_torque[p, 1] = ft[4]
+        particle_torque[p, 2] = ft[5]
     return bb, bs, ov
 
 
