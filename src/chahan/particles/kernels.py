@@ -403,6 +403,32 @@ def _pair_force(dx, dy, dz, d2, vix, viy, viz, wix, wiy, wiz, vjx, vjy, vjz, wjx
     return (Fx, Fy, Fz, tx, ty, tz, sx, sy, sz, sliding, mx, my, mz)
 
 
+@njit(cache=True, inline="always")
+def _partners_within(a, xi, yi, zi, cut2, position, cell_start, shape, origin, inv_cell,
+                     sorted_body, my_body, out):
+    """The grid positions of the items of a grid (``position`` (n, 3) in cell order) within
+    sqrt(cut2) of (xi, yi, zi), skipping those of body ``my_body`` (-1: none), into row ``a``
+    of ``out`` as far as it holds; returns how many there are."""
+    n = 0
+    width = out.shape[1]
+    cx, cy, cz, nseg = _home_cell(xi, yi, zi, origin, inv_cell, shape)
+    for ddz in range(-1, 2):
+        for ddy in range(-1, 2):
+            for seg in range(nseg):
+                lo, hi = _row_items(cell_start, shape, cx, cy, cz, ddz, ddy, seg, nseg)
+                for j in range(lo, hi):
+                    if my_body >= 0 and sorted_body[j] == my_body:
+                        continue
+                    dx = position[j, 0] - xi
+                    dy = position[j, 1] - yi
+                    dz = position[j, 2] - zi
+                    if dx * dx + dy * dy + dz * dz <= cut2:
+                        if n < width:
+                            out[a, n] = j
+                        n += 1
+    return n
+
+
 @njit(cache=True, parallel=True)
 def build_neighbour_lists(particle_count, body_sorted_body, body_sorted_position,
                           body_cell_start, body_grid_shape, body_grid_origin, body_cell_size,
@@ -417,8 +443,6 @@ def build_neighbour_lists(particle_count, body_sorted_body, body_sorted_position
     particles' positions now go to ``list_position`` (P, 3), for the skin check.
     ``prange``; each particle writes only its own rows."""
     cut2 = cutoff * cutoff
-    kb = body_list.shape[1]
-    ks = static_list.shape[1]
     body_inv_cell = 1.0 / body_cell_size
     static_inv_cell = 1.0 / static_cell_size
     for a in prange(particle_count):
@@ -429,42 +453,12 @@ def build_neighbour_lists(particle_count, body_sorted_body, body_sorted_position
         list_position[a, 0] = xi
         list_position[a, 1] = yi
         list_position[a, 2] = zi
-        n = 0
-        cx, cy, cz, nseg = _home_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
-                                      body_grid_shape)
-        for ddz in range(-1, 2):
-            for ddy in range(-1, 2):
-                for seg in range(nseg):
-                    lo, hi = _row_items(body_cell_start, body_grid_shape, cx, cy, cz, ddz, ddy,
-                                        seg, nseg)
-                    for j in range(lo, hi):
-                        if body_sorted_body[j] == my_body:
-                            continue
-                        dx = body_sorted_position[j, 0] - xi
-                        dy = body_sorted_position[j, 1] - yi
-                        dz = body_sorted_position[j, 2] - zi
-                        if dx * dx + dy * dy + dz * dz <= cut2:
-                            if n < kb:
-                                body_list[a, n] = j
-                            n += 1
-        body_list_count[a] = n
-        n = 0
-        cx, cy, cz, nseg = _home_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
-                                      static_grid_shape)
-        for ddz in range(-1, 2):
-            for ddy in range(-1, 2):
-                for seg in range(nseg):
-                    lo, hi = _row_items(static_cell_start, static_grid_shape, cx, cy, cz, ddz,
-                                        ddy, seg, nseg)
-                    for j in range(lo, hi):
-                        dx = static_sorted_position[j, 0] - xi
-                        dy = static_sorted_position[j, 1] - yi
-                        dz = static_sorted_position[j, 2] - zi
-                        if dx * dx + dy * dy + dz * dz <= cut2:
-                            if n < ks:
-                                static_list[a, n] = j
-                            n += 1
-        static_list_count[a] = n
+        body_list_count[a] = _partners_within(
+            a, xi, yi, zi, cut2, body_sorted_position, body_cell_start, body_grid_shape,
+            body_grid_origin, body_inv_cell, body_sorted_body, my_body, body_list)
+        static_list_count[a] = _partners_within(
+            a, xi, yi, zi, cut2, static_sorted_position, static_cell_start, static_grid_shape,
+            static_grid_origin, static_inv_cell, body_sorted_body, -1, static_list)
 
 
 @njit(cache=True, parallel=True)
