@@ -184,6 +184,32 @@ def _coarse_row(cell_start, shape, x0, y, z, seg, nseg):
     return cell_start[c], cell_start[c + 1]
 
 
+@njit(cache=True, inline="always")
+def _search_start(listed, coarse, x, y, z, origin, inv_cell, shape):
+    """Where the candidates of the point (x, y, z) lie: (cx, cy, cz, nseg, rows) for
+    :func:`_candidates`. A Verlet list is one range (rows 1); a grid's 27 cells are 3 x 3
+    x-rows of three cells (rows 3, :func:`_home_cell`); a coarse grid's 8 are 2 x 2 x-rows
+    of two (rows 2, :func:`_coarse_cell`)."""
+    if coarse:
+        cx, cy, cz, nseg = _coarse_cell(x, y, z, origin, inv_cell, shape)
+        rows = 2
+    else:
+        cx, cy, cz, nseg = _home_cell(x, y, z, origin, inv_cell, shape)
+        rows = 3
+    return cx, cy, cz, nseg, 1 if listed else rows
+
+
+@njit(cache=True, inline="always")
+def _candidates(listed, coarse, list_count, cell_start, shape, cx, cy, cz, ddz, ddy, seg, nseg):
+    """Range [lo, hi) of candidates for row (ddz, ddy), segment ``seg`` of
+    :func:`_search_start`'s layout: list entries 0..count, or grid items."""
+    if listed:
+        return 0, list_count
+    if coarse:
+        return _coarse_row(cell_start, shape, cx, cy + ddy, cz + ddz, seg, nseg)
+    return _row_items(cell_start, shape, cx, cy, cz, ddz - 1, ddy - 1, seg, nseg)
+
+
 @njit(cache=True)
 def build_grid(count, position, active, use_mask, cell_size,
                item_key, item_source, cell_start, grid_shape, grid_origin, sorted_source):
@@ -597,27 +623,13 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
         # body partners: the list (one range), or the 9 x-rows of the 27 cells around,
         # or in a coarse grid (cells twice the reach: a sparse world) 4 rows of 2 cells
         listed = use_lists and body_list_count[a] <= kb
-        if coarse:
-            cx, cy, cz, nseg = _coarse_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
-                                            body_grid_shape)
-            rows = 2
-        else:
-            cx, cy, cz, nseg = _home_cell(xi, yi, zi, body_grid_origin, body_inv_cell,
-                                          body_grid_shape)
-            rows = 3
-        if listed:
-            rows = 1
+        cx, cy, cz, nseg, rows = _search_start(listed, coarse, xi, yi, zi, body_grid_origin,
+                                               body_inv_cell, body_grid_shape)
         for ddz in range(rows):
             for ddy in range(rows):
                 for seg in range(1 if listed else nseg):
-                    if listed:
-                        lo, hi = 0, body_list_count[a]
-                    elif coarse:
-                        lo, hi = _coarse_row(body_cell_start, body_grid_shape, cx, cy + ddy,
-                                             cz + ddz, seg, nseg)
-                    else:
-                        lo, hi = _row_items(body_cell_start, body_grid_shape, cx, cy, cz,
-                                            ddz - 1, ddy - 1, seg, nseg)
+                    lo, hi = _candidates(listed, coarse, body_list_count[a], body_cell_start,
+                                         body_grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
                     for t in range(lo, hi):
                         j = body_list[a, t] if listed else t
                         other = body_sorted_body[j]
@@ -648,25 +660,15 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
         # statics, the same way from their list or their grid, which is coarse whenever
         # there are no lists
         listed = use_lists and static_list_count[a] <= ks
-        if use_lists:
-            cx, cy, cz, nseg = _home_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
-                                          static_grid_shape)
-            rows = 1 if listed else 3
-        else:
-            cx, cy, cz, nseg = _coarse_cell(xi, yi, zi, static_grid_origin, static_inv_cell,
-                                            static_grid_shape)
-            rows = 2
+        cx, cy, cz, nseg, rows = _search_start(listed, not use_lists, xi, yi, zi,
+                                               static_grid_origin, static_inv_cell,
+                                               static_grid_shape)
         for ddz in range(rows):
             for ddy in range(rows):
                 for seg in range(1 if listed else nseg):
-                    if listed:
-                        lo, hi = 0, static_list_count[a]
-                    elif not use_lists:
-                        lo, hi = _coarse_row(static_cell_start, static_grid_shape, cx, cy + ddy,
-                                             cz + ddz, seg, nseg)
-                    else:
-                        lo, hi = _row_items(static_cell_start, static_grid_shape, cx, cy, cz,
-                                            ddz - 1, ddy - 1, seg, nseg)
+                    lo, hi = _candidates(listed, not use_lists, static_list_count[a],
+                                         static_cell_start, static_grid_shape, cx, cy, cz,
+                                         ddz, ddy, seg, nseg)
                     for t in range(lo, hi):
                         j = static_list[a, t] if listed else t
                         dx = static_sorted_position[j, 0] - xi
