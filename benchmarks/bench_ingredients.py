@@ -1,38 +1,53 @@
-"""Proposed-model steps/s with ingredients (issue 8's benchmark; single thread).
+"""Proposed-model steps/s with ingredients (issue 8's benchmark).
 
-    python benchmarks/bench_ingredients.py [--rings 10 20] [--counts 0 20 100] [--repeats 3] [--quick]
+    python benchmarks/bench_ingredients.py [--rings 10 20] [--counts 0 20 100] [--repeats 3] [--threads N] [--quick]
+
+``--threads`` (default: every core, as ``chahan`` runs) sets numba's threads; the proposed
+model's particle engine uses them from a few dozen body particles on, the heightfield stages
+are serial. ``--threads 1`` gives the single-thread figures.
 
 Each case: a fresh Simulation with ``count`` ingredients (the four kinds in turn), the `bench`
 scenario (a shaken tilt that keeps 90-100 lumps alive, so "no ingredients" is the proposed
 model at full work, not an idle particle world), one untimed second, then the timed rest;
-median and spread of the repeats.
+median and spread of the repeats; ``engine``: the share of the timed steps spent in the
+particle engine (``World.step``).
 """
 
 import argparse
-import os
 import platform
 import statistics
 import time
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+import numba
 
-from chahan import Simulation, load_config  # noqa: E402
-from chahan.traces import scenario  # noqa: E402
+from chahan import Simulation, load_config
+from chahan.traces import scenario
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
 SCENARIO = "bench"  # lumps alive all along: the proposed model at work, with or without ingredients
 
 
-def measure(rings: int, count: int, seconds: float) -> tuple[float, int]:
+def measure(rings: int, count: int, seconds: float) -> tuple[float, int, float]:
+    """(steps/s, particles in contact tests at the end, share of the step in the particle engine)."""
     sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
     for k in range(count):
         sim.add_ingredient(KINDS[k % len(KINDS)])
     controls = list(scenario(SCENARIO).controls(sim.config.sim.dt, seconds + 1.0))
     sim.run(controls[:60])
+    world = sim._hybrid.world  # the proposed model's particle engine
+    engine = [0.0]
+    step = world.step
+
+    def timed(substeps):
+        t = time.perf_counter()
+        step(substeps)
+        engine[0] += time.perf_counter() - t
+
+    world.step = timed
     t0 = time.perf_counter()
     sim.run(controls[60:])
-    rate = (len(controls) - 60) / (time.perf_counter() - t0)
-    return rate, sim.counts()["particles_in_contact_tests"]
+    wall = time.perf_counter() - t0
+    return (len(controls) - 60) / wall, sim.counts()["particles_in_contact_tests"], engine[0] / wall
 
 
 def main() -> None:
@@ -40,22 +55,28 @@ def main() -> None:
     p.add_argument("--rings", type=int, nargs="+", default=[10, 20])
     p.add_argument("--counts", type=int, nargs="+", default=[0, 20, 100])
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS,
+                   help=f"numba threads, 1..{numba.config.NUMBA_NUM_THREADS} (default: all)")
     p.add_argument("--quick", action="store_true", help="1 repeat of 2 s")
     a = p.parse_args()
+    if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
+        p.error(f"--threads {a.threads}: allowed 1..{numba.config.NUMBA_NUM_THREADS} (numba's NUMBA_NUM_THREADS)")
+    numba.set_num_threads(a.threads)
     repeats, seconds = (1, 2.0) if a.quick else (a.repeats, 6.0)
     print(f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']}")
+          f"numba threads {a.threads}")
     print(f"{'rings':>5} {'ingredients':>11} {'steps/s median':>15} {'min':>8} {'max':>8} {'in contact tests':>17} "
-          f"{'vs none':>8}")
+          f"{'engine':>7} {'vs none':>8}")
     for n in a.rings:
         base = None
         for count in a.counts:
             runs = [measure(n, count, seconds) for _ in range(repeats)]
-            rates = [r for r, _ in runs]
+            rates = [r for r, _, _ in runs]
             med = statistics.median(rates)
             base = med if base is None else base
+            share = statistics.median(e for _, _, e in runs)
             print(f"{n:5d} {count:11d} {med:15.0f} {min(rates):8.0f} {max(rates):8.0f} {runs[-1][1]:17d} "
-                  f"{med / base:8.2f}")
+                  f"{share:7.0%} {med / base:8.2f}")
 
 
 if __name__ == "__main__":

@@ -100,12 +100,22 @@ def test_activate_near_sets_what_testing_every_particle_sets():
     rho[:8] = grid.radius
     particles = np.column_stack([rho * np.cos(phi), rng.uniform(-r, h.wall_height + 2 * r, len(rho)),
                                  rho * np.sin(phi)])
-    role = rng.integers(0, 2, len(particles)).astype(np.int8)
+    # bodies of 1 to 8 of them (chains wider than an egg, so the per-body disc matters), every
+    # other one a target
+    sizes = np.resize([1, 3, 8, 2, 6, 1, 4, 5], len(particles))
+    start = np.concatenate([[0], np.cumsum(sizes)])
+    start = start[start <= len(particles)]
+    start[-1] = len(particles)
+    for b in range(len(start) - 1):  # a body's spheres within a few radii of its first
+        first, end = start[b], start[b + 1]
+        particles[first + 1:end] = particles[first] + rng.uniform(-3 * r, 3 * r, (end - first - 1, 3))
+    targets = np.arange(0, len(start) - 1, 2)
+    chosen = np.concatenate([np.arange(start[b], start[b + 1]) for b in targets])
     for reach in (3.0 * r, 0.5 * r, 2.5 * grid.radius):
         got = rng.random(n + len(wall)) < 0.1
-        expected = ref.activate_near(particles[role == 1], reach, wall, grid.positions, got.copy())
-        K.activate_near(particles, role, 1, reach, wall, h._wall_per_row, grid.radius, *grid.query_buffers(),
-                        np.empty(grid.max_in_disc(reach), dtype=np.int64), got)
+        expected = ref.activate_near(particles[chosen], reach, wall, grid.positions, got.copy())
+        K.activate_near(particles, start, targets, reach, wall, h._wall_per_row, grid.radius, *grid.query_buffers(),
+                        np.empty(grid.max_in_disc(reach + 6 * r), dtype=np.int64), got)
         np.testing.assert_array_equal(got, expected)
         assert got[n:].any() or reach < r
 

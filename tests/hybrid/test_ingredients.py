@@ -2,6 +2,7 @@
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -10,6 +11,7 @@ from hypothesis import strategies as st
 from chahan import Control, Simulation, load_config
 from chahan.errors import UserError
 from chahan.hybrid.ingredients import catalogue, load_catalogue, parse_spec
+from chahan.traces import scenario
 
 
 def sim_for(model="proposed", **overrides):
@@ -117,6 +119,31 @@ def test_shaken_hard_on_a_steep_tilt_ingredients_spill_downhill_only_and_all_are
         assert exit_xz[0] / np.hypot(*exit_xz) > 0.3, "only over the downhill (+x) rim"
     counts = sim.report_totals()["ingredients"]
     assert sum(counts["in_pan"].values()) + sum(counts["spilled"].values()) == len(added)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_with_ingredients_the_engine_runs_on_the_threads_and_a_run_is_bitwise_the_same_on_one():
+    # The proposed model's engine goes parallel from a few dozen body particles (speed on a
+    # multi-core machine); its kernels give every particle's force and every body's update
+    # in one thread, in a fixed order, so the run must not depend on the thread count.
+    def run(threads):
+        before = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            sim = sim_for(**{"grid.rings": 8})
+            sim.add_ingredients("egg:4,shrimp:3,pea:6,carrot:4")
+            sim.run(scenario("bench").controls(sim.config.sim.dt, 2.5))  # keeps lumps alive
+            return sim._hybrid.world.ran_parallel, sim._hybrid.state_arrays(), sim._hybrid.display_heights.copy()
+        finally:
+            numba.set_num_threads(before)
+
+    parallel_one, state_one, display_one = run(1)
+    parallel_two, state_two, display_two = run(2)
+    assert parallel_one and parallel_two, "the engine took the prange kernels"
+    assert state_one["lump_id"].size and state_one["ingredient_id"].size, "lumps and ingredients were in play"
+    for key in state_one:
+        np.testing.assert_array_equal(state_one[key], state_two[key], err_msg=key)
+    np.testing.assert_array_equal(display_one, display_two)
 
 
 plans = st.lists(st.tuples(st.integers(5, 300), st.floats(0.0, 1.3), st.floats(-math.pi, math.pi),

@@ -1,11 +1,12 @@
-"""Free rigid bodies: conservation of L and kinetic energy; the Dzhanibekov effect."""
+"""Free rigid bodies: conservation of L and kinetic energy; the Dzhanibekov effect; symmetric
+tops solved in closed form."""
 
 import math
 
 import numpy as np
 import pytest
 
-from chahan.particles import World
+from chahan.particles import World, kernels
 
 R = 0.005
 
@@ -89,6 +90,54 @@ def test_single_sphere_fast_path_spins_and_falls_exactly():
     assert np.abs(w.body_orientation(b) - q).max() < 1e-11
     assert w.body_position(b)[1] == pytest.approx(-9.81 * 1e-6 * n * (n + 1) / 2, rel=1e-12)
     assert np.array_equal(w.particle_positions()[0], w.body_position(b))
+
+
+def _midpoint_reference(a, Ii, dt):
+    """The implicit midpoint step of the body-frame angular momentum, L' = L - dt w_m x L_m,
+    by fixed-point sweeps run to convergence (numpy): the equation the engine solves."""
+    e = a.copy()
+    for _ in range(200):
+        m = 0.5 * (a + e)
+        new = a - dt * np.cross(Ii @ m, m)
+        if np.array_equal(new, e):
+            break
+        e = new
+    return e
+
+
+@pytest.mark.parametrize("cells", [
+    [[-1, 0, 0], [0, 0, 0], [1, 0, 0]],                       # a row along x (a lump of 3)
+    [[0, -1, 0], [0, 1, 0]],                                  # along y
+    [[0, 0, -1], [0, 0, 1]],                                  # along z
+    [[0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1]],             # flat 2 x 2 (diced carrot)
+    [[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)],  # cube (diced egg)
+])
+def test_symmetric_tops_rotate_as_the_midpoint_equation_says(cells):
+    """Rows of spheres, flat 2 x 2s and cubes are symmetric tops: the engine solves their
+    midpoint step in closed form; the body-frame L must follow the fixed-point solution."""
+    dt = 1e-3
+    w = free_world(dt)
+    b = w.add_body(np.array(cells, float) * 2 * R, [0, 0, 0], angular_velocity=(9.0, -14.0, 6.0),
+                   orientation=(0.9, 0.1, -0.3, 0.2))
+    Ii = w.state.body_inertia_inv[0]
+    assert kernels._symmetric_axis(Ii) >= 0, "taken as a symmetric top"
+    a = a0 = w.body_rotation(b).T @ w.body_angular_momentum(b)
+    worst = 0.0
+    for _ in range(300):
+        w.step(1)
+        a = _midpoint_reference(a, Ii, dt)
+        got = w.body_rotation(b).T @ w.body_angular_momentum(b)
+        worst = max(worst, np.linalg.norm(got - a) / np.linalg.norm(a))
+    assert worst < 1e-12
+    # L turns in the body frame (precession), except a cube's (isotropic: it stays)
+    turned = math.acos(min(1.0, a @ a0 / (np.linalg.norm(a) * np.linalg.norm(a0))))
+    assert turned > 0.1 if len(cells) < 8 else turned < 1e-7
+
+
+def test_an_asymmetric_body_is_not_taken_for_a_top():
+    w = free_world()
+    w.add_body(SHAPE, [0, 0, 0])
+    assert kernels._symmetric_axis(w.state.body_inertia_inv[0]) == -1
 
 
 if __name__ == "__main__":

@@ -227,12 +227,19 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
 
 
 @njit(cache=True)
-def activate_near(particles, particle_role, target_role, reach, wall_points, wall_per_row, pan_radius, positions,
+def activate_near(particles, body_start, bodies, reach, wall_points, wall_per_row, pan_radius, positions,
                   bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active):
     """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
     the vertex particles (the first N, one per vertex) within ``reach`` [m] in plan of any
-    target (the rows of ``particles`` (P, 3) whose ``particle_role`` (P,) is
-    ``target_role``), and the wall particles (W, 3; after them) within ``reach`` in space.
+    particle of the body slots ``bodies`` (I,) (body b owns ``particles`` (P, 3) rows
+    ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (W, 3; after them)
+    within ``reach`` in space.
+
+    Vertices: one disc query per body, of radius ``reach`` plus the body's own radius in
+    plan about its centre (every vertex within ``reach`` of one of its spheres lies in it),
+    then each vertex found is tested against the body's spheres, with the same arithmetic
+    as a query about each sphere: the same set, one bucket walk per body instead of one per
+    sphere. ``scratch`` must hold a query of the largest such disc.
 
     The wall particles come in rows of ``wall_per_row``, each row at one height and evenly
     spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle
@@ -252,39 +259,61 @@ def activate_near(particles, particle_role, target_role, reach, wall_points, wal
         if reach < wall_radius:  # ... unless the arc is shorter
             half = int(math.asin(reach / wall_radius) / step) + 2
     whole = 2 * half + 1 >= wall_per_row
-    for q in range(particles.shape[0]):
-        if particle_role[q] != target_role:
-            continue
-        tx = particles[q, 0]
-        ty = particles[q, 1]
-        tz = particles[q, 2]
-        count = query_disc(tx, tz, reach, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+    for i in range(bodies.shape[0]):
+        b = bodies[i]
+        first_p = body_start[b]
+        last_p = body_start[b + 1]
+        cx = 0.0
+        cz = 0.0
+        for q in range(first_p, last_p):
+            cx += particles[q, 0]
+            cz += particles[q, 2]
+        cx /= last_p - first_p
+        cz /= last_p - first_p
+        spread2 = 0.0
+        for q in range(first_p, last_p):
+            spread2 = max(spread2, (particles[q, 0] - cx) ** 2 + (particles[q, 2] - cz) ** 2)
+        # a relative hair more than reach + spread, so rounding cannot drop a vertex
+        disc = (reach + math.sqrt(spread2)) * (1.0 + 1e-12)
+        count = query_disc(cx, cz, disc, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
                            scratch)
         for m in range(count):
-            active[scratch[m]] = True
-        if math.sqrt(tx * tx + tz * tz) <= pan_radius - reach:
-            continue
-        bearing = math.atan2(tz, tx)
-        for row in range(rows):
-            first = row * wall_per_row
-            dy = wall_points[first, 1] - ty
-            if dy * dy > r2:
-                continue  # the whole row: dx^2 + dy^2 + dz^2 >= dy^2, rounding included
-            if whole:
-                lo = 0
-                hi = wall_per_row - 1
-            else:
-                start = math.atan2(wall_points[first, 2], wall_points[first, 0])
-                centre = int(math.floor((bearing - start) / step))
-                lo = centre - half
-                hi = centre + half
-            for i in range(lo, hi + 1):
-                w = first + i % wall_per_row
-                dx = wall_points[w, 0] - tx
-                dy = wall_points[w, 1] - ty
-                dz = wall_points[w, 2] - tz
-                if dx * dx + dy * dy + dz * dz <= r2:
-                    active[n_vertices + w] = True
+            v = scratch[m]
+            if active[v]:
+                continue
+            for q in range(first_p, last_p):
+                dx = positions[v, 0] - particles[q, 0]
+                dz = positions[v, 1] - particles[q, 2]
+                if dx * dx + dz * dz <= r2:
+                    active[v] = True
+                    break
+        for q in range(first_p, last_p):
+            tx = particles[q, 0]
+            ty = particles[q, 1]
+            tz = particles[q, 2]
+            if math.sqrt(tx * tx + tz * tz) <= pan_radius - reach:
+                continue
+            bearing = math.atan2(tz, tx)
+            for row in range(rows):
+                first = row * wall_per_row
+                dy = wall_points[first, 1] - ty
+                if dy * dy > r2:
+                    continue  # the whole row: dx^2 + dy^2 + dz^2 >= dy^2, rounding included
+                if whole:
+                    lo = 0
+                    hi = wall_per_row - 1
+                else:
+                    start = math.atan2(wall_points[first, 2], wall_points[first, 0])
+                    centre = int(math.floor((bearing - start) / step))
+                    lo = centre - half
+                    hi = centre + half
+                for k in range(lo, hi + 1):
+                    w = first + k % wall_per_row
+                    dx = wall_points[w, 0] - tx
+                    dy = wall_points[w, 1] - ty
+                    dz = wall_points[w, 2] - tz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        active[n_vertices + w] = True
 
 
 @njit(cache=True)

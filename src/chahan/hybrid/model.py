@@ -47,6 +47,7 @@ SPILLED = "spilled"
 LUMP = 0
 INGREDIENT = 1
 _MAX_LANDED_POINTS = 20000
+_PARALLEL_FROM = 32  # body particles from which the engine runs on numba's threads
 _NO_POINTS = np.zeros((0, 2))
 _NO_POINTS.flags.writeable = False
 _NO_FLAGS = np.zeros(0, dtype=np.bool_)
@@ -106,7 +107,14 @@ class HybridModel:
         self.substeps = max(1, math.ceil(self.dt / (0.95 * limit)))
         self.world = World(radius=r, k_n=k_n, k_s=k_s, eta=eta, mu_s=pc.mu_static, mu_k=pc.mu_kinetic,
                            density=c.rice.density, gravity=(0.0, -self.g, 0.0), dt=self.dt / self.substeps,
-                           parallel=False, sort_interval=0, skin=0.0)
+                           parallel=None, sort_interval=0, skin=0.0)
+        # On numba's threads from a few dozen body particles on, not the engine's general
+        # 8 000: a sub-step here is a long call (15 sub-steps a kernel call, statics' grid
+        # and all), so two threads pay off early; measured on 2 cores, bench scenario,
+        # steps/s serial -> parallel: n = 5 (~55 particles) 1665 -> 1749, n = 20 (~185)
+        # 740 -> 801, n = 20 with 100 ingredients (~660) 236 -> 340. Results are bitwise
+        # the same either way (the engine's kernels are deterministic in any thread count).
+        self.world.parallel_threshold = _PARALLEL_FROM
         # (slot order: the tables below follow it. No Verlet lists: the surface moves, so
         # its statics' grid and the lists go stale every sub-step or two; measured no faster)
         self.conversion_radius = pp.conversion_radius
@@ -141,6 +149,9 @@ class HybridModel:
         # ingredients in the pan, in slot order, and spilled ones (world frame)
         self.kinds = ingredient_catalogue()
         self._kind_keys = list(self.kinds)
+        # K.activate_near queries a disc of 3r plus a body's radius about each ingredient
+        widest = max(float(np.linalg.norm(k.offsets(r), axis=1).max()) for k in self.kinds.values())
+        self._activation_scratch = np.empty(grid.max_in_disc(1.001 * (3.0 * r + widest)), dtype=np.int64)
         self.ing_body = np.zeros(0, dtype=np.int64)
         self.ing_id = np.zeros(0, dtype=np.int64)
         self.ing_kind = np.zeros(0, dtype=np.int64)
@@ -257,9 +268,10 @@ class HybridModel:
         self.surface_active = (self._surface_direction @ s) >= self._contact_cos
         if len(self.ing_body):
             # Ingredients touch the whole rice surface near them, not only its downhill part.
-            K.activate_near(self.world.particle_positions(), self._layout()[2], INGREDIENT, 3.0 * r,
+            layout = self._layout()
+            K.activate_near(self.world.particle_positions(), layout[1], layout[3], 3.0 * r,
                             self.surface_points[n:], self._wall_per_row, self.grid.radius, *self._query,
-                            self._scratch, self.surface_active)
+                            self._activation_scratch, self.surface_active)
         self.world.set_static(self.surface_ids, self.surface_points, self.surface_velocities,
                               active=self.surface_active)
 

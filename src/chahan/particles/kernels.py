@@ -778,6 +778,49 @@ def _integrate_sphere(b, dt, gx, gy, gz, particle_force, particle_torque, body_p
 
 
 @njit(cache=True, inline='always')
+def _symmetric_axis(Ii):
+    """The body axis k (0, 1, 2) about which the body-frame inverse inertia ``Ii`` (3, 3)
+    is a symmetric top (diagonal, the other two entries equal: a row of spheres, a flat
+    2 x 2, a cube), or -1."""
+    if Ii[0, 1] != 0.0 or Ii[0, 2] != 0.0 or Ii[1, 2] != 0.0:
+        return -1
+    if Ii[1, 1] == Ii[2, 2]:
+        return 0
+    if Ii[0, 0] == Ii[2, 2]:
+        return 1
+    if Ii[0, 0] == Ii[1, 1]:
+        return 2
+    return -1
+
+
+@njit(cache=True, inline='always')
+def _symmetric_top_midpoint(k, Ii, ax, ay, az, dt):
+    """The implicit midpoint step of Euler's free rotation, L' = L - dt w_m x L_m
+    (L_m = (L + L')/2, w_m = Ii L_m), solved in closed form for a symmetric top about body
+    axis ``k``: L_k stays, and the other two components (u, v), cyclic after k, solve
+    (1 - gJ) (u', v') = (1 + gJ) (u, v) with J (u, v) = (-v, u) and
+    g = dt (c_perp - c_axis) L_k / 2, so (u', v') = ((1 - g^2) (u, v) + 2g J (u, v)) / (1 + g^2):
+    a rotation by 2 atan(g), exactly what the fixed-point sweeps converge to (to rounding).
+    Returns the body-frame L' (3 components)."""
+    if k == 0:
+        axial, u, v = ax, ay, az
+    elif k == 1:
+        axial, u, v = ay, az, ax
+    else:
+        axial, u, v = az, ax, ay
+    perp = Ii[1, 1] if k == 0 else Ii[0, 0]  # an entry off the axis (the two are equal)
+    g = 0.5 * dt * (perp - Ii[k, k]) * axial
+    scale = 1.0 / (1.0 + g * g)
+    nu = ((1.0 - g * g) * u - 2.0 * g * v) * scale
+    nv = ((1.0 - g * g) * v + 2.0 * g * u) * scale
+    if k == 0:
+        return axial, nu, nv
+    if k == 1:
+        return nv, axial, nu
+    return nu, nv, axial
+
+
+@njit(cache=True, inline='always')
 def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle_offset,
                     body_particle_start, body_mass, body_inertia_inv,
                     body_position, body_momentum, body_angular_momentum, body_orientation,
@@ -789,7 +832,9 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     midpoint rule on Euler's equations in the body frame, which keeps |L| and the
     rotational kinetic energy of a torque-free body exactly (Simo & Wong 1991).
     It is the quaternion update (21)-(24) with omega taken at mid-step and the
-    angle theta = 2 atan(|omega| dt / 2) (= |omega| dt + O(dt^3)).
+    angle theta = 2 atan(|omega| dt / 2) (= |omega| dt + O(dt^3)). The midpoint
+    equation is solved by fixed-point sweeps, or in closed form for a symmetric top
+    (:func:`_symmetric_top_midpoint`: the lumps' rows of spheres, a flat 2 x 2, a cube).
     Bodies of one sphere take the fast path :func:`_integrate_sphere`.
     """
     if body_particle_start[b + 1] - body_particle_start[b] == 1:
@@ -849,13 +894,19 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     ay = R[1] * Lx + R[4] * Ly + R[7] * Lz
     az = R[2] * Lx + R[5] * Ly + R[8] * Lz
     Ii = body_inertia_inv[b]
-    # implicit midpoint: L' = L - dt omega_m x L_m, L_m = (L + L')/2, omega_m = I0^-1 L_m;
-    # the fixed point contracts by about |omega| dt per sweep
-    ex = ax
-    ey = ay
-    ez = az
+    # implicit midpoint: L' = L - dt omega_m x L_m, L_m = (L + L')/2, omega_m = I0^-1 L_m
+    top = _symmetric_axis(Ii)
+    if top >= 0:
+        ex, ey, ez = _symmetric_top_midpoint(top, Ii, ax, ay, az, dt)
+        sweeps = 0
+    else:
+        ex = ax
+        ey = ay
+        ez = az
+        sweeps = 50
+    # in general by fixed-point sweeps, each contracting by about |omega| dt
     tol = 1e-15 * math.sqrt(ax * ax + ay * ay + az * az)
-    for _ in range(50):
+    for _ in range(sweeps):
         mx = 0.5 * (ax + ex)
         my = 0.5 * (ay + ey)
         mz = 0.5 * (az + ez)

@@ -168,6 +168,21 @@ def check_dt(dt: float, mass: float, k_n: float, k_s: float, eta: float,
             f"{math.pi * math.sqrt(mass / k_n):.6g} s)")
 
 
+def _snapped_top(inertia: np.ndarray) -> np.ndarray:
+    """``inertia`` (3, 3), made exactly diagonal and its equal moments exactly equal where
+    they are so but for rounding (within 1e-12 of the largest moment): the offsets of a row,
+    a flat 2 x 2 or a cube of spheres, recentred on their mean, miss the symmetry by an ulp,
+    and a symmetric top's rotation is solved in closed form (kernels._symmetric_axis)."""
+    moments = np.diag(inertia).copy()
+    scale = 1e-12 * float(np.abs(moments).max())
+    if np.abs(inertia - np.diag(moments)).max() > scale:
+        return inertia
+    for i, j in ((1, 2), (0, 2), (0, 1)):
+        if abs(moments[i] - moments[j]) <= scale:
+            moments[i] = moments[j] = 0.5 * (moments[i] + moments[j])
+    return np.diag(moments)
+
+
 def _grown(a: np.ndarray, rows: int, fill=0) -> np.ndarray:
     """``a`` with its first axis grown to ``rows``, contents kept."""
     out = np.full((rows,) + a.shape[1:], fill, dtype=a.dtype)
@@ -397,6 +412,7 @@ class World:
         self._static_dirty = True   # the statics' grid must be rebuilt
         self._lists_valid = False   # the Verlet lists hold for the bodies as they are
         self._static_moving = False  # some static has a non-zero velocity
+        self.ran_parallel = False    # the last step ran the prange kernels on numba's threads
 
     # ------------------------------------------------------------------ counts
 
@@ -492,6 +508,7 @@ class World:
         R = _rotation(q)
         inertia = m * (np.sum(off * off) * np.eye(3) - off.T @ off)
         inertia += n * _SPHERE_INERTIA * m * p.radius ** 2 * np.eye(3)
+        inertia = _snapped_top(inertia)
         inertia_inv = np.linalg.inv(inertia)
         inertia_inv = 0.5 * (inertia_inv + inertia_inv.T)
 
@@ -817,6 +834,7 @@ class World:
         par = self.parallel
         if par is None:
             par = st.particle_count >= self.parallel_threshold
+        self.ran_parallel = par
         rebuild = self._static_dirty or self._static_moving
         threads = 0
         if not par:
