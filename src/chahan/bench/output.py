@@ -105,9 +105,10 @@ def table1_text(result) -> str:
         if has_fps:
             line += f" {_spread_text(r['fps'], 1):>20} {t.get('fps', ''):>8}"
         lines.append(line)
+    threads = result["machine"]["threads"]
     for g in result["goals"]:
         lines.append(f"goal: >= {g['goal_steps_per_s']:.0f} steps/s at {g['vertices']} vertices "
-                     f"({result['machine']['threads']} thread): {g['steps_per_s']:.0f}, "
+                     f"({threads} thread{'' if threads == 1 else 's'}): {g['steps_per_s']:.0f}, "
                      f"{'met' if g['met'] else 'NOT met'}")
     return "\n".join(lines)
 
