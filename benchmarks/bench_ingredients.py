@@ -1,6 +1,7 @@
 """Proposed-model steps/s with ingredients (issue 8's benchmark).
 
     python benchmarks/bench_ingredients.py [--rings 10 20] [--counts 0 20 100] [--repeats 3] [--threads N] [--quick]
+    python benchmarks/bench_ingredients.py --profile [--rings 20] [--counts 0 100]   # the engine's stages
 
 ``--threads`` (default: every core, as ``chahan`` runs) sets numba's threads; the proposed
 model's particle engine uses them from a few dozen body particles on, the heightfield stages
@@ -21,6 +22,7 @@ import time
 import numba
 
 from chahan import Simulation, load_config
+from chahan.particles import kernels
 from chahan.traces import scenario
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
@@ -50,6 +52,56 @@ def measure(rings: int, count: int, seconds: float) -> tuple[float, int, float]:
     return (len(controls) - 60) / wall, sim.counts()["particles_in_contact_tests"], engine[0] / wall
 
 
+def profile(rings: int, count: int, seconds: float) -> None:
+    """After a run of ``seconds``, time the engine's stages on the state it ends in (1 thread,
+    each call repeated): the contact stage as it runs, and with a radius too small to touch
+    (its search for partners alone), and the integration."""
+    numba.set_num_threads(1)
+    sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
+    for k in range(count):
+        sim.add_ingredient(KINDS[k % len(KINDS)])
+    sim.run(scenario(SCENARIO).controls(sim.config.sim.dt, seconds))
+    w = sim._hybrid.world
+    st, p, g = w.state, w.params, w.gravity
+    P = st.particle_count
+    coarse = st.body_grid_size[0] > 1.5 * 2.0 * p.radius  # the grid the last sub-step searched
+
+    def contact(radius):
+        return kernels.contact_stage_parallel(
+            P, st.body_source, st.body_sorted_body, st.body_sorted_position,
+            st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
+            st.body_grid_shape, st.body_grid_origin, st.body_grid_size[0], coarse, st.static_source,
+            st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
+            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], False,
+            st.body_list, st.body_list_count, st.static_list, st.static_list_count, radius,
+            p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, st.body_mu_s, st.body_mu_k, p.mu_r,
+            p.rolling_stiffness, p.dt, st.current, st.hist_count, st.hist_row,
+            st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll, st.particle_force,
+            st.particle_torque)
+
+    def integrate():  # dt = 0: nothing moves
+        kernels.integrate_stage_parallel(
+            st.body_count, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
+            st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
+            st.body_position, st.body_momentum, st.body_angular_momentum,
+            st.body_orientation, st.body_velocity, st.body_angular_velocity,
+            st.particle_position, st.particle_velocity)
+
+    body_body, body_static, _ = contact(p.radius)
+    print(f"profile n = {rings}, {count} ingredients, after {seconds:g} s: {P} body particles in {st.body_count} "
+          f"bodies, {w.grid_particle_count() - P} statics in contact tests, {body_body // 2} body-body and "
+          f"{body_static} body-static contacts; {sim._hybrid.substeps} sub-steps a step; us per sub-step:")
+    for name, fn in (("contact stage", lambda: contact(p.radius)),
+                     ("its search alone (no contact found)", lambda: contact(1e-9 * p.radius)),
+                     ("integration", integrate)):
+        fn()
+        t = time.perf_counter()
+        for _ in range(200):
+            fn()
+        us = (time.perf_counter() - t) / 200 * 1e6
+        print(f"  {name:>36} {us:8.1f} us  {us * 1e3 / P:6.0f} ns/body particle")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rings", type=int, nargs="+", default=[10, 20])
@@ -58,10 +110,17 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=numba.config.NUMBA_NUM_THREADS,
                    help=f"numba threads, 1..{numba.config.NUMBA_NUM_THREADS} (default: all)")
     p.add_argument("--quick", action="store_true", help="1 repeat of 2 s")
+    p.add_argument("--profile", action="store_true",
+                   help="instead: the engine's stages after 4 s, for each of --rings and --counts (1 thread)")
     a = p.parse_args()
     if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
         p.error(f"--threads {a.threads}: allowed 1..{numba.config.NUMBA_NUM_THREADS} (numba's NUMBA_NUM_THREADS)")
     numba.set_num_threads(a.threads)
+    if a.profile:
+        for n in a.rings:
+            for count in a.counts:
+                profile(n, count, 4.0)
+        return
     repeats, seconds = (1, 2.0) if a.quick else (a.repeats, 6.0)
     print(f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"numba threads {a.threads}")
