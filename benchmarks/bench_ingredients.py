@@ -22,7 +22,7 @@ import time
 import numba
 
 from chahan import Simulation, load_config
-from chahan.particles import kernels
+from chahan.bench import workloads
 from chahan.traces import scenario
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
@@ -62,30 +62,13 @@ def profile(rings: int, count: int, seconds: float) -> None:
         sim.add_ingredient(KINDS[k % len(KINDS)])
     sim.run(scenario(SCENARIO).controls(sim.config.sim.dt, seconds))
     w = sim._hybrid.world
-    st, p, g = w.state, w.params, w.gravity
+    st, p = w.state, w.params
     P = st.particle_count
     coarse = st.body_grid_size[0] > 1.5 * 2.0 * p.radius  # the grid the last sub-step searched
+    stage_contact, integrate = workloads.stage_calls(w, st.body_grid_size[0], coarse)
 
     def contact(radius):
-        return kernels.contact_stage_parallel(
-            P, st.body_source, st.body_sorted_body, st.body_sorted_position,
-            st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
-            st.body_grid_shape, st.body_grid_origin, st.body_grid_size[0], coarse, st.static_source,
-            st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
-            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], False,
-            st.body_list, st.body_list_count, st.static_list, st.static_list_count, radius,
-            p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, st.body_mu_s, st.body_mu_k, p.mu_r,
-            p.rolling_stiffness, p.dt, st.current, st.hist_count, st.hist_row,
-            st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll, st.particle_force,
-            st.particle_torque)
-
-    def integrate():  # dt = 0: nothing moves
-        kernels.integrate_stage_parallel(
-            st.body_count, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
-            st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
-            st.body_position, st.body_momentum, st.body_angular_momentum,
-            st.body_orientation, st.body_velocity, st.body_angular_velocity,
-            st.particle_position, st.particle_velocity)
+        return stage_contact(False, radius)
 
     body_body, body_static, _ = contact(p.radius)
     print(f"profile n = {rings}, {count} ingredients, after {seconds:g} s: {P} body particles in {st.body_count} "

@@ -205,8 +205,8 @@ def profile(n: int) -> None:
     numba.set_num_threads(1)
     w = settled_box(n, parallel=False)
     w.step(200 if n <= 10000 else 20)
-    st, p, g = w.state, w.params, w.gravity
-    P, B = st.particle_count, st.body_count
+    st, p = w.state, w.params
+    P = st.particle_count
     reps = max(5, int(2e5 / n))
     reach = 2 * R + w.skin
 
@@ -229,26 +229,10 @@ def profile(n: int) -> None:
             st.static_grid_size[0], reach, st.body_list, st.body_list_count, st.static_list,
             st.static_list_count, st.list_position)
 
-    def contact(use_lists):
-        kernels.contact_stage_parallel(
-            P, st.body_source, st.body_sorted_body, st.body_sorted_position,
-            st.body_sorted_velocity, st.body_sorted_angular_velocity, st.body_cell_start,
-            st.body_grid_shape, st.body_grid_origin, reach, False, st.static_source,
-            st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
-            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], use_lists,
-            st.body_list, st.body_list_count, st.static_list, st.static_list_count, p.radius,
-            p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, st.body_mu_s, st.body_mu_k, p.mu_r,
-            p.rolling_stiffness, p.dt, st.current, st.hist_count, st.hist_row,
-            st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll, st.particle_force,
-            st.particle_torque)
+    stage_contact, integrate = workloads.stage_calls(w, reach, False)
 
-    def integrate():  # dt = 0: nothing moves
-        kernels.integrate_stage_parallel(
-            B, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
-            st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
-            st.body_position, st.body_momentum, st.body_angular_momentum,
-            st.body_orientation, st.body_velocity, st.body_angular_velocity,
-            st.particle_position, st.particle_velocity)
+    def contact(use_lists):
+        stage_contact(use_lists, p.radius)
 
     print(f"profile: {P} spheres, {w.contact_count()} contacts, skin {w.skin / R:.2f} r, "
           f"1 thread, ms per call")
