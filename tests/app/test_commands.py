@@ -46,6 +46,23 @@ def test_render_side_by_side_mp4(tmp_path):
     assert len(frames) == 2 and frames[0].shape[:2] == (160, 480)
 
 
+@pytest.mark.skipif(__import__("numba").config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_frames_are_drawn_with_the_models_on_one_thread(tmp_path):
+    # llvmpipe draws on every core; the engine's parallel kernels would take them (app/threads.py)
+    import numba
+
+    from chahan import load_config
+    from chahan.app.video import render_trace
+    from chahan.traces import scenario
+
+    seen = []
+    before = numba.get_num_threads()
+    render_trace(load_config(), scenario("slosh"), str(tmp_path / "frames"), model="proposed", seconds=0.2,
+                 fps=10, setup=lambda sim: seen.append(numba.get_num_threads()))
+    assert seen == [1], "the model stepped on one thread while frames were drawn"
+    assert numba.get_num_threads() == before >= 2, "and numba's threads are back afterwards"
+
+
 @pytest.mark.parametrize("out", ["x.gif", "missing-folder/x.mp4"])
 def test_render_refuses_a_bad_out(tmp_path, capsys, out):
     rc = main(["render", "--scenario", "rest", "--out", str(tmp_path / out)])

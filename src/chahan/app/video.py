@@ -15,6 +15,7 @@ import numpy as np
 from tqdm import tqdm
 
 from chahan.app.session import GREY, WHITE, YELLOW, hud_volume_lines
+from chahan.app.threads import on_one_thread
 from chahan.errors import UserError
 from chahan.runner import trace_controls
 from chahan.render.camera import OrbitCamera
@@ -78,6 +79,7 @@ def _panels(width: int, height: int, count: int) -> list[tuple[int, int, int, in
     return [(k * w, 0, w, height) for k in range(count)]
 
 
+@on_one_thread  # the models share the cores with the drawing (app/threads.py)
 def render_trace(config, trace, out: str, model: str = "proposed", seconds: float | None = None,
                  fps: float = 30.0, settings: RenderSettings | None = None, side_by_side: bool = False,
                  overlay: bool = False, progress: bool = False, label: str = "render",

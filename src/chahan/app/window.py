@@ -12,6 +12,7 @@ import os
 import time
 
 from chahan.app.session import Session
+from chahan.app.threads import on_one_thread
 from chahan.errors import UserError
 from chahan.render.hud import Hud
 from chahan.render.renderer import Renderer
@@ -72,6 +73,7 @@ def refresh_rate(window, default: float = 60.0) -> float:
         return default
 
 
+@on_one_thread  # the models share the cores with the drawing (app/threads.py)
 def run_window(session: Session, settings: RenderSettings | None = None, frames: int | None = None,
                fps: float | None = None, caption: str = "chahan") -> Session:
     """Open the window and run until it is closed, Escape, or ``frames`` frames.

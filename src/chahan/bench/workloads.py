@@ -15,6 +15,7 @@ from itertools import islice
 
 import numpy as np
 
+from chahan.app.threads import one_thread
 from chahan.simulation import Simulation
 from chahan.traces import scenario
 
@@ -123,7 +124,13 @@ class Drawing:
 def drawn_window(config, model: str, controls: list, warmup_steps: int, drawing: Drawing,
                  warmup_frames: int = 10) -> tuple[float, float]:
     """One model run with drawing: each timed frame is one model step (dt) plus one frame drawn
-    and read back. Returns (frames per wall second, median frame time [ms])."""
+    and read back, the models on one thread as ``chahan play`` runs them (app/threads.py).
+    Returns (frames per wall second, median frame time [ms])."""
+    with one_thread():
+        return _drawn_window(config, model, controls, warmup_steps, drawing, warmup_frames)
+
+
+def _drawn_window(config, model, controls, warmup_steps, drawing, warmup_frames):
     sim = Simulation(config, model)
     for c in controls[:warmup_steps]:
         sim.step(c)
