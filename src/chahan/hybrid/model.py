@@ -109,7 +109,7 @@ class HybridModel:
                            density=c.rice.density, gravity=(0.0, -self.g, 0.0), dt=self.dt / self.substeps,
                            parallel=None, sort_interval=0, skin=0.0)
         # On numba's threads from a few dozen body particles on, not the engine's general
-        # 8 000: a sub-step here is a long call (15 sub-steps a kernel call, statics' grid
+        # 8 000: a call here is long (11-32 sub-steps, the statics' grid
         # and all), so two threads pay off early; measured on 2 cores, bench scenario,
         # steps/s serial -> parallel: n = 5 (~55 particles) 1665 -> 1749, n = 20 (~185)
         # 740 -> 801, n = 20 with 100 ingredients (~660) 236 -> 340. Results are bitwise
