@@ -507,6 +507,16 @@ def _sum6(a, b):
 
 
 @njit(cache=True, inline="always")
+def _tally(ft, n, r):
+    """One contact's result ``r`` of :func:`_contact` added in: force and torque to the
+    6-tuple ``ft``, and its history slot ``n`` taken if it was written. Returns (ft, n,
+    1 if no history slot was left else 0)."""
+    if r[6]:
+        return _sum6(ft, r), n + 1, 0
+    return _sum6(ft, r), n, 1
+
+
+@njit(cache=True, inline="always")
 def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, wj, mu_s, mu_k,
              constants, hist_partner, hist_shear, hist_sliding, hist_roll):
     """One contact of the body particle at grid position ``a`` with partner ``q``: last
@@ -652,11 +662,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                                      vi, wi, vj, wj, pair_mu_s, pair_mu_k, constants,
                                      hist_partner, hist_shear, hist_sliding, hist_roll)
                         bb += 1
-                        ft = _sum6(ft, r)
-                        if r[6]:
-                            n += 1
-                        else:
-                            ov += 1  # no history slot left
+                        ft, n, missed = _tally(ft, n, r)
+                        ov += missed  # (a prange reduction: updated by += only)
         # statics, the same way from their list or their grid, which is coarse whenever
         # there are no lists
         listed = use_lists and static_list_count[a] <= ks
@@ -684,11 +691,8 @@ def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_s
                                      vi, wi, vj, (0.0, 0.0, 0.0), static_mu_s, static_mu_k,
                                      constants, hist_partner, hist_shear, hist_sliding, hist_roll)
                         bs += 1
-                        ft = _sum6(ft, r)
-                        if r[6]:
-                            n += 1
-                        else:
-                            ov += 1  # no history slot left
+                        ft, n, missed = _tally(ft, n, r)
+                        ov += missed  # (a prange reduction: updated by += only)
         hist_count[nxt, a] = n
         hist_row[nxt, p] = a
         particle_force[p, 0] = ft[0]
