@@ -20,9 +20,11 @@ import statistics
 import time
 
 import numba
+import numpy as np
 
 from chahan import Simulation, load_config
 from chahan.bench import workloads
+from chahan.particles import kernels
 from chahan.traces import scenario
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
@@ -54,8 +56,8 @@ def measure(rings: int, count: int, seconds: float) -> tuple[float, int, float]:
 
 def profile(rings: int, count: int, seconds: float) -> None:
     """After a run of ``seconds``, time the engine's stages on the state it ends in (1 thread,
-    each call repeated): the contact stage as it runs, and with a radius too small to touch
-    (its search for partners alone), and the integration."""
+    each call repeated): the contact stage as it runs, and with every sphere searching its own
+    cells (no body gathering its candidates from its box), and the integration."""
     numba.set_num_threads(1)
     sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
     for k in range(count):
@@ -65,24 +67,23 @@ def profile(rings: int, count: int, seconds: float) -> None:
     st, p = w.state, w.params
     P = st.particle_count
     coarse = st.body_grid_size[0] > 1.5 * 2.0 * p.radius  # the grid the last sub-step searched
-    stage_contact, integrate = workloads.stage_calls(w, st.body_grid_size[0], coarse)
-
-    def contact(radius):
-        return stage_contact(False, radius)
-
-    body_body, body_static, _ = contact(p.radius)
+    contact, integrate = workloads.stage_calls(w, st.body_grid_size[0], coarse)
+    sizes = np.diff(st.body_particle_start[: st.body_count + 1])
+    boxed = int((sizes >= kernels.BOX_MIN_SPHERES).sum())
+    body_body, body_static, _ = contact(False, p.radius)
     print(f"profile n = {rings}, {count} ingredients, after {seconds:g} s: {P} body particles in {st.body_count} "
-          f"bodies, {w.grid_particle_count() - P} statics in contact tests, {body_body // 2} body-body and "
-          f"{body_static} body-static contacts; {sim._hybrid.substeps} sub-steps a step; us per sub-step:")
-    for name, fn in (("contact stage", lambda: contact(p.radius)),
-                     ("its search alone (no contact found)", lambda: contact(1e-9 * p.radius)),
+          f"bodies ({boxed} of {kernels.BOX_MIN_SPHERES} spheres or more), {w.grid_particle_count() - P} statics "
+          f"in contact tests, {body_body // 2} body-body and {body_static} body-static contacts; "
+          f"{sim._hybrid.substeps} sub-steps a step; us per sub-step:")
+    for name, fn in (("contact stage", lambda: contact(False, p.radius)),
+                     ("the same, every sphere searching cells", lambda: contact(False, p.radius, 1 << 30)),
                      ("integration", integrate)):
         fn()
         t = time.perf_counter()
         for _ in range(200):
             fn()
         us = (time.perf_counter() - t) / 200 * 1e6
-        print(f"  {name:>36} {us:8.1f} us  {us * 1e3 / P:6.0f} ns/body particle")
+        print(f"  {name:>39} {us:8.1f} us  {us * 1e3 / P:6.0f} ns/body particle")
 
 
 def main() -> None:
@@ -110,16 +111,20 @@ def main() -> None:
     print(f"{'rings':>5} {'ingredients':>11} {'steps/s median':>15} {'min':>8} {'max':>8} {'in contact tests':>17} "
           f"{'engine':>7} {'vs none':>8}")
     for n in a.rings:
-        base = None
+        # the counts in turn within each repeat, so a drift of the machine's speed (runs of the
+        # same code differ by 10 % and more here) falls on every count alike; "vs none" is the
+        # median over repeats of each repeat's own ratio
+        runs = {count: [] for count in a.counts}
+        for _ in range(repeats):
+            for count in a.counts:
+                runs[count].append(measure(n, count, seconds))
+        base = runs[a.counts[0]]
         for count in a.counts:
-            runs = [measure(n, count, seconds) for _ in range(repeats)]
-            rates = [r for r, _, _ in runs]
-            med = statistics.median(rates)
-            base = med if base is None else base
-            share = statistics.median(e for _, _, e in runs)
-            print(f"{n:5d} {count:11d} {med:15.0f} {min(rates):8.0f} {max(rates):8.0f} {runs[-1][1]:17d} "
-                  f"{share:7.0%} {med / base:8.2f}")
-
+            rates = [r for r, _, _ in runs[count]]
+            ratio = statistics.median(r / b[0] for r, b in zip(rates, base))
+            share = statistics.median(e for _, _, e in runs[count])
+            print(f"{n:5d} {count:11d} {statistics.median(rates):15.0f} {min(rates):8.0f} {max(rates):8.0f} "
+                  f"{runs[count][-1][1]:17d} {share:7.0%} {ratio:8.2f}")
 
 if __name__ == "__main__":
     main()

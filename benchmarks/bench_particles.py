@@ -219,7 +219,8 @@ def profile(n: int) -> None:
         kernels.gather_body_items(P, st.body_source, st.particle_body, st.particle_position,
                                   st.particle_velocity, st.body_angular_velocity,
                                   st.body_sorted_body, st.body_sorted_position,
-                                  st.body_sorted_velocity, st.body_sorted_angular_velocity)
+                                  st.body_sorted_velocity, st.body_sorted_angular_velocity,
+                                  st.body_rank)
 
     def lists():
         kernels.build_neighbour_lists(

@@ -81,14 +81,16 @@ def test_rolling_resistance_matches_reference():
     _check_steps(w, steps=3)
 
 
-@pytest.mark.parametrize("mu_r", [0.0, 0.2])
-def test_parallel_is_bitwise_serial(mu_r):
+@pytest.mark.parametrize("mu_r, skin", [(0.0, None), (0.2, None), (0.0, 0.0)])
+def test_parallel_is_bitwise_serial(mu_r, skin):
+    """Also searched without lists (skin 0), where bodies of 3 or 4 spheres take their
+    candidates from their boxes."""
     import numba
 
     runs = []
     for parallel, threads in ((False, 1), (True, 1), (True, numba.config.NUMBA_NUM_THREADS)):
         numba.set_num_threads(threads)
-        w = random_world(3, parallel=parallel, mixed_friction=True, mu_r=mu_r)
+        w = random_world(3, parallel=parallel, mixed_friction=True, mu_r=mu_r, skin=skin)
         w.step(30)
         runs.append((w.particle_positions(), w.body_orientations(), w.contacts()[2]))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
@@ -143,3 +145,31 @@ def test_sparse_worlds_search_coarse_cells_exactly(far):
     w.step(1)
     assert _check_steps(w, steps=8) > 20
     assert w.state.body_grid_size[0] == pytest.approx(2 * 2 * 0.005)
+
+
+def _boxed_bodies(w):
+    from chahan.particles import kernels
+    sizes = np.diff(w.state.body_particle_start[: w.body_count + 1])
+    return int((sizes >= kernels.BOX_MIN_SPHERES).sum())
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_bodies_searching_their_boxes_match_the_reference(seed):
+    """Searched every sub-step (skin 0), a body of BOX_MIN_SPHERES spheres or more gathers
+    its candidates once from the box around its spheres (kernels._box_items) and each
+    sphere tests those: the dense tangle (fine cells) finds the reference's contacts."""
+    w = random_world(seed, skin=0.0, mu_r=0.2, mixed_friction=True)
+    assert _boxed_bodies(w) > 10
+    assert _check_steps(w, steps=6) > 300
+    assert w.state.body_grid_size[0] == pytest.approx(2 * 0.005)  # fine cells: dense
+
+
+def test_overflowing_boxes_fall_back_to_the_cells():
+    """A box holding more candidates than its buffer takes, its spheres search their cells:
+    still the reference's contacts."""
+    w = random_world(13, skin=0.0)
+    st = w.state
+    st.box_buffer = np.zeros((st.box_buffer.shape[0], 4, 4), dtype=np.int64)  # 3 + 1 spare
+    w._kargs = None
+    assert _boxed_bodies(w) > 10
+    assert _check_steps(w, steps=6) > 300

@@ -185,29 +185,111 @@ def _coarse_row(cell_start, shape, x0, y, z, seg, nseg):
 
 
 @njit(cache=True, inline="always")
-def _search_start(listed, coarse, x, y, z, origin, inv_cell, shape):
-    """Where the candidates of the point (x, y, z) lie: (cx, cy, cz, nseg, rows) for
-    :func:`_candidates`. A Verlet list is one range (rows 1); a grid's 27 cells are 3 x 3
-    x-rows of three cells (rows 3, :func:`_home_cell`); a coarse grid's 8 are 2 x 2 x-rows
-    of two (rows 2, :func:`_coarse_cell`)."""
+def _search_start(coarse, x, y, z, origin, inv_cell, shape):
+    """Where in a grid the candidates of the point (x, y, z) lie: (cx, cy, cz, nseg, rows)
+    for :func:`_candidates`. The 27 cells around are 3 x 3 x-rows of three cells (rows 3,
+    :func:`_home_cell`); in a coarse grid, 8 cells are 2 x 2 x-rows of two (rows 2,
+    :func:`_coarse_cell`)."""
     if coarse:
         cx, cy, cz, nseg = _coarse_cell(x, y, z, origin, inv_cell, shape)
-        rows = 2
-    else:
-        cx, cy, cz, nseg = _home_cell(x, y, z, origin, inv_cell, shape)
-        rows = 3
-    return cx, cy, cz, nseg, 1 if listed else rows
+        return cx, cy, cz, nseg, 2
+    cx, cy, cz, nseg = _home_cell(x, y, z, origin, inv_cell, shape)
+    return cx, cy, cz, nseg, 3
 
 
 @njit(cache=True, inline="always")
-def _candidates(listed, coarse, list_count, cell_start, shape, cx, cy, cz, ddz, ddy, seg, nseg):
-    """Range [lo, hi) of candidates for row (ddz, ddy), segment ``seg`` of
-    :func:`_search_start`'s layout: list entries 0..count, or grid items."""
-    if listed:
-        return 0, list_count
+def _candidates(coarse, cell_start, shape, cx, cy, cz, ddz, ddy, seg, nseg):
+    """Range [lo, hi) of the grid items in row (ddz, ddy), segment ``seg`` of
+    :func:`_search_start`'s layout."""
     if coarse:
         return _coarse_row(cell_start, shape, cx, cy + ddy, cz + ddz, seg, nseg)
     return _row_items(cell_start, shape, cx, cy, cz, ddz - 1, ddy - 1, seg, nseg)
+
+
+# A rigid body of this many spheres or more gathers its partner candidates once, from the
+# box around all its spheres (:func:`_box_items`), and each sphere tests only those; fewer,
+# and each sphere searches the cells around it. Measured on the bench scenario at n = 20
+# with 100 ingredients (the egg, shrimp and carrot are 8, 6 and 4 spheres, a lump 2), the
+# contact stage took 117 us a sub-step with boxes from 3 spheres, 118 from 2 and 171 with
+# none (1 thread); the lumps alone, 28 us either way.
+BOX_MIN_SPHERES = 3
+# candidates a body's box holds, per grid (more: its spheres search their cells), + 1 spare
+BOX_CAPACITY = 257
+
+
+@njit(cache=True, inline="always")
+def _axis_span(lo, hi, origin, inv_cell, n):
+    """The cells c0..c1 along one axis of a grid of ``n`` cells that [lo, hi] [m] covers,
+    unwrapped (they may lie outside 0..n-1; see :func:`build_grid`), every cell once if it
+    covers n or more; and whether any needs wrapping."""
+    c0 = int(math.floor((lo - origin) * inv_cell))
+    c1 = int(math.floor((hi - origin) * inv_cell))
+    if c1 - c0 + 1 >= n:
+        return 0, n - 1, False
+    return c0, c1, c0 < 0 or c1 >= n
+
+
+@njit(cache=True, inline="always")
+def _box_items(lo0, lo1, lo2, hi0, hi1, hi2, margin, position, skip_body, sorted_body,
+               my_body, cell_start, shape, origin, inv_cell, buf):
+    """The grid positions of the items of a grid (``position`` (n, 3) in cell order, now)
+    inside the box [lo, hi] [m], in cell order, into ``buf``; with ``skip_body``, not those
+    of body ``my_body`` (``sorted_body``). Cells are visited out to ``margin`` [m] past the
+    box: the farthest an item has moved since the grid was built. Returns their count:
+    more than ``buf.size - 1`` when they do not fit."""
+    nx = shape[0]
+    ny = shape[1]
+    nz = shape[2]
+    x0, x1, xwrap = _axis_span(lo0 - margin, hi0 + margin, origin[0], inv_cell, nx)
+    y0, y1, _ = _axis_span(lo1 - margin, hi1 + margin, origin[1], inv_cell, ny)
+    z0, z1, _ = _axis_span(lo2 - margin, hi2 + margin, origin[2], inv_cell, nz)
+    cap = buf.shape[0] - 1
+    n = 0
+    for cz in range(z0, z1 + 1):
+        wz = cz if 0 <= cz < nz else cz % nz
+        for cy in range(y0, y1 + 1):
+            wy = cy if 0 <= cy < ny else cy % ny
+            base = nx * (wy + ny * wz)
+            # an x-row of cells is one range of items, or cell by cell where it wraps
+            for seg in range(x1 - x0 + 1 if xwrap else 1):
+                if xwrap:
+                    c = base + (x0 + seg) % nx
+                    first = cell_start[c]
+                    last = cell_start[c + 1]
+                else:
+                    first = cell_start[base + x0]
+                    last = cell_start[base + x1 + 1]
+                # branch-free: a quarter or so are kept, a branch on it would mispredict
+                for j in range(first, last):
+                    x = position[j, 0]
+                    y = position[j, 1]
+                    z = position[j, 2]
+                    keep = ((x >= lo0) & (x <= hi0) & (y >= lo1) & (y <= hi1) & (z >= lo2)
+                            & (z <= hi2))
+                    if skip_body:
+                        keep &= sorted_body[j] != my_body
+                    buf[min(n, cap)] = j  # (slot cap: a spare one, overwritten)
+                    n += keep
+            if n > cap:
+                return n
+    return n
+
+
+@njit(cache=True, inline="always")
+def _near_items(buf, n, position, xi, yi, zi, diam2, out):
+    """Of the grid positions ``buf[:n]``, those whose items lie within sqrt(diam2) of
+    (xi, yi, zi) (and not on it), into ``out``, in order; returns their count. Branch-free
+    like :func:`_box_items`: in a box, a candidate touches often enough to mispredict."""
+    m = 0
+    for t in range(n):
+        j = buf[t]
+        dx = position[j, 0] - xi
+        dy = position[j, 1] - yi
+        dz = position[j, 2] - zi
+        d2 = dx * dx + dy * dy + dz * dz
+        out[m] = j
+        m += (d2 <= diam2) & (d2 != 0.0)
+    return m
 
 
 @njit(cache=True)
@@ -300,11 +382,12 @@ def build_grid(count, position, active, use_mask, cell_size,
 @njit(cache=True)
 def gather_body_items(n, sorted_source, particle_body, particle_position, particle_velocity,
                       body_angular_velocity, sorted_body, sorted_position, sorted_velocity,
-                      sorted_angular_velocity):
+                      sorted_angular_velocity, rank):
     """Copy the body particles' state into grid order, so neighbour loops read memory
-    in sequence."""
+    in sequence; ``rank`` (P,): each particle's grid position."""
     for j in range(n):
         p = sorted_source[j]
+        rank[p] = j
         b = particle_body[p]
         sorted_body[j] = b
         for d in range(3):
@@ -519,10 +602,10 @@ def _tally(ft, n, r):
 @njit(cache=True, inline="always")
 def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, wj, mu_s, mu_k,
              constants, hist_partner, hist_shear, hist_sliding, hist_roll):
-    """One contact of the body particle at grid position ``a`` with partner ``q``: last
-    step's shear spring and rolling moment from history row ``row`` of buffer ``cur``
-    (zero for a new contact), the force of :func:`_pair_force`, and the new history in
-    slot ``new_count`` of row ``a`` of buffer ``1 - cur`` if there is room. vi, wi, vj,
+    """One contact of a body particle with partner ``q``: last step's shear spring and
+    rolling moment from its history row ``row`` of buffer ``cur`` (zero for a new
+    contact), the force of :func:`_pair_force`, and the new history in slot
+    ``new_count`` of its row ``a`` of buffer ``1 - cur`` if there is room. vi, wi, vj,
     wj: the two particles' velocities and angular velocities (3-tuples); constants:
     (radius, k_n, k_s, eta, mu_r, k_r, dt).
 
@@ -569,138 +652,263 @@ def _contact(a, row, cur, old_count, new_count, q, dx, dy, dz, d2, vi, wi, vj, w
     return r[0], r[1], r[2], r[3], r[4], r[5], written
 
 
+@njit(cache=True, inline="always")
+def _body_partner(j, a, b, row, old_count, xi, yi, zi, vi, wi, mu_s, mu_k, ft, n, cur,
+                  diam2, constants, body_source, sorted_body, sorted_position, sorted_velocity,
+                  sorted_angular_velocity, body_mu_s, body_mu_k, hist_partner, hist_shear,
+                  hist_sliding, hist_roll):
+    """The body particle at grid position ``j`` as a candidate partner of the one at ``a``
+    (of body ``b``, at (xi, yi, zi), velocity and angular velocity vi, wi (3-tuples),
+    friction mu_s, mu_k; last step's history row ``row`` of ``old_count`` contacts, the
+    new one row ``a``): if it touches (another body's, within 2r), its contact
+    (:func:`_contact`) added into the force and torque ``ft`` with history slot ``n``.
+    Returns (ft, n, touched 0/1, 1 if no history slot was left else 0). (Scalars and flat
+    tuples: a tuple of tuples unpacked here trips numba's parfor array analysis.)"""
+    other = sorted_body[j]
+    if other == b:
+        return ft, n, 0, 0  # a sphere of its own rigid body
+    dx = sorted_position[j, 0] - xi
+    dy = sorted_position[j, 1] - yi
+    dz = sorted_position[j, 2] - zi
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 > diam2 or d2 == 0.0:
+        return ft, n, 0, 0  # apart (d > 2r), or coincident: no normal
+    vj = (sorted_velocity[j, 0], sorted_velocity[j, 1], sorted_velocity[j, 2])
+    wj = (sorted_angular_velocity[j, 0], sorted_angular_velocity[j, 1],
+          sorted_angular_velocity[j, 2])
+    r = _contact(a, row, cur, old_count, n, body_source[j], dx, dy, dz, d2, vi, wi, vj, wj,
+                 min(mu_s, body_mu_s[other]), min(mu_k, body_mu_k[other]), constants,
+                 hist_partner, hist_shear, hist_sliding, hist_roll)
+    ft, n, missed = _tally(ft, n, r)
+    return ft, n, 1, missed
+
+
+@njit(cache=True, inline="always")
+def _static_partner(j, a, row, old_count, xi, yi, zi, vi, wi, mu_s, mu_k, ft, n, cur,
+                    diam2, constants, static_source, sorted_position, sorted_velocity,
+                    hist_partner, hist_shear, hist_sliding, hist_roll):
+    """:func:`_body_partner` for the static at grid position ``j`` (friction ``mu_s``,
+    ``mu_k``: the smaller of the body's and the world's)."""
+    dx = sorted_position[j, 0] - xi
+    dy = sorted_position[j, 1] - yi
+    dz = sorted_position[j, 2] - zi
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 > diam2 or d2 == 0.0:
+        return ft, n, 0, 0
+    vj = (sorted_velocity[j, 0], sorted_velocity[j, 1], sorted_velocity[j, 2])
+    r = _contact(a, row, cur, old_count, n, -(static_source[j] + 1), dx, dy, dz, d2, vi, wi,
+                 vj, (0.0, 0.0, 0.0), mu_s, mu_k, constants, hist_partner, hist_shear,
+                 hist_sliding, hist_roll)
+    ft, n, missed = _tally(ft, n, r)
+    return ft, n, 1, missed
+
+
 @njit(cache=True, parallel=True, fastmath=_CONTRACT)
-def contact_stage_parallel(particle_count, body_source, body_sorted_body, body_sorted_position,
+def contact_stage_parallel(body_count, body_particle_start, particle_body, particle_position,
+                           particle_velocity, body_angular_velocity, body_rank, body_source,
+                           body_sorted_body, body_sorted_position,
                            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
                            body_grid_shape, body_grid_origin, body_cell_size, coarse,
                            static_source,
                            static_sorted_position, static_sorted_velocity, static_cell_start,
                            static_grid_shape, static_grid_origin, static_cell_size,
                            use_lists, body_list, body_list_count, static_list, static_list_count,
-                           radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r,
-                           dt, cur, hist_count, hist_row, hist_partner, hist_shear, hist_sliding,
-                           hist_roll, particle_force, particle_torque):
-    """Contact force and torque on every body particle, ``prange`` over grid order.
+                           box_buffer, box_min, radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s,
+                           body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear,
+                           hist_sliding, hist_roll, particle_force, particle_torque):
+    """Contact force and torque on every body particle, ``prange`` over chunks of bodies.
 
     Each body particle gathers its own force from all its partners (a body-body pair
     is evaluated once from each side), so threads never write to the same particle:
     first its body partners, then the statics. The candidates are the particle's Verlet
-    lists (``use_lists``, see :func:`build_neighbour_lists`) or else the 27 cells
-    around it in each grid (cells >= 2r plus whatever the items moved since the grid
-    was built); with ``coarse``, the body particles' grid has cells of at least twice
-    that, and 8 of them hold every candidate; without lists the statics' grid always
-    has (see :func:`step_kernel`). Reads each particle's contact history from buffer ``cur`` and writes the
-    new one to ``1 - cur``. Friction per pair: body-body contacts take the smaller mu_s
-    and the smaller mu_k of the two bodies (``body_mu_s``, ``body_mu_k`` (B,)),
-    body-static contacts the smaller of the body's and the world's (``mu_s``,
-    ``mu_k``); min is symmetric, so both sides of a pair agree. Returns (body-body
-    contacts, body-static contacts, contacts that found no free history slot).
+    lists (``use_lists``, see :func:`build_neighbour_lists`; row ``body_rank[p]``, the
+    particle's grid position); else, for a body of ``box_min`` spheres or more (the step:
+    ``BOX_MIN_SPHERES``), the items of each grid inside the box around all its spheres
+    grown by 2r, gathered once for the body into its chunk's rows 0 and 1 of ``box_buffer`` (C, 4, BOX_CAPACITY)
+    (:func:`_box_items`; rows 2 and 3: a sphere's partners among them, :func:`_near_items`);
+    else the 27 cells around it in each grid (cells >= 2r plus whatever the items moved
+    since the grid was built); with ``coarse``, the body particles' grid has cells of at
+    least twice that, and 8 of them hold every candidate; without lists the statics'
+    grid always has (see :func:`step_kernel`). Reads each particle's contact history
+    from buffer ``cur`` and writes the new one to row ``body_rank[p]`` of ``1 - cur``. Friction per
+    pair: body-body contacts take the smaller mu_s and the smaller mu_k of the two bodies
+    (``body_mu_s``, ``body_mu_k`` (B,)), body-static contacts the smaller of the body's
+    and the world's (``mu_s``, ``mu_k``); min is symmetric, so both sides of a pair
+    agree. Returns (body-body contacts, body-static contacts, contacts that found no free
+    history slot).
 
-    The per-particle work is written out in the loop body, not called: a call that
-    passes numba arrays pays for their reference counts, a third of this stage's time.
+    Chunk c of C (C at most ``box_buffer``'s rows) takes the bodies whose first sphere is
+    in its share of the grid order; a particle's sum does not depend on which chunk or
+    thread computes it. The per-candidate work is inlined (``inline="always"``), not
+    called: a call that passes numba arrays pays for their reference counts, a third of
+    this stage's time.
     """
     diam2 = 4.0 * radius * radius
+    reach = 2.0 * radius
     constants = (radius, k_n, k_s, eta, mu_r, k_r, dt)
     body_inv_cell = 1.0 / body_cell_size
     static_inv_cell = 1.0 / static_cell_size
+    # how far past a box the statics' cells are visited: they moved since their (coarse)
+    # grid was built by at most its cell's half less the reach (see step_kernel)
+    static_margin = max(0.0, 0.5 * static_cell_size - reach)
+    particle_count = body_particle_start[body_count]
+    chunks = max(1, min(box_buffer.shape[0], body_count))
     kb = body_list.shape[1]
     ks = static_list.shape[1]
     nxt = 1 - cur
     bb = 0
     bs = 0
     ov = 0
-    for a in prange(particle_count):
-        p = body_source[a]
-        my_body = body_sorted_body[a]
-        my_mu_s = body_mu_s[my_body]
-        my_mu_k = body_mu_k[my_body]
-        static_mu_s = min(my_mu_s, mu_s)
-        static_mu_k = min(my_mu_k, mu_k)
-        xi = body_sorted_position[a, 0]
-        yi = body_sorted_position[a, 1]
-        zi = body_sorted_position[a, 2]
-        vi = (body_sorted_velocity[a, 0], body_sorted_velocity[a, 1],
-              body_sorted_velocity[a, 2])
-        wi = (body_sorted_angular_velocity[a, 0], body_sorted_angular_velocity[a, 1],
-              body_sorted_angular_velocity[a, 2])
-        # history rows follow the grid order, so reading last step's row (where this
-        # particle sat then, nearly where it sits now) and writing row ``a`` both walk
-        # memory in sequence instead of jumping to particle ``p``'s row
-        row = hist_row[cur, p]
-        old_count = hist_count[cur, row] if row >= 0 else 0
-        n = 0
-        ft = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # force and torque
-        # body partners: the list (one range), or the 9 x-rows of the 27 cells around,
-        # or in a coarse grid (cells twice the reach: a sparse world) 4 rows of 2 cells
-        listed = use_lists and body_list_count[a] <= kb
-        cx, cy, cz, nseg, rows = _search_start(listed, coarse, xi, yi, zi, body_grid_origin,
-                                               body_inv_cell, body_grid_shape)
-        for ddz in range(rows):
-            for ddy in range(rows):
-                for seg in range(1 if listed else nseg):
-                    lo, hi = _candidates(listed, coarse, body_list_count[a], body_cell_start,
-                                         body_grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
-                    for t in range(lo, hi):
-                        j = body_list[a, t] if listed else t
-                        other = body_sorted_body[j]
-                        if other == my_body:
-                            continue  # itself, or a sphere of its own rigid body
-                        dx = body_sorted_position[j, 0] - xi
-                        dy = body_sorted_position[j, 1] - yi
-                        dz = body_sorted_position[j, 2] - zi
-                        d2 = dx * dx + dy * dy + dz * dz
-                        if d2 > diam2 or d2 == 0.0:
-                            continue  # apart (d > 2r), or coincident: no normal
-                        vj = (body_sorted_velocity[j, 0], body_sorted_velocity[j, 1],
-                              body_sorted_velocity[j, 2])
-                        wj = (body_sorted_angular_velocity[j, 0],
-                              body_sorted_angular_velocity[j, 1],
-                              body_sorted_angular_velocity[j, 2])
-                        pair_mu_s = min(my_mu_s, body_mu_s[other])
-                        pair_mu_k = min(my_mu_k, body_mu_k[other])
-                        r = _contact(a, row, cur, old_count, n, body_source[j], dx, dy, dz, d2,
-                                     vi, wi, vj, wj, pair_mu_s, pair_mu_k, constants,
-                                     hist_partner, hist_shear, hist_sliding, hist_roll)
-                        bb += 1
-                        ft, n, missed = _tally(ft, n, r)
-                        ov += missed  # (a prange reduction: updated by += only)
-        # statics, the same way from their list or their grid, which is coarse whenever
-        # there are no lists
-        listed = use_lists and static_list_count[a] <= ks
-        cx, cy, cz, nseg, rows = _search_start(listed, not use_lists, xi, yi, zi,
-                                               static_grid_origin, static_inv_cell,
-                                               static_grid_shape)
-        for ddz in range(rows):
-            for ddy in range(rows):
-                for seg in range(1 if listed else nseg):
-                    lo, hi = _candidates(listed, not use_lists, static_list_count[a],
-                                         static_cell_start, static_grid_shape, cx, cy, cz,
-                                         ddz, ddy, seg, nseg)
-                    for t in range(lo, hi):
-                        j = static_list[a, t] if listed else t
-                        dx = static_sorted_position[j, 0] - xi
-                        dy = static_sorted_position[j, 1] - yi
-                        dz = static_sorted_position[j, 2] - zi
-                        d2 = dx * dx + dy * dy + dz * dz
-                        if d2 > diam2 or d2 == 0.0:
-                            continue
-                        vj = (static_sorted_velocity[j, 0], static_sorted_velocity[j, 1],
-                              static_sorted_velocity[j, 2])
-                        q = -(static_source[j] + 1)
-                        r = _contact(a, row, cur, old_count, n, q, dx, dy, dz, d2,
-                                     vi, wi, vj, (0.0, 0.0, 0.0), static_mu_s, static_mu_k,
-                                     constants, hist_partner, hist_shear, hist_sliding, hist_roll)
-                        bs += 1
-                        ft, n, missed = _tally(ft, n, r)
-                        ov += missed  # (a prange reduction: updated by += only)
-        hist_count[nxt, a] = n
-        hist_row[nxt, p] = a
-        particle_force[p, 0] = ft[0]
-        particle_force[p, 1] = ft[1]
-        particle_force[p, 2] = ft[2]
-        particle_torque[p, 0] = ft[3]
-        particle_torque[p, 1] = ft[4]
-        particle_torque[p, 2] = ft[5]
+    for c in prange(chunks):
+        buf = box_buffer[c, 0]
+        sbuf = box_buffer[c, 1]
+        near = box_buffer[c, 2]   # a sphere's partners among them
+        snear = box_buffer[c, 3]
+        # the bodies whose first sphere lies in this chunk's share of the grid, in grid
+        # order: neighbours in turn, whose candidates are in cache
+        for first in range((c * particle_count) // chunks, ((c + 1) * particle_count) // chunks):
+            b = particle_body[body_source[first]]
+            p0 = body_particle_start[b]
+            if body_source[first] != p0:
+                continue  # not its first sphere
+            p1 = body_particle_start[b + 1]
+            my_mu_s = body_mu_s[b]
+            my_mu_k = body_mu_k[b]
+            static_mu_s = min(my_mu_s, mu_s)
+            static_mu_k = min(my_mu_k, mu_k)
+            wi = (body_angular_velocity[b, 0], body_angular_velocity[b, 1],
+                  body_angular_velocity[b, 2])
+            nbox = -1   # the body's candidates in each grid (-1: its spheres search cells)
+            nsbox = -1
+            if not use_lists and p1 - p0 >= box_min:
+                lo0 = lo1 = lo2 = np.inf
+                hi0 = hi1 = hi2 = -np.inf
+                for p in range(p0, p1):
+                    lo0 = min(lo0, particle_position[p, 0])
+                    hi0 = max(hi0, particle_position[p, 0])
+                    lo1 = min(lo1, particle_position[p, 1])
+                    hi1 = max(hi1, particle_position[p, 1])
+                    lo2 = min(lo2, particle_position[p, 2])
+                    hi2 = max(hi2, particle_position[p, 2])
+                lo0 -= reach
+                lo1 -= reach
+                lo2 -= reach
+                hi0 += reach
+                hi1 += reach
+                hi2 += reach
+                nbox = _box_items(lo0, lo1, lo2, hi0, hi1, hi2, 0.0, body_sorted_position,
+                                  True, body_sorted_body, b, body_cell_start, body_grid_shape,
+                                  body_grid_origin, body_inv_cell, buf)
+                nsbox = _box_items(lo0, lo1, lo2, hi0, hi1, hi2, static_margin,
+                                   static_sorted_position, False, body_sorted_body, b,
+                                   static_cell_start, static_grid_shape, static_grid_origin,
+                                   static_inv_cell, sbuf)
+                if nbox >= buf.shape[0] or nsbox >= sbuf.shape[0]:
+                    nbox = nsbox = -1
+            boxed = nbox >= 0
+            for p in range(p0, p1):
+                # its grid position: the row of its Verlet lists and of its new history
+                # (rows in grid order: a thread writes mostly its own share of them)
+                a = body_rank[p]
+                xi = particle_position[p, 0]
+                yi = particle_position[p, 1]
+                zi = particle_position[p, 2]
+                vi = (particle_velocity[p, 0], particle_velocity[p, 1], particle_velocity[p, 2])
+                row = hist_row[cur, p]
+                old_count = hist_count[cur, row] if row >= 0 else 0
+                n = 0
+                ft = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # force and torque
+                # body partners: from the list, or the box, or the 9 x-rows of the 27
+                # cells around, or in a coarse grid (cells twice the reach: a sparse world)
+                # 4 rows of 2 cells; each loop written apart, as a choice made per candidate
+                # costs the grid's loop 5 %
+                if use_lists and body_list_count[a] <= kb:
+                    for t in range(body_list_count[a]):
+                        ft, n, hit, missed = _body_partner(
+                            body_list[a, t], a, b, row, old_count, xi, yi, zi, vi, wi, my_mu_s,
+                            my_mu_k, ft, n, cur, diam2, constants, body_source,
+                            body_sorted_body, body_sorted_position, body_sorted_velocity,
+                            body_sorted_angular_velocity, body_mu_s, body_mu_k, hist_partner,
+                            hist_shear, hist_sliding, hist_roll)
+                        bb += hit
+                        ov += missed  # (prange reductions: updated by += only)
+                elif boxed:
+                    for t in range(_near_items(buf, nbox, body_sorted_position, xi, yi, zi,
+                                               diam2, near)):
+                        ft, n, hit, missed = _body_partner(
+                            near[t], a, b, row, old_count, xi, yi, zi, vi, wi, my_mu_s,
+                            my_mu_k, ft, n, cur, diam2, constants, body_source,
+                            body_sorted_body, body_sorted_position, body_sorted_velocity,
+                            body_sorted_angular_velocity, body_mu_s, body_mu_k, hist_partner,
+                            hist_shear, hist_sliding, hist_roll)
+                        bb += hit
+                        ov += missed
+                else:
+                    cx, cy, cz, nseg, rows = _search_start(coarse, xi, yi, zi,
+                                                           body_grid_origin, body_inv_cell,
+                                                           body_grid_shape)
+                    for ddz in range(rows):
+                        for ddy in range(rows):
+                            for seg in range(nseg):
+                                lo, hi = _candidates(coarse, body_cell_start, body_grid_shape,
+                                                     cx, cy, cz, ddz, ddy, seg, nseg)
+                                for t in range(lo, hi):
+                                    ft, n, hit, missed = _body_partner(
+                                        t, a, b, row, old_count, xi, yi, zi, vi, wi, my_mu_s,
+                                        my_mu_k, ft, n, cur, diam2, constants, body_source,
+                                        body_sorted_body, body_sorted_position,
+                                        body_sorted_velocity, body_sorted_angular_velocity,
+                                        body_mu_s, body_mu_k, hist_partner, hist_shear,
+                                        hist_sliding, hist_roll)
+                                    bb += hit
+                                    ov += missed
+                # statics, the same ways; their grid is coarse whenever there are no lists
+                if use_lists and static_list_count[a] <= ks:
+                    for t in range(static_list_count[a]):
+                        ft, n, hit, missed = _static_partner(
+                            static_list[a, t], a, row, old_count, xi, yi, zi, vi, wi,
+                            static_mu_s, static_mu_k, ft, n, cur, diam2, constants,
+                            static_source, static_sorted_position, static_sorted_velocity,
+                            hist_partner, hist_shear, hist_sliding, hist_roll)
+                        bs += hit
+                        ov += missed
+                elif boxed:
+                    for t in range(_near_items(sbuf, nsbox, static_sorted_position, xi, yi,
+                                               zi, diam2, snear)):
+                        ft, n, hit, missed = _static_partner(
+                            snear[t], a, row, old_count, xi, yi, zi, vi, wi, static_mu_s,
+                            static_mu_k, ft, n, cur, diam2, constants, static_source,
+                            static_sorted_position, static_sorted_velocity, hist_partner,
+                            hist_shear, hist_sliding, hist_roll)
+                        bs += hit
+                        ov += missed
+                else:
+                    cx, cy, cz, nseg, rows = _search_start(not use_lists, xi, yi, zi,
+                                                           static_grid_origin, static_inv_cell,
+                                                           static_grid_shape)
+                    for ddz in range(rows):
+                        for ddy in range(rows):
+                            for seg in range(nseg):
+                                lo, hi = _candidates(not use_lists, static_cell_start,
+                                                     static_grid_shape, cx, cy, cz, ddz, ddy,
+                                                     seg, nseg)
+                                for t in range(lo, hi):
+                                    ft, n, hit, missed = _static_partner(
+                                        t, a, row, old_count, xi, yi, zi, vi, wi, static_mu_s,
+                                        static_mu_k, ft, n, cur, diam2, constants,
+                                        static_source, static_sorted_position,
+                                        static_sorted_velocity, hist_partner, hist_shear,
+                                        hist_sliding, hist_roll)
+                                    bs += hit
+                                    ov += missed
+                hist_count[nxt, a] = n
+                hist_row[nxt, p] = a
+                particle_force[p, 0] = ft[0]
+                particle_force[p, 1] = ft[1]
+                particle_force[p, 2] = ft[2]
+                particle_torque[p, 0] = ft[3]
+                particle_torque[p, 1] = ft[4]
+                particle_torque[p, 2] = ft[5]
     return bb, bs, ov
 
 
@@ -998,8 +1206,8 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
                 particle_offset, particle_body, body_particle_start, body_mass,
                 body_inertia_inv, body_mu_s, body_mu_k, static_active, static_velocity,
                 body_key, body_item, body_cell_start, body_grid_shape, body_grid_origin,
-                body_source, body_sorted_body, body_sorted_position, body_sorted_velocity,
-                body_sorted_angular_velocity,
+                body_source, body_rank, body_sorted_body, body_sorted_position,
+                body_sorted_velocity, body_sorted_angular_velocity, box_buffer,
                 static_key, static_item, static_cell_start, static_grid_shape,
                 static_grid_origin, static_grid_size, static_source, static_sorted_position,
                 static_sorted_velocity, body_grid_size,
@@ -1095,7 +1303,7 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
         gather_body_items(particle_count, body_source, particle_body, particle_position,
                           particle_velocity, body_angular_velocity, body_sorted_body,
                           body_sorted_position, body_sorted_velocity,
-                          body_sorted_angular_velocity)
+                          body_sorted_angular_velocity, body_rank)
         if use_lists and fresh:
             build_neighbour_lists(particle_count, body_sorted_body, body_sorted_position,
                                   body_cell_start, body_grid_shape, body_grid_origin, reach,
@@ -1107,14 +1315,16 @@ def step_kernel(parallel, substeps, rebuild_static, statics_move, dt, radius, k_
             since = 0
             counters[5] += 1
         bb, bs, ov = contact_stage_parallel(
-            particle_count, body_source, body_sorted_body, body_sorted_position,
-            body_sorted_velocity, body_sorted_angular_velocity, body_cell_start,
-            body_grid_shape, body_grid_origin, body_grid_size[0], coarse, static_source,
-            static_sorted_position, static_sorted_velocity, static_cell_start, static_grid_shape,
-            static_grid_origin, static_grid_size[0], use_lists, body_list, body_list_count,
-            static_list, static_list_count, radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s,
-            body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear,
-            hist_sliding, hist_roll, particle_force, particle_torque)
+            body_count, body_particle_start, particle_body, particle_position, particle_velocity,
+            body_angular_velocity, body_rank, body_source, body_sorted_body,
+            body_sorted_position, body_sorted_velocity, body_sorted_angular_velocity,
+            body_cell_start, body_grid_shape, body_grid_origin, body_grid_size[0], coarse,
+            static_source, static_sorted_position, static_sorted_velocity, static_cell_start,
+            static_grid_shape, static_grid_origin, static_grid_size[0], use_lists, body_list,
+            body_list_count, static_list, static_list_count, box_buffer, BOX_MIN_SPHERES,
+            radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s, body_mu_k, mu_r, k_r, dt, cur,
+            hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll,
+            particle_force, particle_torque)
         overflow_total += ov
         cur = 1 - cur
         bad += integrate_stage_parallel(

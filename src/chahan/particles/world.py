@@ -247,11 +247,13 @@ class ParticleState:
     is row ``hist_row[c, p]`` (-1: none) of ``hist_count`` (2, P),
     ``hist_partner`` (2, P, C), ``hist_shear`` (2, P, C, 3) [m], ``hist_sliding``
     (2, P, C), with rolling resistance ``hist_roll`` (2, P, C, 3) [N m] (else
-    (2, 1, 1, 3), unused); rows follow the grid order of the last sub-step. Statics: ``static_position``, ``static_velocity`` (S, 3),
-    ``static_active`` (S,). Contact grids (one of the body particles, rebuilt
-    every sub-step; one of the active statics, rebuilt when they changed or move):
-    ``*_cell_start``, ``*_grid_shape``, ``*_grid_origin``, ``*_source`` and the
-    ``*_sorted_*`` copies in cell order.
+    (2, 1, 1, 3), unused); rows follow the grid order of the last sub-step. Statics:
+    ``static_position``, ``static_velocity`` (S, 3), ``static_active`` (S,). Contact
+    grids (one of the body particles, rebuilt every sub-step; one of the active statics,
+    rebuilt when they changed or move): ``*_cell_start``, ``*_grid_shape``,
+    ``*_grid_origin``, ``*_source`` and the ``*_sorted_*`` copies in cell order;
+    ``body_rank`` (P,) each particle's position in the body grid; ``box_buffer`` the
+    contact stage's scratch for the candidates of a body's box (kernels._box_items).
     """
 
     def __init__(self, capacity: int, rolling: bool = False):
@@ -294,6 +296,7 @@ class ParticleState:
         self.body_grid_origin = np.zeros(3)
         self.body_grid_size = np.zeros(1)  # its cell [m]; 0: none built yet
         self.body_source = np.zeros(P, dtype=np.int64)
+        self.body_rank = np.zeros(P, dtype=np.int64)
         self.body_sorted_body = np.zeros(P, dtype=np.int64)
         self.body_sorted_position = np.zeros((P, 3))
         self.body_sorted_velocity = np.zeros((P, 3))
@@ -313,6 +316,9 @@ class ParticleState:
         self.static_source = np.zeros(S, dtype=np.int64)
         self.static_sorted_position = np.zeros((S, 3))
         self.static_sorted_velocity = np.zeros((S, 3))
+        # per chunk of bodies (kernels.contact_stage_parallel): four chunks a thread
+        self.box_buffer = np.zeros((4 * numba.config.NUMBA_NUM_THREADS, 4, kernels.BOX_CAPACITY),
+                                   dtype=np.int64)
 
     def reserve(self, bodies: int, particles: int, statics: int) -> bool:
         """Grow (by doubling) to hold the given counts; True if any array moved."""
@@ -792,9 +798,9 @@ class World:
                 st.body_mass, st.body_inertia_inv, st.body_mu_s, st.body_mu_k,
                 st.static_active, st.static_velocity,
                 st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
-                st.body_grid_origin, st.body_source, st.body_sorted_body,
+                st.body_grid_origin, st.body_source, st.body_rank, st.body_sorted_body,
                 st.body_sorted_position, st.body_sorted_velocity,
-                st.body_sorted_angular_velocity,
+                st.body_sorted_angular_velocity, st.box_buffer,
                 st.static_key, st.static_item, st.static_cell_start, st.static_grid_shape,
                 st.static_grid_origin, st.static_grid_size, st.static_source,
                 st.static_sorted_position, st.static_sorted_velocity, st.body_grid_size)
