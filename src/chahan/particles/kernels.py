@@ -1,9 +1,9 @@
 """Numba kernels of the particle engine (SPEC §3; thesis §2.2; Cundall & Strack 1979).
 
-Flat arrays in, outputs last; no kernel allocates. Every stage exists as a serial
-and a ``prange`` loop over the same per-item function, so the parallel step does
-exactly the arithmetic of the serial one, in the same order for each item: results
-are bitwise identical for any thread count.
+Flat arrays in, outputs last; no kernel allocates. The stages are ``prange`` loops
+(one thread: the serial step) in which each item's arithmetic is done by one thread,
+in the same order whatever the thread count: results are bitwise identical for any
+thread count.
 
 Naming: ``particle_*`` are the body particles (P of them), ``body_*`` the rigid
 bodies (slots 0..B-1), ``static_*`` the kinematic particles of infinite mass. There
