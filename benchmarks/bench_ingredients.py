@@ -126,5 +126,6 @@ def main() -> None:
             print(f"{n:5d} {count:11d} {statistics.median(rates):15.0f} {min(rates):8.0f} {max(rates):8.0f} "
                   f"{runs[count][-1][1]:17d} {share:7.0%} {ratio:8.2f}")
 
+
 if __name__ == "__main__":
     main()
