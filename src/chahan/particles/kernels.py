@@ -714,8 +714,8 @@ def contact_stage_parallel(body_count, body_particle_start, particle_body, parti
                            static_grid_shape, static_grid_origin, static_cell_size,
                            use_lists, body_list, body_list_count, static_list, static_list_count,
                            box_buffer, box_min, radius, k_n, k_s, eta, mu_s, mu_k, body_mu_s,
-                           body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner, hist_shear,
-                           hist_sliding, hist_roll, particle_force, particle_torque):
+                           body_mu_k, mu_r, k_r, dt, cur, hist_count, hist_row, hist_partner,
+                           hist_shear, hist_sliding, hist_roll, particle_force, particle_torque):
     """Contact force and torque on every body particle, ``prange`` over chunks of bodies.
 
     Each body particle gathers its own force from all its partners (a body-body pair
@@ -724,14 +724,15 @@ def contact_stage_parallel(body_count, body_particle_start, particle_body, parti
     lists (``use_lists``, see :func:`build_neighbour_lists`; row ``body_rank[p]``, the
     particle's grid position); else, for a body of ``box_min`` spheres or more (the step:
     ``BOX_MIN_SPHERES``), the items of each grid inside the box around all its spheres
-    grown by 2r, gathered once for the body into its chunk's rows 0 and 1 of ``box_buffer`` (C, 4, BOX_CAPACITY)
-    (:func:`_box_items`; rows 2 and 3: a sphere's partners among them, :func:`_near_items`);
-    else the 27 cells around it in each grid (cells >= 2r plus whatever the items moved
-    since the grid was built); with ``coarse``, the body particles' grid has cells of at
-    least twice that, and 8 of them hold every candidate; without lists the statics'
-    grid always has (see :func:`step_kernel`). Reads each particle's contact history
-    from buffer ``cur`` and writes the new one to row ``body_rank[p]`` of ``1 - cur``. Friction per
-    pair: body-body contacts take the smaller mu_s and the smaller mu_k of the two bodies
+    grown by 2r, gathered once for the body into its chunk's rows 0 and 1 of
+    ``box_buffer`` (C, 4, BOX_CAPACITY) (:func:`_box_items`; rows 2 and 3: a sphere's
+    partners among them, :func:`_near_items`); else the 27 cells around it in each grid
+    (cells >= 2r plus whatever the items moved since the grid was built); with
+    ``coarse``, the body particles' grid has cells of at least twice that, and 8 of them
+    hold every candidate; without lists the statics' grid always has (see
+    :func:`step_kernel`). Reads each particle's contact history from buffer ``cur`` and
+    writes the new one to row ``body_rank[p]`` of ``1 - cur``. Friction per pair:
+    body-body contacts take the smaller mu_s and the smaller mu_k of the two bodies
     (``body_mu_s``, ``body_mu_k`` (B,)), body-static contacts the smaller of the body's
     and the world's (``mu_s``, ``mu_k``); min is symmetric, so both sides of a pair
     agree. Returns (body-body contacts, body-static contacts, contacts that found no free
