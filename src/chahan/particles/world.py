@@ -278,6 +278,10 @@ class ParticleState:
         for name, (shape, dtype) in _STATIC_FIELDS.items():
             setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
         self._allocate_grid()
+        # per chunk of bodies (kernels.contact_stage_parallel), four chunks a thread; its size
+        # does not follow the counts, so it is allocated once
+        self.box_buffer = np.zeros((4 * numba.config.NUMBA_NUM_THREADS, 4, kernels.BOX_CAPACITY),
+                                   dtype=np.int64)
 
     # Verlet list entries per body particle; a particle with more partners within
     # 2r + skin (a dense cluster pressed into a wall of statics) searches its cells
@@ -316,9 +320,6 @@ class ParticleState:
         self.static_source = np.zeros(S, dtype=np.int64)
         self.static_sorted_position = np.zeros((S, 3))
         self.static_sorted_velocity = np.zeros((S, 3))
-        # per chunk of bodies (kernels.contact_stage_parallel): four chunks a thread
-        self.box_buffer = np.zeros((4 * numba.config.NUMBA_NUM_THREADS, 4, kernels.BOX_CAPACITY),
-                                   dtype=np.int64)
 
     def reserve(self, bodies: int, particles: int, statics: int) -> bool:
         """Grow (by doubling) to hold the given counts; True if any array moved."""
