@@ -2,6 +2,7 @@
 
     python benchmarks/bench_ingredients.py [--rings 10 20] [--counts 0 20 100] [--repeats 3] [--threads N] [--quick]
     python benchmarks/bench_ingredients.py --profile [--rings 20] [--counts 0 100]   # the engine's stages
+    python benchmarks/bench_ingredients.py --stages [--rings 20] [--counts 0 100]    # ... in the running model
 
 ``--threads`` (default: every core, as ``chahan`` runs) sets numba's threads; the proposed
 model's particle engine uses them from a few dozen body particles on, the heightfield stages
@@ -12,15 +13,26 @@ scenario (a shaken tilt that keeps 90-100 lumps alive, so "no ingredients" is th
 model at full work, not an idle particle world), one untimed second, then the timed rest;
 median and spread of the repeats; ``engine``: the share of the timed steps spent in the
 particle engine (``World.step``).
+
+``--profile`` times the engine's stages one by one on a saved state, each call repeated (warm
+caches and branch predictors: here they run ~20 % faster than in the model). ``--stages`` times
+them where they run: a copy of ``kernels.step_kernel`` with the CPU's cycle counter read around
+each stage's call (the stage names must still appear in its source), microseconds a step, and
+the rest of the step outside it.
 """
 
 import argparse
+import inspect
 import platform
+import re
 import statistics
 import time
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from chahan import Simulation, load_config
 from chahan.bench import workloads
@@ -31,13 +43,16 @@ KINDS = ("egg", "shrimp", "pea", "carrot")
 SCENARIO = "bench"  # lumps alive all along: the proposed model at work, with or without ingredients
 
 
-def measure(rings: int, count: int, seconds: float) -> tuple[float, int, float]:
-    """(steps/s, particles in contact tests at the end, share of the step in the particle engine)."""
+def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float, int, float]:
+    """(steps/s, particles in contact tests at the end, share of the step in the particle engine);
+    ``warmed()``, if given, is called when the untimed second is over."""
     sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
     for k in range(count):
         sim.add_ingredient(KINDS[k % len(KINDS)])
     controls = list(scenario(SCENARIO).controls(sim.config.sim.dt, seconds + 1.0))
     sim.run(controls[:60])
+    if warmed is not None:
+        warmed()
     world = sim._hybrid.world  # the proposed model's particle engine
     engine = [0.0]
     step = world.step
@@ -86,6 +101,97 @@ def profile(rings: int, count: int, seconds: float) -> None:
         print(f"  {name:>39} {us:8.1f} us  {us * 1e3 / P:6.0f} ns/body particle")
 
 
+@intrinsic
+def _cycles(typingctx):
+    """The CPU's cycle counter (llvm.readcyclecounter), int64."""
+    def codegen(context, builder, signature, args):
+        fn = builder.module.declare_intrinsic("llvm.readcyclecounter", fnty=ir.FunctionType(ir.IntType(64), []))
+        return builder.call(fn, [])
+    return types.int64(), codegen
+
+
+# the step kernel's stages, as the calls it makes, and their columns
+STAGES = ("build_grid", "gather_static_items", "gather_body_items", "contact_stage_parallel",
+          "integrate_stage_parallel", "advance_statics")
+STAGE_LABELS = ("grids", "statics in", "bodies in", "contact", "integrate", "statics +v")
+
+
+def _timed_step_kernel():
+    """``kernels.step_kernel`` compiled again from its source with ``totals[k] += cycles`` around
+    every call of ``STAGES[k]`` and one more argument, ``totals`` (len(STAGES),) int64."""
+    src = inspect.getsource(kernels.step_kernel.py_func)
+    src = "\n".join(line for line in src.splitlines() if not line.startswith("@")) + "\n"
+    for k, name in enumerate(STAGES):
+        calls = list(re.finditer(r"\n(\s+)(?:[\w, \[\]]+ \+?= )?" + name + r"\(", src))
+        if not calls:
+            raise SystemExit(f"--stages: kernels.step_kernel no longer calls {name}; update STAGES")
+        for m in reversed(calls):
+            end, depth = m.end(), 1
+            while depth:
+                depth += {"(": 1, ")": -1}.get(src[end], 0)
+                end += 1
+            pad = m.group(1)
+            src = (src[:m.start() + 1] + f"{pad}_t0 = _cycles()\n" + src[m.start() + 1:end]
+                   + f"\n{pad}totals[{k}] += _cycles() - _t0" + src[end:])
+    head = re.search(r"def step_kernel\((.*?)\):", src, re.S)
+    src = src[:head.end() - 2] + ", totals):" + src[head.end():]
+    namespace = dict(vars(kernels), _cycles=_cycles)
+    exec(compile(src, "<timed step_kernel>", "exec"), namespace)
+    return numba.njit(namespace["step_kernel"])
+
+
+def stages(rings: int, counts, seconds: float, repeats: int) -> None:
+    """Microseconds a step in each stage of the engine's step kernel, in the running model (the
+    ``measure`` run, with the timed kernel in place of the shipped one), then the whole step and
+    what lies outside the kernel."""
+    timed = _timed_step_kernel()
+    totals = np.zeros(len(STAGES), dtype=np.int64)
+    inside = np.zeros(1, dtype=np.int64)
+
+    @numba.njit
+    def cycles():
+        return _cycles()
+
+    cycles()
+    t, c = time.perf_counter(), cycles()
+    while time.perf_counter() - t < 0.3:
+        pass
+    per_us = (cycles() - c) / (time.perf_counter() - t) / 1e6
+    if per_us <= 0.0:
+        raise SystemExit("--stages: llvm.readcyclecounter reads 0 on this CPU; use --profile")
+
+    def step_kernel(*args):
+        c = cycles()
+        out = timed(*args, totals)
+        inside[0] += cycles() - c
+        return out
+
+    def reset():
+        totals[:] = 0
+        inside[0] = 0
+
+    shipped = kernels.step_kernel
+    kernels.step_kernel = step_kernel  # World.step looks it up on the module at each call
+    try:
+        measure(rings, 4, 0.1)  # compiles the timed kernel (a run with bodies from its first step)
+        print(f"stages, n = {rings}, numba threads {numba.get_num_threads()}: us a step (median of {repeats})")
+        print(f"{'ingredients':>11} {'step':>7} {'outside':>8} " + " ".join(f"{s:>10}" for s in STAGE_LABELS))
+        for count in counts:
+            rows = []
+            for _ in range(repeats):
+                rows.append((measure(rings, count, seconds, warmed=reset)[0], inside[0], totals.copy()))
+            # the steps measure times: its controls less the untimed second
+            steps = len(list(scenario(SCENARIO).controls(load_config().sim.dt, seconds + 1.0))) - 60
+            step_us = [1e6 / r for r, _, _ in rows]
+            kernel_us = [i / per_us / steps for _, i, _ in rows]
+            stage_us = np.median([t / per_us / steps for _, _, t in rows], axis=0)
+            print(f"{count:11d} {statistics.median(step_us):7.0f} "
+                  f"{statistics.median(s - k for s, k in zip(step_us, kernel_us)):8.0f} "
+                  + " ".join(f"{u:10.0f}" for u in stage_us))
+    finally:
+        kernels.step_kernel = shipped
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rings", type=int, nargs="+", default=[10, 20])
@@ -96,6 +202,8 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="1 repeat of 2 s")
     p.add_argument("--profile", action="store_true",
                    help="instead: the engine's stages after 4 s, for each of --rings and --counts (1 thread)")
+    p.add_argument("--stages", action="store_true",
+                   help="instead: us a step in each stage of the engine's step kernel, in the running model")
     a = p.parse_args()
     if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
         p.error(f"--threads {a.threads}: allowed 1..{numba.config.NUMBA_NUM_THREADS} (numba's NUMBA_NUM_THREADS)")
@@ -106,6 +214,11 @@ def main() -> None:
                 profile(n, count, 4.0)
         return
     repeats, seconds = (1, 2.0) if a.quick else (a.repeats, 6.0)
+    if a.stages:
+        for n in a.rings:
+            stages(n, a.counts, seconds, repeats)
+        return
+    measure(a.rings[0], 4, 0.1)  # loads the engine's kernels: a run without bodies calls them late
     print(f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"numba threads {a.threads}")
     print(f"{'rings':>5} {'ingredients':>11} {'steps/s median':>15} {'min':>8} {'max':>8} {'in contact tests':>17} "

@@ -1,9 +1,16 @@
 import os
 
 import pytest
+from hypothesis import settings
 
 # Tests never open a window unless they ask for one, and never use a real audio device.
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+
+# Fixed seeds: hypothesis draws the same examples on every run and every machine (unseeded, one
+# draw in many once failed a run that all the others had passed), and no example database replays
+# what another run found; a failure it finds is kept as an explicit @example of its test.
+settings.register_profile("chahan", derandomize=True, database=None)
+settings.load_profile("chahan")
 
 
 @pytest.fixture

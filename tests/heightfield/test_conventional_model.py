@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from chahan import Control, Simulation, load_config
@@ -29,8 +29,20 @@ segments = st.lists(
     min_size=1, max_size=30)
 
 
+# Found by a random draw (2026-12-14): hard shaking, then the flat pan at rest with slope collapse;
+# an edge exactly on the angle of repose passed the steepness test with its excess rounded below
+# zero, and the negative amount moved left -4e-19 m on a dry vertex (collapse_slopes now clamps it).
+FLAT_AFTER_SHAKING = [(1, 0.0, 0.0, 0.0, 0.5), (1, 0.0, 0.0, 0.0, 1.499268118632989), (1, 0.0, 0.0, 0.0, 0.5),
+                      (108, 6.103515625e-05, -1.3194829440959293, 0.0, 2.999096428063782),
+                      (1, 0.0, 0.0, 0.0, 0.5), (65, 0.0, 0.0, 0.0, 4.429288525010388),
+                      (255, 0.0, 0.0, 36.19097097660381, 4.934487196173547),
+                      (134, 0.0, 0.0, 0.0, 6.609138515559952), (1, 0.0, 0.0, 0.0, 1.0771858368193146),
+                      (1, 0.0, 0.0, 0.0, 5.78136666321777)]
+
+
 @settings(max_examples=4, deadline=None)
 @given(plan=segments, rings=st.sampled_from([4, 10]), noise=st.booleans(), collapse=st.booleans())
+@example(plan=FLAT_AFTER_SHAKING, rings=10, noise=False, collapse=True)
 def test_volume_is_conserved_over_100k_steps_of_random_tilting_and_shaking(plan, rings, noise, collapse):
     sim = sim_for(**{"grid.rings": rings, "noise.enabled": noise, "conventional.collapse": collapse})
     params, grid, state = sim._params, sim.grid, sim._base

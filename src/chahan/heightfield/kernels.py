@@ -366,7 +366,9 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
             h_src = hi if down else hj
             h_dst = hj if down else hi
             ratio = areas[src] / areas[dst]
-            moved = min(excess / (uy * (1.0 + ratio)), h_src)
+            # at least 0: an edge on the threshold can pass the test below while its excess
+            # rounds below zero, and a negative amount would take rice off a dry vertex (h < 0)
+            moved = max(min(excess / (uy * (1.0 + ratio)), h_src), 0.0)
             # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2; if not,
             # an earlier edge of this pass relaxed it and nothing moves (a select: a branch here
             # would be mispredicted about one time in ten)
