@@ -41,6 +41,12 @@ from chahan.traces import scenario
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
 SCENARIO = "bench"  # lumps alive all along: the proposed model at work, with or without ingredients
+UNTIMED = 60  # steps (one second) run before the timing starts
+
+
+def _controls(dt: float, seconds: float) -> list:
+    """A run's controls: the untimed second, then ``seconds`` timed."""
+    return list(scenario(SCENARIO).controls(dt, seconds + 1.0))
 
 
 def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float, int, float]:
@@ -49,8 +55,8 @@ def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float,
     sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
     for k in range(count):
         sim.add_ingredient(KINDS[k % len(KINDS)])
-    controls = list(scenario(SCENARIO).controls(sim.config.sim.dt, seconds + 1.0))
-    sim.run(controls[:60])
+    controls = _controls(sim.config.sim.dt, seconds)
+    sim.run(controls[:UNTIMED])
     if warmed is not None:
         warmed()
     world = sim._hybrid.world  # the proposed model's particle engine
@@ -64,9 +70,9 @@ def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float,
 
     world.step = timed
     t0 = time.perf_counter()
-    sim.run(controls[60:])
+    sim.run(controls[UNTIMED:])
     wall = time.perf_counter() - t0
-    return (len(controls) - 60) / wall, sim.counts()["particles_in_contact_tests"], engine[0] / wall
+    return (len(controls) - UNTIMED) / wall, sim.counts()["particles_in_contact_tests"], engine[0] / wall
 
 
 def profile(rings: int, count: int, seconds: float) -> None:
@@ -180,8 +186,7 @@ def stages(rings: int, counts, seconds: float, repeats: int) -> None:
             rows = []
             for _ in range(repeats):
                 rows.append((measure(rings, count, seconds, warmed=reset)[0], inside[0], totals.copy()))
-            # the steps measure times: its controls less the untimed second
-            steps = len(list(scenario(SCENARIO).controls(load_config().sim.dt, seconds + 1.0))) - 60
+            steps = len(_controls(load_config().sim.dt, seconds)) - UNTIMED  # the steps measure times
             step_us = [1e6 / r for r, _, _ in rows]
             kernel_us = [i / per_us / steps for _, i, _ in rows]
             stage_us = np.median([t / per_us / steps for _, _, t in rows], axis=0)
