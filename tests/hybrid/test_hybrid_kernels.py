@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from chahan.geometry import RingGrid
+from chahan.geometry.kernels import nearest_vertex
 from chahan.hybrid import kernels as K
 from chahan.hybrid import reference as ref
 
@@ -111,12 +112,22 @@ def test_activate_near_sets_what_testing_every_particle_sets():
         particles[first + 1:end] = particles[first] + rng.uniform(-3 * r, 3 * r, (end - first - 1, 3))
     targets = np.arange(0, len(start) - 1, 2)
     chosen = np.concatenate([np.arange(start[b], start[b + 1]) for b in targets])
+    # each body's centre: its spheres' mean, or a point a few radii off it, or anywhere (beyond the rim too)
+    centres = np.array([particles[start[b]:start[b + 1]].mean(axis=0) for b in range(len(start) - 1)])
+    centres[::3, [0, 2]] += rng.uniform(-4 * r, 4 * r, (len(centres[::3]), 2))
+    centres[1::3, [0, 2]] = rng.uniform(-1.2 * grid.radius, 1.2 * grid.radius, (len(centres[1::3]), 2))
+    want_nearest = np.array([nearest_vertex(centres[b, 0], centres[b, 2], *grid.query_buffers(), scratch(grid))
+                             for b in targets])
+    gap = np.hypot(*(grid.positions[None, :, :] - centres[targets][:, None, [0, 2]]).transpose(2, 0, 1)).min(axis=1)
+    assert (gap > grid.query_buffers()[4]).any()  # some farther than a bucket from every vertex: the full search
     for reach in (3.0 * r, 0.5 * r, 2.5 * grid.radius):
         got = rng.random(n + len(wall)) < 0.1
         expected = ref.activate_near(particles[chosen], reach, wall, grid.positions, got.copy())
-        K.activate_near(particles, start, targets, reach, wall, h._wall_per_row, grid.radius, *grid.query_buffers(),
-                        np.empty(grid.max_in_disc(reach + 6 * r), dtype=np.int64), got)
+        nearest = np.full(len(targets), -1)
+        K.activate_near(particles, start, targets, centres, reach, wall, h._wall_per_row, grid.radius,
+                        *grid.query_buffers(), scratch(grid), got, nearest)
         np.testing.assert_array_equal(got, expected)
+        np.testing.assert_array_equal(nearest, want_nearest)
         assert got[n:].any() or reach < r
 
 

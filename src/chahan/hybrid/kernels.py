@@ -227,19 +227,23 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
 
 
 @njit(cache=True)
-def activate_near(particles, body_start, bodies, reach, wall_points, wall_per_row, pan_radius, positions,
-                  bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active):
+def activate_near(particles, body_start, bodies, centres, reach, wall_points, wall_per_row, pan_radius, positions,
+                  bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active, nearest):
     """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
     the vertex particles (the first N, one per vertex) within ``reach`` [m] in plan of any
     particle of the body slots ``bodies`` (I,) (body b owns ``particles`` (P, 3) rows
     ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (W, 3; after them)
-    within ``reach`` in space.
+    within ``reach`` in space. On the way, ``nearest`` (I,) gets the vertex nearest each
+    body's centre (``centres`` (B, 3), in plan), as :func:`nearest_vertex` finds it.
 
-    Vertices: one disc query per body, of radius ``reach`` plus the body's own radius in
-    plan about its centre (every vertex within ``reach`` of one of its spheres lies in it),
-    then each vertex found is tested against the body's spheres, with the same arithmetic
-    as a query about each sphere: the same set, one bucket walk per body instead of one per
-    sphere. ``scratch`` must hold a query of the largest such disc.
+    Vertices: one walk per body over the buckets of the box around its spheres ``reach``
+    wider each side and around its centre a bucket wider, each vertex tested against every sphere
+    without a branch (in the model a branch on it mispredicts: 72 against 43 us a step
+    with 100 ingredients at n = 20, all changes of this kernel together). Every vertex
+    within ``reach`` of a sphere, and within a bucket of the centre, lies in that box; the
+    vertices within a bucket of the centre are met in :func:`nearest_vertex`'s order, so
+    the strict minimum picks the same one (its search over every vertex, when none is
+    that near, is called as it is, with ``scratch``).
 
     The wall particles come in rows of ``wall_per_row``, each row at one height and evenly
     spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle
@@ -251,9 +255,13 @@ def activate_near(particles, body_start, bodies, reach, wall_points, wall_per_ro
     """
     n_vertices = positions.shape[0]
     r2 = reach * reach
+    near2 = bucket_size * bucket_size  # nearest_vertex's disc
     rows = wall_points.shape[0] // wall_per_row if wall_per_row > 0 else 0
     step = 2.0 * math.pi / wall_per_row if wall_per_row > 0 else 0.0
     half = wall_per_row  # particles searched each side of the bearing: the whole row ...
+    start = np.empty(rows)  # each row's first bearing
+    for row in range(rows):
+        start[row] = math.atan2(wall_points[row * wall_per_row, 2], wall_points[row * wall_per_row, 0])
     if rows > 0:
         wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2)
         if reach < wall_radius:  # ... unless the arc is shorter
@@ -263,30 +271,40 @@ def activate_near(particles, body_start, bodies, reach, wall_points, wall_per_ro
         b = bodies[i]
         first_p = body_start[b]
         last_p = body_start[b + 1]
-        cx = 0.0
-        cz = 0.0
+        lox = loz = np.inf
+        hix = hiz = -np.inf
         for q in range(first_p, last_p):
-            cx += particles[q, 0]
-            cz += particles[q, 2]
-        cx /= last_p - first_p
-        cz /= last_p - first_p
-        spread2 = 0.0
-        for q in range(first_p, last_p):
-            spread2 = max(spread2, (particles[q, 0] - cx) ** 2 + (particles[q, 2] - cz) ** 2)
-        # a relative hair more than reach + spread, so rounding cannot drop a vertex
-        disc = (reach + math.sqrt(spread2)) * (1.0 + 1e-12)
-        count = query_disc(cx, cz, disc, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                           scratch)
-        for m in range(count):
-            v = scratch[m]
-            if active[v]:
-                continue
-            for q in range(first_p, last_p):
-                dx = positions[v, 0] - particles[q, 0]
-                dz = positions[v, 1] - particles[q, 2]
-                if dx * dx + dz * dz <= r2:
-                    active[v] = True
-                    break
+            lox = min(lox, particles[q, 0])
+            hix = max(hix, particles[q, 0])
+            loz = min(loz, particles[q, 2])
+            hiz = max(hiz, particles[q, 2])
+        px = centres[b, 0]
+        pz = centres[b, 2]
+        i0 = max(int(math.floor((min(lox - reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
+        i1 = min(int(math.floor((max(hix + reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
+        j0 = max(int(math.floor((min(loz - reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
+        j1 = min(int(math.floor((max(hiz + reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
+        best = -1
+        best_d = 1e300
+        for j in range(j0, j1 + 1):
+            for k in range(bucket_start[j * bucket_dim + i0], bucket_start[j * bucket_dim + i1 + 1]):
+                v = bucket_items[k]
+                hit = active[v]
+                for q in range(first_p, last_p):
+                    dx = positions[v, 0] - particles[q, 0]
+                    dz = positions[v, 1] - particles[q, 2]
+                    hit |= dx * dx + dz * dz <= r2
+                active[v] = hit
+                dx = positions[v, 0] - px
+                dz = positions[v, 1] - pz
+                d = dx * dx + dz * dz
+                if d <= near2 and d < best_d:
+                    best_d = d
+                    best = v
+        if best < 0:  # no vertex within a bucket: beyond the rim
+            best = nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
+                                  scratch)
+        nearest[i] = best
         for q in range(first_p, last_p):
             tx = particles[q, 0]
             ty = particles[q, 1]
@@ -303,8 +321,7 @@ def activate_near(particles, body_start, bodies, reach, wall_points, wall_per_ro
                     lo = 0
                     hi = wall_per_row - 1
                 else:
-                    start = math.atan2(wall_points[first, 2], wall_points[first, 0])
-                    centre = int(math.floor((bearing - start) / step))
+                    centre = int(math.floor((bearing - start[row]) / step))
                     lo = centre - half
                     hi = centre + half
                 for k in range(lo, hi + 1):
@@ -312,8 +329,7 @@ def activate_near(particles, body_start, bodies, reach, wall_points, wall_per_ro
                     dx = wall_points[w, 0] - tx
                     dy = wall_points[w, 1] - ty
                     dz = wall_points[w, 2] - tz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        active[n_vertices + w] = True
+                    active[n_vertices + w] |= dx * dx + dy * dy + dz * dz <= r2
 
 
 @njit(cache=True)
@@ -359,21 +375,19 @@ def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
 
 
 @njit(cache=True)
-def ingredients_on_rice(particles, body_start, bodies, body_positions, composite, radius, positions, bucket_start,
-                        bucket_items, origin, bucket_size, bucket_dim, scratch, out):
+def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius, out):
     """Which ingredients ride on the rice, so that (43)'s carried velocity applies to them
     (issue 8): for each body slot of ``bodies`` (I,), its lowest sphere is within a
-    diameter of the rice surface under its centre (the composite height C at the vertex
-    nearest to it) and there is rice there (C > r/2). particles: (P, 3); body_start:
-    (B+1,) the first particle of each body slot; body_positions: (B, 3). out: (I,) bool."""
+    diameter of the rice surface under its centre (the composite height C at ``nearest``
+    (I,), the vertex nearest to it, from :func:`activate_near`) and there is rice there
+    (C > r/2). particles: (P, 3); body_start: (B+1,) the first particle of each body slot.
+    out: (I,) bool."""
     for i in range(bodies.shape[0]):
         b = bodies[i]
         lowest = np.inf
         for p in range(body_start[b], body_start[b + 1]):
             lowest = min(lowest, particles[p, 1] - radius)
-        nearest = nearest_vertex(body_positions[b, 0], body_positions[b, 2], positions, bucket_start, bucket_items,
-                                 origin, bucket_size, bucket_dim, scratch)
-        surface = composite[nearest]
+        surface = composite[nearest[i]]
         out[i] = surface > 0.5 * radius and lowest < surface + 2.0 * radius
 
 

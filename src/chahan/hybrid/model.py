@@ -149,10 +149,8 @@ class HybridModel:
         # ingredients in the pan, in slot order, and spilled ones (world frame)
         self.kinds = ingredient_catalogue()
         self._kind_keys = list(self.kinds)
-        # K.activate_near queries a disc of 3r plus a body's radius about each ingredient
-        widest = max(float(np.linalg.norm(k.offsets(r), axis=1).max()) for k in self.kinds.values())
-        self._activation_scratch = np.empty(grid.max_in_disc(1.001 * (3.0 * r + widest)), dtype=np.int64)
         self.ing_body = np.zeros(0, dtype=np.int64)
+        self._ingredient_vertex = np.zeros(0, dtype=np.int64)  # see _on_rice
         self.ing_id = np.zeros(0, dtype=np.int64)
         self.ing_kind = np.zeros(0, dtype=np.int64)
         self.spilled_ingredients: list[dict[str, Any]] = []
@@ -269,9 +267,10 @@ class HybridModel:
         if len(self.ing_body):
             # Ingredients touch the whole rice surface near them, not only its downhill part.
             layout = self._layout()
-            K.activate_near(self.world.particle_positions(), layout[1], layout[3], 3.0 * r,
+            self._ingredient_vertex = np.empty(len(layout[3]), dtype=np.int64)
+            K.activate_near(self.world.particle_positions(), layout[1], layout[3], self.world.body_positions(), 3.0 * r,
                             self.surface_points[n:], self._wall_per_row, self.grid.radius, *self._query,
-                            self._activation_scratch, self.surface_active)
+                            self._scratch, self.surface_active, self._ingredient_vertex)
         self.world.set_static(self.surface_ids, self.surface_points, self.surface_velocities,
                               active=self.surface_active)
 
@@ -409,11 +408,13 @@ class HybridModel:
 
     def _on_rice(self) -> np.ndarray:
         """(I,) bool: the ingredient's lowest sphere is within a diameter of the rice surface
-        under its centre, and there is rice there."""
+        under its centre, and there is rice there. The vertex under each centre is the one
+        stage 4 found (``_ingredient_vertex``): nothing moves or reorders the ingredients
+        between it and stage 6."""
         _, start, _, rows, _ = self._layout()
         out = np.empty(len(rows), dtype=np.bool_)
-        K.ingredients_on_rice(self.world.particle_positions(), start, rows, self.world.body_positions(), self.composite,
-                              self.particle_radius, *self._query, self._scratch, out)
+        K.ingredients_on_rice(self.world.particle_positions(), start, rows, self._ingredient_vertex, self.composite,
+                              self.particle_radius, out)
         return out
 
     def _nearest_vertices(self, xz: np.ndarray) -> np.ndarray:
