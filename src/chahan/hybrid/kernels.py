@@ -238,8 +238,9 @@ def activate_near(particles, body_start, bodies, centres, reach, wall_points, wa
 
     Vertices: one walk per body over the buckets of the box around its spheres ``reach``
     wider each side and around its centre a bucket wider, each vertex tested against every sphere
-    without a branch (in the model a branch on it mispredicts: 72 against 43 us a step
-    with 100 ingredients at n = 20, all changes of this kernel together). Every vertex
+    without a branch (in the model a branch on it mispredicts: this kernel took 72 us a step
+    with 100 ingredients at n = 20 with branches and a disc query per body, 47 as it is,
+    the search for the nearest vertex included). Every vertex
     within ``reach`` of a sphere, and within a bucket of the centre, lies in that box; the
     vertices within a bucket of the centre are met in :func:`nearest_vertex`'s order, so
     the strict minimum picks the same one (its search over every vertex, when none is
