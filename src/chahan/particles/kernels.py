@@ -40,16 +40,6 @@ def rotation_from_quaternion(s, x, y, z):
 
 
 @njit(cache=True, inline='always')
-def _inverse_inertia(b, body_inertia_inv):
-    """Body slot ``b``'s body-frame I(0)^-1 as a row-major 9-tuple. (Scalars, not the row
-    ``body_inertia_inv[b]``: a view is an object whose reference count every use
-    changes, atomically, and the integration runs it for every body on both threads.)"""
-    return (body_inertia_inv[b, 0, 0], body_inertia_inv[b, 0, 1], body_inertia_inv[b, 0, 2],
-            body_inertia_inv[b, 1, 0], body_inertia_inv[b, 1, 1], body_inertia_inv[b, 1, 2],
-            body_inertia_inv[b, 2, 0], body_inertia_inv[b, 2, 1], body_inertia_inv[b, 2, 2])
-
-
-@njit(cache=True, inline='always')
 def _world_angular_velocity(b, R, body_inertia_inv, body_angular_momentum):
     """omega = R I(0)^-1 R^T L (eqs. 12, 28) of body slot ``b`` [rad/s], R its rotation."""
     Lx = body_angular_momentum[b, 0]
@@ -59,10 +49,10 @@ def _world_angular_velocity(b, R, body_inertia_inv, body_angular_momentum):
     bx = R[0] * Lx + R[3] * Ly + R[6] * Lz
     by = R[1] * Lx + R[4] * Ly + R[7] * Lz
     bz = R[2] * Lx + R[5] * Ly + R[8] * Lz
-    Ii = _inverse_inertia(b, body_inertia_inv)
-    wx = Ii[0] * bx + Ii[1] * by + Ii[2] * bz
-    wy = Ii[3] * bx + Ii[4] * by + Ii[5] * bz
-    wz = Ii[6] * bx + Ii[7] * by + Ii[8] * bz
+    Ii = body_inertia_inv[b]
+    wx = Ii[0, 0] * bx + Ii[0, 1] * by + Ii[0, 2] * bz
+    wy = Ii[1, 0] * bx + Ii[1, 1] * by + Ii[1, 2] * bz
+    wz = Ii[2, 0] * bx + Ii[2, 1] * by + Ii[2, 2] * bz
     return (R[0] * wx + R[1] * wy + R[2] * wz,
             R[3] * wx + R[4] * wy + R[5] * wz,
             R[6] * wx + R[7] * wy + R[8] * wz)
@@ -1002,16 +992,16 @@ def _integrate_sphere(b, dt, gx, gy, gz, particle_force, particle_torque, body_p
 
 @njit(cache=True, inline='always')
 def _symmetric_axis(Ii):
-    """The body axis k (0, 1, 2) about which the body-frame inverse inertia ``Ii`` (its
-    row-major 9-tuple) is a symmetric top (diagonal, the other two entries equal: a row
-    of spheres, a flat 2 x 2, a cube), or -1."""
-    if Ii[1] != 0.0 or Ii[2] != 0.0 or Ii[5] != 0.0:
+    """The body axis k (0, 1, 2) about which the body-frame inverse inertia ``Ii`` (3, 3)
+    is a symmetric top (diagonal, the other two entries equal: a row of spheres, a flat
+    2 x 2, a cube), or -1."""
+    if Ii[0, 1] != 0.0 or Ii[0, 2] != 0.0 or Ii[1, 2] != 0.0:
         return -1
-    if Ii[4] == Ii[8]:
+    if Ii[1, 1] == Ii[2, 2]:
         return 0
-    if Ii[0] == Ii[8]:
+    if Ii[0, 0] == Ii[2, 2]:
         return 1
-    if Ii[0] == Ii[4]:
+    if Ii[0, 0] == Ii[1, 1]:
         return 2
     return -1
 
@@ -1031,8 +1021,8 @@ def _symmetric_top_midpoint(k, Ii, ax, ay, az, dt):
         axial, u, v = ay, az, ax
     else:
         axial, u, v = az, ax, ay
-    perp = Ii[4] if k == 0 else Ii[0]  # an entry off the axis (the two are equal)
-    g = 0.5 * dt * (perp - (Ii[0] if k == 0 else Ii[4] if k == 1 else Ii[8])) * axial
+    perp = Ii[1, 1] if k == 0 else Ii[0, 0]  # an entry off the axis (the two are equal)
+    g = 0.5 * dt * (perp - Ii[k, k]) * axial
     scale = 1.0 / (1.0 + g * g)
     nu = ((1.0 - g * g) * u - 2.0 * g * v) * scale
     nv = ((1.0 - g * g) * v + 2.0 * g * u) * scale
@@ -1116,7 +1106,7 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     ax = R[0] * Lx + R[3] * Ly + R[6] * Lz  # L in the body frame, R^T L
     ay = R[1] * Lx + R[4] * Ly + R[7] * Lz
     az = R[2] * Lx + R[5] * Ly + R[8] * Lz
-    Ii = _inverse_inertia(b, body_inertia_inv)
+    Ii = body_inertia_inv[b]
     # implicit midpoint: L' = L - dt omega_m x L_m, L_m = (L + L')/2, omega_m = I0^-1 L_m
     top = _symmetric_axis(Ii)
     if top >= 0:
@@ -1133,9 +1123,9 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
         mx = 0.5 * (ax + ex)
         my = 0.5 * (ay + ey)
         mz = 0.5 * (az + ez)
-        wx = Ii[0] * mx + Ii[1] * my + Ii[2] * mz
-        wy = Ii[3] * mx + Ii[4] * my + Ii[5] * mz
-        wz = Ii[6] * mx + Ii[7] * my + Ii[8] * mz
+        wx = Ii[0, 0] * mx + Ii[0, 1] * my + Ii[0, 2] * mz
+        wy = Ii[1, 0] * mx + Ii[1, 1] * my + Ii[1, 2] * mz
+        wz = Ii[2, 0] * mx + Ii[2, 1] * my + Ii[2, 2] * mz
         nx_ = ax - dt * (wy * mz - wz * my)
         ny_ = ay - dt * (wz * mx - wx * mz)
         nz_ = az - dt * (wx * my - wy * mx)
@@ -1148,9 +1138,9 @@ def _integrate_body(b, dt, gx, gy, gz, particle_force, particle_torque, particle
     mx = 0.5 * (ax + ex)
     my = 0.5 * (ay + ey)
     mz = 0.5 * (az + ez)
-    wx = Ii[0] * mx + Ii[1] * my + Ii[2] * mz
-    wy = Ii[3] * mx + Ii[4] * my + Ii[5] * mz
-    wz = Ii[6] * mx + Ii[7] * my + Ii[8] * mz
+    wx = Ii[0, 0] * mx + Ii[0, 1] * my + Ii[0, 2] * mz
+    wy = Ii[1, 0] * mx + Ii[1, 1] * my + Ii[1, 2] * mz
+    wz = Ii[2, 0] * mx + Ii[2, 1] * my + Ii[2, 2] * mz
     wn = math.sqrt(wx * wx + wy * wy + wz * wz)
     if wn > 0.0:
         # theta/2 = atan(|omega| dt/2), so cos and sin(theta/2)/|omega| need no trig
