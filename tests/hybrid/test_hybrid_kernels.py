@@ -118,8 +118,9 @@ def test_activate_near_sets_what_testing_every_particle_sets():
     centres[1::3, [0, 2]] = rng.uniform(-1.2 * grid.radius, 1.2 * grid.radius, (len(centres[1::3]), 2))
     want_nearest = np.array([nearest_vertex(centres[b, 0], centres[b, 2], *grid.query_buffers(), scratch(grid))
                              for b in targets])
-    gap = np.hypot(*(grid.positions[None, :, :] - centres[targets][:, None, [0, 2]]).transpose(2, 0, 1)).min(axis=1)
-    assert (gap > grid.query_buffers()[4]).any()  # some farther than a bucket from every vertex: the full search
+    gap = np.linalg.norm(grid.positions[None, :, :] - centres[targets][:, None, [0, 2]], axis=2).min(axis=1)
+    bucket = grid.query_buffers()[4]
+    assert (gap > bucket).any()  # some farther than a bucket from every vertex: the full search
     for reach in (3.0 * r, 0.5 * r, 2.5 * grid.radius):
         got = rng.random(n + len(wall)) < 0.1
         expected = ref.activate_near(particles[chosen], reach, wall, grid.positions, got.copy())
