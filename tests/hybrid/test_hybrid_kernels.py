@@ -121,15 +121,32 @@ def test_activate_near_sets_what_testing_every_particle_sets():
     gap = np.linalg.norm(grid.positions[None, :, :] - centres[targets][:, None, [0, 2]], axis=2).min(axis=1)
     bucket = grid.query_buffers()[4]
     assert (gap > bucket).any()  # some farther than a bucket from every vertex: the full search
-    for reach in (3.0 * r, 0.5 * r, 2.5 * grid.radius):
+    # sphere velocities: a body's reach grows by the way its fastest sphere goes in `lead`;
+    # a third of the bodies at rest, the rest up to ~1 m/s (6 r in a step of 1/60 s at n = 12)
+    velocities = rng.normal(0.0, 0.5, particles.shape)
+    for b in range(0, len(start) - 1, 3):
+        velocities[start[b]:start[b + 1]] = 0.0
+    speed = np.linalg.norm(velocities, axis=1)
+    fastest = np.array([speed[start[b]:start[b + 1]].max() for b in range(len(start) - 1)])
+    body_of = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    for reach, lead in ((3.0 * r, 0.0), (3.0 * r, 1 / 60), (0.5 * r, 1 / 60), (2.5 * grid.radius, 0.0)):
         got = rng.random(n + len(wall)) < 0.1
-        expected = ref.activate_near(particles[chosen], reach, wall, grid.positions, got.copy())
+        expected = ref.activate_near(particles[chosen], reach + lead * fastest[body_of[chosen]], wall,
+                                     grid.positions, got.copy())
         nearest = np.full(len(targets), -1)
-        K.activate_near(particles, start, targets, centres, reach, wall, h._wall_per_row, grid.radius,
-                        *grid.query_buffers(), scratch(grid), got, nearest)
+        K.activate_near(particles, velocities, start, targets, centres, reach, lead, wall, h._wall_per_row,
+                        grid.radius, *grid.query_buffers(), scratch(grid), got, nearest)
         np.testing.assert_array_equal(got, expected)
         np.testing.assert_array_equal(nearest, want_nearest)
         assert got[n:].any() or reach < r
+    # the speed counts: moving, the same bodies reach all they reach at rest, and more
+    reached = {}
+    for name, v in (("rest", np.zeros_like(velocities)), ("moving", velocities)):
+        reached[name] = np.zeros(n + len(wall), dtype=bool)
+        K.activate_near(particles, v, start, targets, centres, 3.0 * r, 1 / 60, wall, h._wall_per_row,
+                        grid.radius, *grid.query_buffers(), scratch(grid), reached[name], nearest)
+    assert not (reached["rest"] & ~reached["moving"]).any()
+    assert reached["moving"].sum() > reached["rest"].sum()
 
 
 @pytest.mark.parametrize("spheres", [1, 2, 5, 8])

@@ -121,6 +121,33 @@ def test_shaken_hard_on_a_steep_tilt_ingredients_spill_downhill_only_and_all_are
     assert sum(counts["in_pan"].values()) + sum(counts["spilled"].values()) == len(added)
 
 
+def test_ingredients_sloshing_with_the_rice_touch_every_surface_particle_they_reach():
+    # The bench scenario's shaken tilt carries the pile at ~0.7 m/s (a quarter of a radius a
+    # sub-step at n = 20): the surface an ingredient meets during a step must have been made
+    # active for it at the step's start. Brute force at every step's end: every surface
+    # particle within 2r of an ingredient sphere is active (reach fixed at 3r, 2.5 % of them
+    # were not, some 1.9 r deep).
+    sim = sim_for(**{"grid.rings": 20})
+    sim.add_ingredients("egg:25,shrimp:25,pea:25,carrot:25")
+    h, r = sim._hybrid, sim.particle_radius
+    touching = missed = 0
+    deepest = 0.0
+    for control in scenario("bench").controls(sim.config.sim.dt, 2.0):
+        sim.step(control)
+        spheres = np.concatenate([i["pan_positions"] for i in sim.ingredients() if i["state"] == "in_pan"])
+        statics = h.world.static_positions()
+        d = np.linalg.norm(spheres[:, None, :] - statics[None, :, :], axis=2)
+        near = d <= 2.0 * r
+        inactive = near & ~h.world.static_active()[None, :]
+        touching += near.sum()
+        missed += inactive.sum()
+        if inactive.any():
+            deepest = max(deepest, 2.0 * r - d[inactive].min())
+    assert touching > 5000, "the ingredients lay on the rice"
+    assert missed <= 1e-3 * touching, f"{missed} of {touching} overlaps with inactive surface particles"
+    assert deepest < 0.5 * r
+
+
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
 def test_with_ingredients_the_engine_runs_on_the_threads_and_a_run_is_bitwise_the_same_on_one():
     # The proposed model's engine goes parallel from a few dozen body particles (speed on a

@@ -227,64 +227,69 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
 
 
 @njit(cache=True)
-def activate_near(particles, body_start, bodies, centres, reach, wall_points, wall_per_row, pan_radius, positions,
-                  bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active, nearest):
+def activate_near(particles, velocities, body_start, bodies, centres, reach, lead, wall_points, wall_per_row,
+                  pan_radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active,
+                  nearest):
     """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
-    the vertex particles (the first N, one per vertex) within ``reach`` [m] in plan of any
+    the vertex particles (the first N, one per vertex) within its reach in plan of any
     particle of the body slots ``bodies`` (I,) (body b owns ``particles`` (P, 3) rows
     ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (W, 3; after them)
-    within ``reach`` in space. On the way, ``nearest`` (I,) gets the vertex nearest each
+    within its reach in space. A body's reach [m] is ``reach`` plus the way its fastest
+    sphere goes in ``lead`` [s] (``velocities`` (P, 3) [m/s]): the surface it may meet
+    before it is activated again. On the way, ``nearest`` (I,) gets the vertex nearest each
     body's centre (``centres`` (B, 3), in plan), as :func:`nearest_vertex` finds it.
 
-    Vertices: one walk per body over the buckets of the box around its spheres ``reach``
+    Vertices: one walk per body over the buckets of the box around its spheres its reach
     wider each side and around its centre a bucket wider, each vertex tested against every sphere
     without a branch (in the model a branch on it mispredicts: this kernel took 72 us a step
     with 100 ingredients at n = 20 with branches and a disc query per body, 47 as it is,
     the search for the nearest vertex included). Every vertex
-    within ``reach`` of a sphere, and within a bucket of the centre, lies in that box; the
+    within the reach of a sphere, and within a bucket of the centre, lies in that box; the
     vertices within a bucket of the centre are met in :func:`nearest_vertex`'s order, so
     the strict minimum picks the same one (its search over every vertex, when none is
     that near, is called as it is, with ``scratch``).
 
     The wall particles come in rows of ``wall_per_row``, each row at one height and evenly
     spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle
-    W within ``reach`` of a target T lies within asin(reach / |W|) of T's bearing
+    W within a reach R of a target T lies within asin(R / |W|) of T's bearing
     (|W - T| >= |W| sin(angle between them)), so each row is searched over that arc only,
-    with a particle to spare each side against rounding, and a row farther than ``reach`` in
+    with a particle to spare each side against rounding, and a row farther than R in
     height not at all: the same particles are set as by testing every one (the reference's
     brute force), without a pass over the whole wall per target near the rim.
     """
     n_vertices = positions.shape[0]
-    r2 = reach * reach
     near2 = bucket_size * bucket_size  # nearest_vertex's disc
     rows = wall_points.shape[0] // wall_per_row if wall_per_row > 0 else 0
     step = 2.0 * math.pi / wall_per_row if wall_per_row > 0 else 0.0
-    half = wall_per_row  # particles searched each side of the bearing: the whole row ...
     start = np.empty(rows)  # each row's first bearing
     for row in range(rows):
         start[row] = math.atan2(wall_points[row * wall_per_row, 2], wall_points[row * wall_per_row, 0])
-    if rows > 0:
-        wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2)
-        if reach < wall_radius:  # ... unless the arc is shorter
-            half = int(math.asin(reach / wall_radius) / step) + 2
-    whole = 2 * half + 1 >= wall_per_row
+    wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2) if rows > 0 else 0.0
     for i in range(bodies.shape[0]):
         b = bodies[i]
         first_p = body_start[b]
         last_p = body_start[b + 1]
         lox = loz = np.inf
         hix = hiz = -np.inf
+        fastest2 = 0.0
         for q in range(first_p, last_p):
             lox = min(lox, particles[q, 0])
             hix = max(hix, particles[q, 0])
             loz = min(loz, particles[q, 2])
             hiz = max(hiz, particles[q, 2])
+            fastest2 = max(fastest2, velocities[q, 0] ** 2 + velocities[q, 1] ** 2 + velocities[q, 2] ** 2)
+        body_reach = reach + lead * math.sqrt(fastest2)
+        r2 = body_reach * body_reach
+        half = wall_per_row  # wall particles searched each side of the bearing: the whole row ...
+        if body_reach < wall_radius:  # ... unless the arc is shorter
+            half = int(math.asin(body_reach / wall_radius) / step) + 2
+        whole = 2 * half + 1 >= wall_per_row
         px = centres[b, 0]
         pz = centres[b, 2]
-        i0 = max(int(math.floor((min(lox - reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
-        i1 = min(int(math.floor((max(hix + reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
-        j0 = max(int(math.floor((min(loz - reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
-        j1 = min(int(math.floor((max(hiz + reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
+        i0 = max(int(math.floor((min(lox - body_reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
+        i1 = min(int(math.floor((max(hix + body_reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
+        j0 = max(int(math.floor((min(loz - body_reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
+        j1 = min(int(math.floor((max(hiz + body_reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
         best = -1
         best_d = 1e300
         for j in range(j0, j1 + 1):
@@ -310,7 +315,7 @@ def activate_near(particles, body_start, bodies, centres, reach, wall_points, wa
             tx = particles[q, 0]
             ty = particles[q, 1]
             tz = particles[q, 2]
-            if math.sqrt(tx * tx + tz * tz) <= pan_radius - reach:
+            if math.sqrt(tx * tx + tz * tz) <= pan_radius - body_reach:
                 continue
             bearing = math.atan2(tz, tx)
             for row in range(rows):

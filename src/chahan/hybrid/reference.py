@@ -62,14 +62,15 @@ def warped_volume(previous, current, areas, positions, occupied_height, distance
 
 
 def activate_near(targets, reach, wall_points, vertex_xz, active):
-    """Every vertex particle within ``reach`` in plan and every wall particle within ``reach``
-    in space of any target (Q, 3), tested one by one; ``active`` (N + W,) in place."""
+    """Every vertex particle within ``reach`` (Q,) [m] (its own for each target) in plan and
+    every wall particle within it in space of any target (Q, 3), tested one by one;
+    ``active`` (N + W,) in place."""
     n = len(vertex_xz)
-    for t in targets:
+    for t, reach_t in zip(targets, np.broadcast_to(reach, len(targets))):
         plan = (vertex_xz[:, 0] - t[0]) ** 2 + (vertex_xz[:, 1] - t[2]) ** 2
-        active[:n] |= plan <= reach * reach
+        active[:n] |= plan <= reach_t * reach_t
         d = wall_points - t
-        active[n:] |= (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= reach * reach
+        active[n:] |= (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= reach_t * reach_t
     return active
 
 
