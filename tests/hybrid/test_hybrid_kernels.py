@@ -121,18 +121,19 @@ def test_activate_near_sets_what_testing_every_particle_sets():
     gap = np.linalg.norm(grid.positions[None, :, :] - centres[targets][:, None, [0, 2]], axis=2).min(axis=1)
     bucket = grid.query_buffers()[4]
     assert (gap > bucket).any()  # some farther than a bucket from every vertex: the full search
-    # sphere velocities: a body's reach grows by the way its fastest sphere goes in `lead`;
-    # a third of the bodies at rest, the rest up to ~1 m/s (6 r in a step of 1/60 s at n = 12)
+    # sphere velocities: each sphere reaches what lies near its path in `lead`; a third of the
+    # bodies at rest, the rest up to ~1 m/s (6 r in a step of 1/60 s at n = 12), some upwards
     velocities = rng.normal(0.0, 0.5, particles.shape)
     for b in range(0, len(start) - 1, 3):
         velocities[start[b]:start[b + 1]] = 0.0
-    speed = np.linalg.norm(velocities, axis=1)
-    fastest = np.array([speed[start[b]:start[b + 1]].max() for b in range(len(start) - 1)])
-    body_of = np.repeat(np.arange(len(start) - 1), np.diff(start))
-    for reach, lead in ((3.0 * r, 0.0), (3.0 * r, 1 / 60), (0.5 * r, 1 / 60), (2.5 * grid.radius, 0.0)):
+    for q in (0, 4):  # first spheres of two targets on the rim, going along the wall
+        velocities[q] = 1.5 * np.array([-np.sin(phi[q]), 0.0, np.cos(phi[q])])
+    # (paths of 0.1 s: longer than a bucket, and along the wall over several of its particles)
+    for reach, lead in ((3.0 * r, 0.0), (3.0 * r, 1 / 60), (0.5 * r, 1 / 60), (3.0 * r, 0.1), (0.5 * r, 0.1),
+                        (2.5 * grid.radius, 0.0)):
         got = rng.random(n + len(wall)) < 0.1
-        expected = ref.activate_near(particles[chosen], reach + lead * fastest[body_of[chosen]], wall,
-                                     grid.positions, got.copy())
+        expected = ref.activate_near(particles[chosen], lead * velocities[chosen], reach, wall, grid.positions,
+                                     got.copy())
         nearest = np.full(len(targets), -1)
         K.activate_near(particles, velocities, start, targets, centres, reach, lead, wall, h._wall_per_row,
                         grid.radius, *grid.query_buffers(), scratch(grid), got, nearest)

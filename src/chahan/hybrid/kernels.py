@@ -231,33 +231,37 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
                   pan_radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active,
                   nearest):
     """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
-    the vertex particles (the first N, one per vertex) within its reach in plan of any
-    particle of the body slots ``bodies`` (I,) (body b owns ``particles`` (P, 3) rows
-    ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (W, 3; after them)
-    within its reach in space. A body's reach [m] is ``reach`` plus the way its fastest
-    sphere goes in ``lead`` [s] (``velocities`` (P, 3) [m/s]): the surface it may meet
-    before it is activated again. On the way, ``nearest`` (I,) gets the vertex nearest each
-    body's centre (``centres`` (B, 3), in plan), as :func:`nearest_vertex` finds it.
+    the vertex particles (the first N, one per vertex) within ``reach`` [m] in plan of the
+    path of any particle of the body slots ``bodies`` (I,) (body b owns ``particles`` (P, 3)
+    rows ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (W, 3; after
+    them) within ``reach`` of it in space. A particle's path is the segment from where it is
+    to where its velocity (``velocities`` (P, 3) [m/s]) takes it in ``lead`` [s]: the surface
+    it may meet before it is activated again. On the way, ``nearest`` (I,) gets the vertex
+    nearest each body's centre (``centres`` (B, 3), in plan), as :func:`nearest_vertex`
+    finds it.
 
-    Vertices: one walk per body over the buckets of the box around its spheres its reach
-    wider each side and around its centre a bucket wider, each vertex tested against every sphere
-    without a branch (in the model a branch on it mispredicts: this kernel took 72 us a step
-    with 100 ingredients at n = 20 with branches and a disc query per body, 47 as it is,
-    the search for the nearest vertex included). Every vertex
-    within the reach of a sphere, and within a bucket of the centre, lies in that box; the
+    Vertices: one walk per body over the buckets of the box around its paths ``reach``
+    wider each side and around its centre a bucket wider, each vertex not active yet tested
+    against every path without a branch (a branch per path mispredicts; one on the vertex
+    does not, as in a pile most of them are active already: 109 -> 82 us a step in the model
+    with 100 ingredients at n = 20; 47 for discs of 3r about the spheres, before the paths,
+    and 72 with a disc query per body and a branch per sphere). Every vertex
+    within ``reach`` of a path, and within a bucket of the centre, lies in that box; the
     vertices within a bucket of the centre are met in :func:`nearest_vertex`'s order, so
     the strict minimum picks the same one (its search over every vertex, when none is
     that near, is called as it is, with ``scratch``).
 
     The wall particles come in rows of ``wall_per_row``, each row at one height and evenly
     spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle
-    W within a reach R of a target T lies within asin(R / |W|) of T's bearing
-    (|W - T| >= |W| sin(angle between them)), so each row is searched over that arc only,
-    with a particle to spare each side against rounding, and a row farther than R in
-    height not at all: the same particles are set as by testing every one (the reference's
-    brute force), without a pass over the whole wall per target near the rim.
+    W within R of a point T lies within asin(R / |W|) of T's bearing (|W - T| >= |W| sin(angle
+    between them)), and one within ``reach`` of a path within ``reach`` + half its length of
+    its midpoint; so each row is searched over that arc about the midpoint's bearing, with a
+    particle to spare each side against rounding, and a row farther than ``reach`` in height
+    from the path not at all: the same particles are set as by testing every one (the
+    reference's brute force), without a pass over the whole wall per path near the rim.
     """
     n_vertices = positions.shape[0]
+    r2 = reach * reach
     near2 = bucket_size * bucket_size  # nearest_vertex's disc
     rows = wall_points.shape[0] // wall_per_row if wall_per_row > 0 else 0
     step = 2.0 * math.pi / wall_per_row if wall_per_row > 0 else 0.0
@@ -265,42 +269,48 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
     for row in range(rows):
         start[row] = math.atan2(wall_points[row * wall_per_row, 2], wall_points[row * wall_per_row, 0])
     wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2) if rows > 0 else 0.0
+    path = np.empty((5, particles.shape[0]))  # a sphere's start and way in plan, 1 / its length^2 (0: none)
     for i in range(bodies.shape[0]):
         b = bodies[i]
         first_p = body_start[b]
         last_p = body_start[b + 1]
         lox = loz = np.inf
         hix = hiz = -np.inf
-        fastest2 = 0.0
         for q in range(first_p, last_p):
-            lox = min(lox, particles[q, 0])
-            hix = max(hix, particles[q, 0])
-            loz = min(loz, particles[q, 2])
-            hiz = max(hiz, particles[q, 2])
-            fastest2 = max(fastest2, velocities[q, 0] ** 2 + velocities[q, 1] ** 2 + velocities[q, 2] ** 2)
-        body_reach = reach + lead * math.sqrt(fastest2)
-        r2 = body_reach * body_reach
-        half = wall_per_row  # wall particles searched each side of the bearing: the whole row ...
-        if body_reach < wall_radius:  # ... unless the arc is shorter
-            half = int(math.asin(body_reach / wall_radius) / step) + 2
-        whole = 2 * half + 1 >= wall_per_row
+            sx = lead * velocities[q, 0]
+            sz = lead * velocities[q, 2]
+            length2 = sx * sx + sz * sz
+            path[0, q] = particles[q, 0]
+            path[1, q] = particles[q, 2]
+            path[2, q] = sx
+            path[3, q] = sz
+            path[4, q] = 1.0 / length2 if length2 > 0.0 else 0.0
+            lox = min(lox, particles[q, 0], particles[q, 0] + sx)
+            hix = max(hix, particles[q, 0], particles[q, 0] + sx)
+            loz = min(loz, particles[q, 2], particles[q, 2] + sz)
+            hiz = max(hiz, particles[q, 2], particles[q, 2] + sz)
         px = centres[b, 0]
         pz = centres[b, 2]
-        i0 = max(int(math.floor((min(lox - body_reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
-        i1 = min(int(math.floor((max(hix + body_reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
-        j0 = max(int(math.floor((min(loz - body_reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
-        j1 = min(int(math.floor((max(hiz + body_reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
+        i0 = max(int(math.floor((min(lox - reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
+        i1 = min(int(math.floor((max(hix + reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
+        j0 = max(int(math.floor((min(loz - reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
+        j1 = min(int(math.floor((max(hiz + reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
         best = -1
         best_d = 1e300
         for j in range(j0, j1 + 1):
             for k in range(bucket_start[j * bucket_dim + i0], bucket_start[j * bucket_dim + i1 + 1]):
                 v = bucket_items[k]
-                hit = active[v]
-                for q in range(first_p, last_p):
-                    dx = positions[v, 0] - particles[q, 0]
-                    dz = positions[v, 1] - particles[q, 2]
-                    hit |= dx * dx + dz * dz <= r2
-                active[v] = hit
+                if not active[v]:
+                    hit = False
+                    for q in range(first_p, last_p):
+                        # the nearest point of the path, in plan: t in [0, 1] along it
+                        ax = positions[v, 0] - path[0, q]
+                        az = positions[v, 1] - path[1, q]
+                        t = min(max((ax * path[2, q] + az * path[3, q]) * path[4, q], 0.0), 1.0)
+                        dx = ax - t * path[2, q]
+                        dz = az - t * path[3, q]
+                        hit |= dx * dx + dz * dz <= r2
+                    active[v] = hit
                 dx = positions[v, 0] - px
                 dz = positions[v, 1] - pz
                 d = dx * dx + dz * dz
@@ -315,14 +325,28 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
             tx = particles[q, 0]
             ty = particles[q, 1]
             tz = particles[q, 2]
-            if math.sqrt(tx * tx + tz * tz) <= pan_radius - body_reach:
+            sx = lead * velocities[q, 0]
+            sy = lead * velocities[q, 1]
+            sz = lead * velocities[q, 2]
+            # the path's plan radius is largest at an end
+            if max(math.sqrt(tx * tx + tz * tz), math.sqrt((tx + sx) ** 2 + (tz + sz) ** 2)) <= pan_radius - reach:
                 continue
-            bearing = math.atan2(tz, tx)
+            length2 = sx * sx + sy * sy + sz * sz
+            inverse = 1.0 / length2 if length2 > 0.0 else 0.0
+            arc = reach + 0.5 * math.sqrt(length2)
+            half = wall_per_row  # wall particles searched each side of the bearing: the whole row ...
+            if arc < wall_radius:  # ... unless the arc is shorter
+                half = int(math.asin(arc / wall_radius) / step) + 2
+            whole = 2 * half + 1 >= wall_per_row
+            bearing = math.atan2(tz + 0.5 * sz, tx + 0.5 * sx)
+            y_low = min(ty, ty + sy)
+            y_high = max(ty, ty + sy)
             for row in range(rows):
                 first = row * wall_per_row
-                dy = wall_points[first, 1] - ty
+                height = wall_points[first, 1]
+                dy = height - min(max(height, y_low), y_high)
                 if dy * dy > r2:
-                    continue  # the whole row: dx^2 + dy^2 + dz^2 >= dy^2, rounding included
+                    continue  # the whole row: farther in height than reach from every point of the path
                 if whole:
                     lo = 0
                     hi = wall_per_row - 1
@@ -332,9 +356,13 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
                     hi = centre + half
                 for k in range(lo, hi + 1):
                     w = first + k % wall_per_row
-                    dx = wall_points[w, 0] - tx
-                    dy = wall_points[w, 1] - ty
-                    dz = wall_points[w, 2] - tz
+                    ax = wall_points[w, 0] - tx
+                    ay = wall_points[w, 1] - ty
+                    az = wall_points[w, 2] - tz
+                    t = min(max((ax * sx + ay * sy + az * sz) * inverse, 0.0), 1.0)
+                    dx = ax - t * sx
+                    dy = ay - t * sy
+                    dz = az - t * sz
                     active[n_vertices + w] |= dx * dx + dy * dy + dz * dz <= r2
 
 

@@ -266,12 +266,15 @@ class HybridModel:
         self.surface_active = (self._surface_direction @ s) >= self._contact_cos
         if len(self.ing_body):
             # Ingredients touch the whole rice surface near them, not only its downhill part:
-            # all of it that they may reach in this step (2r and a spare r, and the way they
-            # go in a step at their speed now: a sloshing pile outruns a fixed reach).
+            # all of it near the path their velocity now takes them along in this step (a
+            # sloshing pile outran a fixed reach of 3r), within 2r of contact and 2r to spare
+            # for a velocity that turns within the step (measured on the bench scenario at
+            # n = 20, the surface particles a sphere overlapped and that had not been made
+            # active: a spare of r left 17 in 6 s, 0.9r deep; 2r, 2, 0.3r deep).
             layout = self._layout()
             self._ingredient_vertex = np.empty(len(layout[3]), dtype=np.int64)
             K.activate_near(self.world.particle_positions(), self.world.particle_velocities(), layout[1], layout[3],
-                            self.world.body_positions(), 3.0 * r, self.dt, self.surface_points[n:],
+                            self.world.body_positions(), 4.0 * r, self.dt, self.surface_points[n:],
                             self._wall_per_row, self.grid.radius, *self._query, self._scratch, self.surface_active,
                             self._ingredient_vertex)
         self.world.set_static(self.surface_ids, self.surface_points, self.surface_velocities,

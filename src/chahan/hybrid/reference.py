@@ -61,16 +61,24 @@ def warped_volume(previous, current, areas, positions, occupied_height, distance
     return total
 
 
-def activate_near(targets, reach, wall_points, vertex_xz, active):
-    """Every vertex particle within ``reach`` (Q,) [m] (its own for each target) in plan and
-    every wall particle within it in space of any target (Q, 3), tested one by one;
-    ``active`` (N + W,) in place."""
+def activate_near(targets, paths, reach, wall_points, vertex_xz, active):
+    """Every vertex particle within ``reach`` [m] in plan, and every wall particle within
+    ``reach`` in space, of the path of any target (Q, 3): the segment from it to it +
+    ``paths`` (Q, 3), tested one by one; ``active`` (N + W,) in place."""
     n = len(vertex_xz)
-    for t, reach_t in zip(targets, np.broadcast_to(reach, len(targets))):
-        plan = (vertex_xz[:, 0] - t[0]) ** 2 + (vertex_xz[:, 1] - t[2]) ** 2
-        active[:n] |= plan <= reach_t * reach_t
-        d = wall_points - t
-        active[n:] |= (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= reach_t * reach_t
+    for t, path in zip(targets, paths):
+        for points, plan in ((vertex_xz, True), (wall_points, False)):
+            a = (np.column_stack([points[:, 0], np.full(len(points), t[1]), points[:, 1]]) if plan
+                 else points) - t
+            s = path * np.array([1.0, 0.0, 1.0]) if plan else path
+            length2 = float(s @ s)
+            u = np.clip(a @ s / length2, 0.0, 1.0) if length2 > 0.0 else np.zeros(len(a))
+            d = a - u[:, None] * s
+            hit = (d ** 2).sum(axis=1) <= reach * reach
+            if plan:
+                active[:n] |= hit
+            else:
+                active[n:] |= hit
     return active
 
 
