@@ -244,8 +244,9 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
     wider each side and around its centre a bucket wider, each vertex not active yet tested
     against every path without a branch (a branch per path mispredicts; one on the vertex
     does not, as in a pile most of them are active already: 109 -> 82 us a step in the model
-    with 100 ingredients at n = 20; 47 for discs of 3r about the spheres, before the paths,
-    and 72 with a disc query per body and a branch per sphere). Every vertex
+    with 100 ingredients at n = 20, 75 with the wall's rows wrapped without a division per
+    particle; 47 for discs of 3r about the spheres, before the paths, and 72 with a disc query
+    per body and a branch per sphere). Every vertex
     within ``reach`` of a path, and within a bucket of the centre, lies in that box; the
     vertices within a bucket of the centre are met in :func:`nearest_vertex`'s order, so
     the strict minimum picks the same one (its search over every vertex, when none is
@@ -347,15 +348,13 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
                 dy = height - min(max(height, y_low), y_high)
                 if dy * dy > r2:
                     continue  # the whole row: farther in height than reach from every point of the path
-                if whole:
-                    lo = 0
-                    hi = wall_per_row - 1
-                else:
-                    centre = int(math.floor((bearing - start[row]) / step))
-                    lo = centre - half
-                    hi = centre + half
-                for k in range(lo, hi + 1):
-                    w = first + k % wall_per_row
+                lo = 0  # the arc's first particle in the row, and how many
+                count = wall_per_row
+                if not whole:
+                    lo = (int(math.floor((bearing - start[row]) / step)) - half) % wall_per_row
+                    count = 2 * half + 1
+                for k in range(lo, lo + count):
+                    w = first + (k - wall_per_row if k >= wall_per_row else k)  # (no division a particle)
                     ax = wall_points[w, 0] - tx
                     ay = wall_points[w, 1] - ty
                     az = wall_points[w, 2] - tz
