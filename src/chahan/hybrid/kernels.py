@@ -354,7 +354,7 @@ def activate_near(particles, velocities, body_start, bodies, centres, reach, lea
                     lo = (int(math.floor((bearing - start[row]) / step)) - half) % wall_per_row
                     count = 2 * half + 1
                 for k in range(lo, lo + count):
-                    w = first + (k - wall_per_row if k >= wall_per_row else k)  # (no division a particle)
+                    w = first + (k - wall_per_row if k >= wall_per_row else k)  # (no division per particle)
                     ax = wall_points[w, 0] - tx
                     ay = wall_points[w, 1] - ty
                     az = wall_points[w, 2] - tz
