@@ -15,7 +15,8 @@ median and spread of the repeats; ``engine``: the share of the timed steps spent
 particle engine (``World.step``).
 
 ``--profile`` times the engine's stages one by one on a saved state, each call repeated (warm
-caches and branch predictors: here they run ~20 % faster than in the model). ``--stages`` times
+caches and branch predictors: here they run ~20 % faster than in the model), and within the contact
+stage the ingredients' box gathers and their spheres' tests, with what they read and keep. ``--stages`` times
 them where they run: a copy of ``kernels.step_kernel`` with the CPU's cycle counter read around
 each stage's call (the stage names must still appear in its source), microseconds a step, and
 the rest of the step outside it.
@@ -78,7 +79,8 @@ def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float,
 def profile(rings: int, count: int, seconds: float) -> None:
     """After a run of ``seconds``, time the engine's stages on the state it ends in (1 thread,
     each call repeated): the contact stage as it runs, and with every sphere searching its own
-    cells (no body gathering its candidates from its box), and the integration."""
+    cells (no body gathering its candidates from its box); of the first, the boxes' gathers
+    alone and with their spheres' tests (:func:`_box_census`); and the integration."""
     numba.set_num_threads(1)
     sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
     for k in range(count):
@@ -96,8 +98,16 @@ def profile(rings: int, count: int, seconds: float) -> None:
           f"bodies ({boxed} of {kernels.BOX_MIN_SPHERES} spheres or more), {w.grid_particle_count() - P} statics "
           f"in contact tests, {body_body // 2} body-body and {body_static} body-static contacts; "
           f"{sim._hybrid.substeps} sub-steps a step; us per sub-step:")
+    reach = 2.0 * p.radius
+    boxes = (st.body_count, st.body_particle_start, st.particle_position, st.body_sorted_position,
+             st.body_sorted_body, st.body_cell_start, st.body_grid_shape, st.body_grid_origin,
+             1.0 / st.body_grid_size[0], st.static_sorted_position, st.static_cell_start,
+             st.static_grid_shape, st.static_grid_origin, 1.0 / st.static_grid_size[0],
+             max(0.0, 0.5 * st.static_grid_size[0] - reach), reach, st.box_buffer[0])
     for name, fn in (("contact stage", lambda: contact(False, p.radius)),
                      ("the same, every sphere searching cells", lambda: contact(False, p.radius, 1 << 30)),
+                     ("of the first: the boxes' gathers", lambda: _box_census(0, *boxes)),
+                     ("... and their spheres' tests", lambda: _box_census(1, *boxes)),
                      ("integration", integrate)):
         fn()
         t = time.perf_counter()
@@ -105,6 +115,63 @@ def profile(rings: int, count: int, seconds: float) -> None:
             fn()
         us = (time.perf_counter() - t) / 200 * 1e6
         print(f"  {name:>39} {us:8.1f} us  {us * 1e3 / P:6.0f} ns/body particle")
+    scanned, rows, kept, tests, near = _box_census(2, *boxes)
+    print(f"  the boxes a sub-step: {rows} x-rows of cells, {scanned} items read, {kept} kept; "
+          f"{tests} sphere-candidate tests, {near} within 2r")
+
+
+@numba.njit
+def _box_census(mode, body_count, body_particle_start, position, body_sorted_position,
+                body_sorted_body, body_cell_start, body_grid_shape, body_grid_origin, body_inv_cell,
+                static_sorted_position, static_cell_start, static_grid_shape, static_grid_origin,
+                static_inv_cell, static_margin, reach, buffers):
+    """The contact stage's box gathers (``kernels._box_items``, both grids, each body of
+    ``BOX_MIN_SPHERES`` or more) as it does them: ``mode`` 0 the gathers alone, 1 with each
+    sphere's tests of what they kept (``kernels._near_items``), 2 counted: returns (items read,
+    x-rows of cells, items kept, tests, candidates within 2r), zeros but the last in modes 0 and 1."""
+    scanned = rows = kept = tests = near = 0
+    for b in range(body_count):
+        p0, p1 = body_particle_start[b], body_particle_start[b + 1]
+        if p1 - p0 < kernels.BOX_MIN_SPHERES:
+            continue
+        lo0 = lo1 = lo2 = np.inf
+        hi0 = hi1 = hi2 = -np.inf
+        for q in range(p0, p1):
+            lo0, hi0 = min(lo0, position[q, 0]), max(hi0, position[q, 0])
+            lo1, hi1 = min(lo1, position[q, 1]), max(hi1, position[q, 1])
+            lo2, hi2 = min(lo2, position[q, 2]), max(hi2, position[q, 2])
+        lo0, lo1, lo2, hi0, hi1, hi2 = lo0 - reach, lo1 - reach, lo2 - reach, hi0 + reach, hi1 + reach, hi2 + reach
+        # the two gathers as the stage writes them (skip_body a constant in each)
+        nb = kernels._box_items(lo0, lo1, lo2, hi0, hi1, hi2, 0.0, body_sorted_position, True,
+                                body_sorted_body, b, body_cell_start, body_grid_shape, body_grid_origin,
+                                body_inv_cell, buffers[0])
+        ns = kernels._box_items(lo0, lo1, lo2, hi0, hi1, hi2, static_margin, static_sorted_position, False,
+                                body_sorted_body, b, static_cell_start, static_grid_shape, static_grid_origin,
+                                static_inv_cell, buffers[1])
+        if mode == 0:
+            continue
+        for q in range(p0, p1):
+            near += kernels._near_items(buffers[0], nb, body_sorted_position, position[q, 0], position[q, 1],
+                                        position[q, 2], reach * reach, buffers[2])
+            near += kernels._near_items(buffers[1], ns, static_sorted_position, position[q, 0], position[q, 1],
+                                        position[q, 2], reach * reach, buffers[3])
+        if mode == 1:
+            continue
+        kept += nb + ns
+        tests += (nb + ns) * (p1 - p0)
+        for cell_start, shape, origin, inv_cell, margin in (
+                (body_cell_start, body_grid_shape, body_grid_origin, body_inv_cell, 0.0),
+                (static_cell_start, static_grid_shape, static_grid_origin, static_inv_cell, static_margin)):
+            x0, x1, _ = kernels._axis_span(lo0 - margin, hi0 + margin, origin[0], inv_cell, shape[0])
+            y0, y1, _ = kernels._axis_span(lo1 - margin, hi1 + margin, origin[1], inv_cell, shape[1])
+            z0, z1, _ = kernels._axis_span(lo2 - margin, hi2 + margin, origin[2], inv_cell, shape[2])
+            for cz in range(z0, z1 + 1):
+                for cy in range(y0, y1 + 1):
+                    rows += 1
+                    for cx in range(x0, x1 + 1):
+                        c = (cx % shape[0]) + shape[0] * ((cy % shape[1]) + shape[1] * (cz % shape[2]))
+                        scanned += cell_start[c + 1] - cell_start[c]
+    return scanned, rows, kept, tests, near
 
 
 @intrinsic
