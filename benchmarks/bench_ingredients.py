@@ -15,11 +15,11 @@ median and spread of the repeats; ``engine``: the share of the timed steps spent
 particle engine (``World.step``).
 
 ``--profile`` times the engine's stages one by one on a saved state, each call repeated (warm
-caches and branch predictors: here they run ~20 % faster than in the model), and within the contact
-stage the ingredients' box gathers and their spheres' tests, with what they read and keep. ``--stages`` times
-them where they run: a copy of ``kernels.step_kernel`` with the CPU's cycle counter read around
-each stage's call (the stage names must still appear in its source), microseconds a step, and
-the rest of the step outside it.
+caches and branch predictors: here they run ~20 % faster than in the model), and within the
+contact stage the ingredients' box gathers and their spheres' tests, with what they read and
+keep. ``--stages`` times them where they run: a copy of ``kernels.step_kernel`` with the CPU's
+cycle counter read around each stage's call (the stage names must still appear in its source),
+microseconds a step, and the rest of the step outside it.
 """
 
 import argparse
@@ -127,8 +127,9 @@ def _box_census(mode, body_count, body_particle_start, position, body_sorted_pos
                 static_inv_cell, static_margin, reach, buffers):
     """The contact stage's box gathers (``kernels._box_items``, both grids, each body of
     ``BOX_MIN_SPHERES`` or more) as it does them: ``mode`` 0 the gathers alone, 1 with each
-    sphere's tests of what they kept (``kernels._near_items``), 2 counted: returns (items read,
-    x-rows of cells, items kept, tests, candidates within 2r), zeros but the last in modes 0 and 1."""
+    sphere's tests of what they kept (``kernels._near_items``), 2 counted. Returns (items read,
+    x-rows of cells, items kept, tests, candidates within 2r): in mode 1 only the last, in mode 0
+    none. A box that overflows its buffer is left out, as the stage's spheres then search cells."""
     scanned = rows = kept = tests = near = 0
     for b in range(body_count):
         p0, p1 = body_particle_start[b], body_particle_start[b + 1]
@@ -148,7 +149,7 @@ def _box_census(mode, body_count, body_particle_start, position, body_sorted_pos
         ns = kernels._box_items(lo0, lo1, lo2, hi0, hi1, hi2, static_margin, static_sorted_position, False,
                                 body_sorted_body, b, static_cell_start, static_grid_shape, static_grid_origin,
                                 static_inv_cell, buffers[1])
-        if mode == 0:
+        if mode == 0 or nb >= buffers.shape[1] or ns >= buffers.shape[1]:
             continue
         for q in range(p0, p1):
             near += kernels._near_items(buffers[0], nb, body_sorted_position, position[q, 0], position[q, 1],
