@@ -15,29 +15,23 @@ median and spread of the repeats; ``engine``: the share of the timed steps spent
 particle engine (``World.step``).
 
 ``--profile`` times the engine's stages one by one on a saved state, each call repeated (warm
-caches and branch predictors: here they run ~20 % faster than in the model), and within the
+caches and branch predictors: here they run faster than in the model), and within the
 contact stage the ingredients' box gathers and their spheres' tests, with what they read and
-keep. ``--stages`` times them where they run: a copy of ``kernels.step_kernel`` with the CPU's
-cycle counter read around each stage's call (the stage names must still appear in its source),
+keep. ``--stages`` times them where they run: the engine's step kernel with the CPU's cycle
+counter read around each stage's call (``chahan.particles.profile.stage_timing``),
 microseconds a step, and the rest of the step outside it.
 """
 
 import argparse
-import inspect
 import platform
-import re
 import statistics
 import time
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
 
 from chahan import Simulation, load_config
-from chahan.bench import workloads
-from chahan.particles import kernels
+from chahan.particles import profile as engine_profile
 from chahan.traces import scenario
 
 KINDS = ("egg", "shrimp", "pea", "carrot")
@@ -90,24 +84,18 @@ def profile(rings: int, count: int, seconds: float) -> None:
     st, p = w.state, w.params
     P = st.particle_count
     coarse = st.body_grid_size[0] > 1.5 * 2.0 * p.radius  # the grid the last sub-step searched
-    contact, integrate = workloads.stage_calls(w, st.body_grid_size[0], coarse)
+    contact, integrate = engine_profile.stage_calls(w, st.body_grid_size[0], coarse)
     sizes = np.diff(st.body_particle_start[: st.body_count + 1])
-    boxed = int((sizes >= kernels.BOX_MIN_SPHERES).sum())
+    boxed = int((sizes >= engine_profile.BOX_MIN_SPHERES).sum())
     body_body, body_static, _ = contact(False, p.radius)
     print(f"profile n = {rings}, {count} ingredients, after {seconds:g} s: {P} body particles in {st.body_count} "
-          f"bodies ({boxed} of {kernels.BOX_MIN_SPHERES} spheres or more), {w.grid_particle_count() - P} statics "
+          f"bodies ({boxed} of {engine_profile.BOX_MIN_SPHERES} spheres or more), {w.grid_particle_count() - P} statics "
           f"in contact tests, {body_body // 2} body-body and {body_static} body-static contacts; "
           f"{sim._hybrid.substeps} sub-steps a step; us per sub-step:")
-    reach = 2.0 * p.radius
-    boxes = (st.body_count, st.body_particle_start, st.particle_position, st.body_sorted_position,
-             st.body_sorted_body, st.body_cell_start, st.body_grid_shape, st.body_grid_origin,
-             1.0 / st.body_grid_size[0], st.static_sorted_position, st.static_cell_start,
-             st.static_grid_shape, st.static_grid_origin, 1.0 / st.static_grid_size[0],
-             max(0.0, 0.5 * st.static_grid_size[0] - reach), reach, st.box_buffer[0])
     for name, fn in (("contact stage", lambda: contact(False, p.radius)),
                      ("the same, every sphere searching cells", lambda: contact(False, p.radius, 1 << 30)),
-                     ("of the first: the boxes' gathers", lambda: _box_census(0, *boxes)),
-                     ("... and their spheres' tests", lambda: _box_census(1, *boxes)),
+                     ("of the first: the boxes' gathers", lambda: engine_profile.box_census(w, 0)),
+                     ("... and their spheres' tests", lambda: engine_profile.box_census(w, 1)),
                      ("integration", integrate)):
         fn()
         t = time.perf_counter()
@@ -115,154 +103,39 @@ def profile(rings: int, count: int, seconds: float) -> None:
             fn()
         us = (time.perf_counter() - t) / 200 * 1e6
         print(f"  {name:>39} {us:8.1f} us  {us * 1e3 / P:6.0f} ns/body particle")
-    scanned, rows, kept, tests, near = _box_census(2, *boxes)
+    scanned, rows, kept, tests, near = engine_profile.box_census(w, 2)
     print(f"  the boxes a sub-step: {rows} x-rows of cells, {scanned} items read, {kept} kept; "
           f"{tests} sphere-candidate tests, {near} within 2r")
-
-
-@numba.njit
-def _box_census(mode, body_count, body_particle_start, position, body_sorted_position,
-                body_sorted_body, body_cell_start, body_grid_shape, body_grid_origin, body_inv_cell,
-                static_sorted_position, static_cell_start, static_grid_shape, static_grid_origin,
-                static_inv_cell, static_margin, reach, buffers):
-    """The contact stage's box gathers (``kernels._box_items``, both grids, each body of
-    ``BOX_MIN_SPHERES`` or more) as it does them: ``mode`` 0 the gathers alone, 1 with each
-    sphere's tests of what they kept (``kernels._near_items``), 2 counted. Returns (items read,
-    x-rows of cells, items kept, tests, candidates within 2r): in mode 1 only the last, in mode 0
-    none. A box that overflows its buffer is left out, as the stage's spheres then search cells."""
-    scanned = rows = kept = tests = near = 0
-    for b in range(body_count):
-        p0, p1 = body_particle_start[b], body_particle_start[b + 1]
-        if p1 - p0 < kernels.BOX_MIN_SPHERES:
-            continue
-        lo0 = lo1 = lo2 = np.inf
-        hi0 = hi1 = hi2 = -np.inf
-        for q in range(p0, p1):
-            lo0, hi0 = min(lo0, position[q, 0]), max(hi0, position[q, 0])
-            lo1, hi1 = min(lo1, position[q, 1]), max(hi1, position[q, 1])
-            lo2, hi2 = min(lo2, position[q, 2]), max(hi2, position[q, 2])
-        lo0, lo1, lo2, hi0, hi1, hi2 = lo0 - reach, lo1 - reach, lo2 - reach, hi0 + reach, hi1 + reach, hi2 + reach
-        # the two gathers as the stage writes them (skip_body a constant in each)
-        nb = kernels._box_items(lo0, lo1, lo2, hi0, hi1, hi2, 0.0, body_sorted_position, True,
-                                body_sorted_body, b, body_cell_start, body_grid_shape, body_grid_origin,
-                                body_inv_cell, buffers[0])
-        ns = kernels._box_items(lo0, lo1, lo2, hi0, hi1, hi2, static_margin, static_sorted_position, False,
-                                body_sorted_body, b, static_cell_start, static_grid_shape, static_grid_origin,
-                                static_inv_cell, buffers[1])
-        if mode == 0 or nb >= buffers.shape[1] or ns >= buffers.shape[1]:
-            continue
-        for q in range(p0, p1):
-            near += kernels._near_items(buffers[0], nb, body_sorted_position, position[q, 0], position[q, 1],
-                                        position[q, 2], reach * reach, buffers[2])
-            near += kernels._near_items(buffers[1], ns, static_sorted_position, position[q, 0], position[q, 1],
-                                        position[q, 2], reach * reach, buffers[3])
-        if mode == 1:
-            continue
-        kept += nb + ns
-        tests += (nb + ns) * (p1 - p0)
-        for cell_start, shape, origin, inv_cell, margin in (
-                (body_cell_start, body_grid_shape, body_grid_origin, body_inv_cell, 0.0),
-                (static_cell_start, static_grid_shape, static_grid_origin, static_inv_cell, static_margin)):
-            x0, x1, _ = kernels._axis_span(lo0 - margin, hi0 + margin, origin[0], inv_cell, shape[0])
-            y0, y1, _ = kernels._axis_span(lo1 - margin, hi1 + margin, origin[1], inv_cell, shape[1])
-            z0, z1, _ = kernels._axis_span(lo2 - margin, hi2 + margin, origin[2], inv_cell, shape[2])
-            for cz in range(z0, z1 + 1):
-                for cy in range(y0, y1 + 1):
-                    rows += 1
-                    for cx in range(x0, x1 + 1):
-                        c = (cx % shape[0]) + shape[0] * ((cy % shape[1]) + shape[1] * (cz % shape[2]))
-                        scanned += cell_start[c + 1] - cell_start[c]
-    return scanned, rows, kept, tests, near
-
-
-@intrinsic
-def _cycles(typingctx):
-    """The CPU's cycle counter (llvm.readcyclecounter), int64."""
-    def codegen(context, builder, signature, args):
-        fn = builder.module.declare_intrinsic("llvm.readcyclecounter", fnty=ir.FunctionType(ir.IntType(64), []))
-        return builder.call(fn, [])
-    return types.int64(), codegen
-
-
-# the step kernel's stages, as the calls it makes, and their columns
-STAGES = ("build_grid", "gather_static_items", "gather_body_items", "contact_stage_parallel",
-          "integrate_stage_parallel", "advance_statics")
-STAGE_LABELS = ("grids", "statics in", "bodies in", "contact", "integrate", "statics +v")
-
-
-def _timed_step_kernel():
-    """``kernels.step_kernel`` compiled again from its source with ``totals[k] += cycles`` around
-    every call of ``STAGES[k]`` and one more argument, ``totals`` (len(STAGES),) int64."""
-    src = inspect.getsource(kernels.step_kernel.py_func)
-    src = "\n".join(line for line in src.splitlines() if not line.startswith("@")) + "\n"
-    for k, name in enumerate(STAGES):
-        calls = list(re.finditer(r"\n(\s+)(?:[\w, \[\]]+ \+?= )?" + name + r"\(", src))
-        if not calls:
-            raise SystemExit(f"--stages: kernels.step_kernel no longer calls {name}; update STAGES")
-        for m in reversed(calls):
-            end, depth = m.end(), 1
-            while depth:
-                depth += {"(": 1, ")": -1}.get(src[end], 0)
-                end += 1
-            pad = m.group(1)
-            src = (src[:m.start() + 1] + f"{pad}_t0 = _cycles()\n" + src[m.start() + 1:end]
-                   + f"\n{pad}totals[{k}] += _cycles() - _t0" + src[end:])
-    head = re.search(r"def step_kernel\((.*?)\):", src, re.S)
-    src = src[:head.end() - 2] + ", totals):" + src[head.end():]
-    namespace = dict(vars(kernels), _cycles=_cycles)
-    exec(compile(src, "<timed step_kernel>", "exec"), namespace)
-    return numba.njit(namespace["step_kernel"])
 
 
 def stages(rings: int, counts, seconds: float, repeats: int) -> None:
     """Microseconds a step in each stage of the engine's step kernel, in the running model (the
     ``measure`` run, with the timed kernel in place of the shipped one), then the whole step and
     what lies outside the kernel."""
-    timed = _timed_step_kernel()
-    totals = np.zeros(len(STAGES), dtype=np.int64)
-    inside = np.zeros(1, dtype=np.int64)
-
-    @numba.njit
-    def cycles():
-        return _cycles()
-
-    cycles()
-    t, c = time.perf_counter(), cycles()
-    while time.perf_counter() - t < 0.3:
-        pass
-    per_us = (cycles() - c) / (time.perf_counter() - t) / 1e6
-    if per_us <= 0.0:
-        raise SystemExit("--stages: llvm.readcyclecounter reads 0 on this CPU; use --profile")
-
-    def step_kernel(*args):
-        c = cycles()
-        out = timed(*args, totals)
-        inside[0] += cycles() - c
-        return out
-
-    def reset():
-        totals[:] = 0
-        inside[0] = 0
-
-    shipped = kernels.step_kernel
-    kernels.step_kernel = step_kernel  # World.step looks it up on the module at each call
     try:
-        measure(rings, 4, 0.1)  # compiles the timed kernel (a run with bodies from its first step)
-        print(f"stages, n = {rings}, numba threads {numba.get_num_threads()}: us a step (median of {repeats})")
-        print(f"{'ingredients':>11} {'step':>7} {'outside':>8} " + " ".join(f"{s:>10}" for s in STAGE_LABELS))
-        for count in counts:
-            rows = []
-            for _ in range(repeats):
-                rows.append((measure(rings, count, seconds, warmed=reset)[0], inside[0], totals.copy()))
-            steps = len(_controls(load_config().sim.dt, seconds)) - UNTIMED  # the steps measure times
-            step_us = [1e6 / r for r, _, _ in rows]
-            kernel_us = [i / per_us / steps for _, i, _ in rows]
-            stage_us = np.median([t / per_us / steps for _, _, t in rows], axis=0)
-            print(f"{count:11d} {statistics.median(step_us):7.0f} "
-                  f"{statistics.median(s - k for s, k in zip(step_us, kernel_us)):8.0f} "
-                  + " ".join(f"{u:10.0f}" for u in stage_us))
-    finally:
-        kernels.step_kernel = shipped
+        with engine_profile.stage_timing() as timing:
+            _stage_table(rings, counts, seconds, repeats, timing)
+    except engine_profile.NoCycleCounter as e:
+        raise SystemExit(f"--stages: {e}; use --profile") from None
+
+
+def _stage_table(rings: int, counts, seconds: float, repeats: int, timing) -> None:
+    measure(rings, 4, 0.1)  # compiles the timed kernel (a run with bodies from its first step)
+    print(f"stages, n = {rings}, numba threads {numba.get_num_threads()}: us a step (median of {repeats})")
+    print(f"{'ingredients':>11} {'step':>7} {'outside':>8} "
+          + " ".join(f"{s:>12}" for s in engine_profile.STAGE_LABELS))
+    for count in counts:
+        rows = []
+        for _ in range(repeats):
+            rows.append((measure(rings, count, seconds, warmed=timing.reset)[0], timing.inside[0],
+                         timing.totals.copy()))
+        steps = len(_controls(load_config().sim.dt, seconds)) - UNTIMED  # the steps measure times
+        step_us = [1e6 / r for r, _, _ in rows]
+        kernel_us = [i / timing.per_us / steps for _, i, _ in rows]
+        stage_us = np.median([t / timing.per_us / steps for _, _, t in rows], axis=0)
+        print(f"{count:11d} {statistics.median(step_us):7.0f} "
+              f"{statistics.median(s - k for s, k in zip(step_us, kernel_us)):8.0f} "
+              + " ".join(f"{u:12.0f}" for u in stage_us))
 
 
 def main() -> None:
@@ -298,7 +171,7 @@ def main() -> None:
           f"{'engine':>7} {'vs none':>8}")
     for n in a.rings:
         # the counts in turn within each repeat, so a drift of the machine's speed (runs of the
-        # same code differ by 10 % and more here) falls on every count alike; "vs none" is the
+        # same code differ a good deal here) falls on every count alike; "vs none" is the
         # median over repeats of each repeat's own ratio
         runs = {count: [] for count in a.counts}
         for _ in range(repeats):

@@ -34,7 +34,8 @@ from numba import njit, prange
 
 from chahan.bench import workloads
 from chahan.particles import World
-from chahan.particles import kernels
+from chahan.particles import profile as engine_profile
+from chahan.particles.grids import cell_coordinate, wrap_neighbour
 
 R = workloads.ENGINE_RADIUS
 RHO = workloads.ENGINE_DENSITY
@@ -68,20 +69,20 @@ def _frictionless_forces(n, source, sorted_position, sorted_velocity, cell_start
             nx, ny, nz = sh[0], sh[1], sh[2]
             # the engine's search: no integer division in the usual case, and an x-row
             # of three cells as one range of items unless it wraps
-            cx = kernels._cell_coordinate(xi, org[0], inv, nx)
-            cy = kernels._cell_coordinate(yi, org[1], inv, ny)
-            cz = kernels._cell_coordinate(zi, org[2], inv, nz)
+            cx = cell_coordinate(xi, org[0], inv, nx)
+            cy = cell_coordinate(yi, org[1], inv, ny)
+            cz = cell_coordinate(zi, org[2], inv, nz)
             nseg = 1 if (cx >= 1 and cx <= nx - 2) else 3
             for dz in range(-1, 2):
-                wz = kernels._wrap_neighbour(cz + dz, nz)
+                wz = wrap_neighbour(cz + dz, nz)
                 for dy in range(-1, 2):
-                    base = nx * (kernels._wrap_neighbour(cy + dy, ny) + ny * wz)
+                    base = nx * (wrap_neighbour(cy + dy, ny) + ny * wz)
                     for seg in range(nseg):
                         if nseg == 1:
                             c0 = base + cx - 1
                             c1 = base + cx + 2
                         else:
-                            c0 = base + kernels._wrap_neighbour(cx + seg - 1, nx)
+                            c0 = base + wrap_neighbour(cx + seg - 1, nx)
                             c1 = c0 + 1
                         for j in range(cs[c0], cs[c1]):
                             if g == 0 and j == a:
@@ -117,16 +118,8 @@ def _frictionless_integrate(n, dt, g, m, force, position, velocity):
 def static_grid(w: World):
     """The reference's own grid of w's (resting) statics, cells 2r: (sorted positions,
     sorted velocities, cell starts, shape, origin, cell size)."""
-    st = w.state
-    S = st.static_count
-    key, item, source = (np.zeros(S, dtype=np.int64) for _ in range(3))
-    start = np.zeros(max(4 * S, 1 << 15) + 1, dtype=np.int64)
-    shape, origin = np.full(3, 3, dtype=np.int64), np.zeros(3)
-    count = kernels.build_grid(S, st.static_position, st.static_active, True, 2 * R, key, item,
-                               start, shape, origin, source)
-    pos, vel = np.zeros((count, 3)), np.zeros((count, 3))
-    kernels.gather_static_items(count, source, st.static_position, st.static_velocity, pos, vel)
-    return pos, vel, start, shape, origin, 2 * R
+    g = engine_profile.static_grid_of(w, 2 * R)
+    return g.sorted_position, g.sorted_velocity, g.cell_start, g.shape, g.origin, 2 * R
 
 
 def frictionless_steps(w: World, statics, steps: int, position, velocity, force):
@@ -136,9 +129,7 @@ def frictionless_steps(w: World, statics, steps: int, position, velocity, force)
     st = w.state
     n = st.particle_count
     for _ in range(steps):
-        kernels.build_grid(n, position, st.static_active, False, 2 * R, st.body_key,
-                           st.body_item, st.body_cell_start, st.body_grid_shape,
-                           st.body_grid_origin, st.body_source)
+        engine_profile.body_grid_of(w, position, 2 * R)
         _gather(n, st.body_source, position, velocity, st.body_sorted_position,
                 st.body_sorted_velocity)
         _frictionless_forces(n, st.body_source, st.body_sorted_position,
@@ -210,27 +201,8 @@ def profile(n: int) -> None:
     reps = max(5, int(2e5 / n))
     reach = 2 * R + w.skin
 
-    def grid():
-        kernels.build_grid(P, st.particle_position, st.static_active, False, reach,
-                           st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
-                           st.body_grid_origin, st.body_source)
-
-    def gather():
-        kernels.gather_body_items(P, st.body_source, st.particle_body, st.particle_position,
-                                  st.particle_velocity, st.body_angular_velocity,
-                                  st.body_sorted_body, st.body_sorted_position,
-                                  st.body_sorted_velocity, st.body_sorted_angular_velocity,
-                                  st.body_rank)
-
-    def lists():
-        kernels.build_neighbour_lists(
-            P, st.body_sorted_body, st.body_sorted_position, st.body_cell_start,
-            st.body_grid_shape, st.body_grid_origin, reach, st.static_sorted_position,
-            st.static_cell_start, st.static_grid_shape, st.static_grid_origin,
-            st.static_grid_size[0], reach, st.body_list, st.body_list_count, st.static_list,
-            st.static_list_count, st.list_position)
-
-    stage_contact, integrate = workloads.stage_calls(w, reach, False)
+    grid, gather, lists = engine_profile.grid_calls(w, reach)
+    stage_contact, integrate = engine_profile.stage_calls(w, reach, False)
 
     def contact(use_lists):
         stage_contact(use_lists, p.radius)

@@ -8,12 +8,17 @@ from chahan.particles import reference
 from particle_builders import random_world
 
 
-def _check_steps(w, steps=6):
+def _check_steps(w, steps=6, overflows=None):
+    """``steps`` steps of ``w`` against the reference; the contacts checked. ``overflows``: a
+    dict the steps' :meth:`World.overflow_counts` are added into."""
     checked = 0
     for _ in range(steps):
         f_ref, t_ref, shear_ref, slide_ref, contact_ref, roll_ref = \
             reference.world_contact_forces(w)
         w.step(1)
+        if overflows is not None:
+            for name, count in w.overflow_counts().items():
+                overflows[name] = overflows.get(name, 0) + count
         f, t = w.particle_forces()
         scale = np.abs(f_ref).max()
         assert np.abs(f - f_ref).max() <= 1e-10 * scale
@@ -32,7 +37,9 @@ def _check_steps(w, steps=6):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_grid_matches_reference(seed):
     w = random_world(seed)
-    assert _check_steps(w) > 300  # a dense tangle, so the test sees many contacts
+    overflows = {}
+    assert _check_steps(w, overflows=overflows) > 300  # a dense tangle: many contacts
+    assert overflows == {"history": 0, "body_list": 0, "static_list": 0, "box": 0, "grid": 0}
 
 
 def test_far_particles_change_nothing():
@@ -119,8 +126,11 @@ def test_overflowing_verlet_lists_fall_back_to_the_cells(monkeypatch):
     monkeypatch.setattr(ParticleState, "body_list_capacity", 1)
     monkeypatch.setattr(ParticleState, "static_list_capacity", 1)
     w = _at_rest_statics(random_world(6, skin=0.004))
-    assert _check_steps(w, steps=10) > 300
+    overflows = {}
+    assert _check_steps(w, steps=10, overflows=overflows) > 300
     assert (w.state.body_list_count[: w.particle_count] > 1).any()
+    assert overflows["body_list"] > 0 and overflows["static_list"] > 0
+    assert overflows["box"] == overflows["grid"] == 0
 
 
 def test_verlet_lists_follow_the_grid_search_through_rebuilds():
@@ -143,20 +153,23 @@ def test_sparse_worlds_search_coarse_cells_exactly(far):
     also with far particles wrapping the capped grid."""
     w = random_world(9, n_bodies=150, box=0.25, far=far, skin=0.0)
     w.step(1)
-    assert _check_steps(w, steps=8) > 20
+    overflows = {}
+    assert _check_steps(w, steps=8, overflows=overflows) > 20
     assert w.state.body_grid_size[0] == pytest.approx(2 * 2 * 0.005)
+    # far particles make the body grid's cells capped: they wrap, and are counted
+    assert (overflows["grid"] == 8) if far else (overflows["grid"] == 0)
 
 
 def _boxed_bodies(w):
-    from chahan.particles import kernels
+    from chahan.particles import contacts
     sizes = np.diff(w.state.body_particle_start[: w.body_count + 1])
-    return int((sizes >= kernels.BOX_MIN_SPHERES).sum())
+    return int((sizes >= contacts.BOX_MIN_SPHERES).sum())
 
 
 @pytest.mark.parametrize("seed", [11, 12])
 def test_bodies_searching_their_boxes_match_the_reference(seed):
     """Searched every sub-step (skin 0), a body of BOX_MIN_SPHERES spheres or more gathers
-    its candidates once from the box around its spheres (kernels._box_items) and each
+    its candidates once from the box around its spheres (grids._box_items) and each
     sphere tests those: the dense tangle (fine cells) finds the reference's contacts."""
     w = random_world(seed, skin=0.0, mu_r=0.2, mixed_friction=True)
     assert _boxed_bodies(w) > 10
@@ -164,12 +177,33 @@ def test_bodies_searching_their_boxes_match_the_reference(seed):
     assert w.state.body_grid_size[0] == pytest.approx(2 * 0.005)  # fine cells: dense
 
 
-def test_overflowing_boxes_fall_back_to_the_cells():
+def test_overflowing_boxes_fall_back_to_the_cells(monkeypatch):
     """A box holding more candidates than its buffer takes, its spheres search their cells:
     still the reference's contacts."""
+    from chahan.particles.world import ParticleState
+    monkeypatch.setattr(ParticleState, "box_capacity", 4)  # 3 + 1 spare
     w = random_world(13, skin=0.0)
-    st = w.state
-    st.box_buffer = np.zeros((st.box_buffer.shape[0], 4, 4), dtype=np.int64)  # 3 + 1 spare
-    w._kargs = None
+    assert w.state.box_buffer.shape[2] == 4
     assert _boxed_bodies(w) > 10
-    assert _check_steps(w, steps=6) > 300
+    overflows = {}
+    assert _check_steps(w, steps=6, overflows=overflows) > 300
+    assert overflows["box"] > 0
+    assert overflows["history"] == overflows["grid"] == 0
+
+
+def test_overflowing_contact_histories_are_counted():
+    """A particle with more contacts than its history slots keeps the first ones' history;
+    the rest are counted, and their forces are still the reference's from the history kept
+    (a shear spring without a slot restarts from zero)."""
+    w = random_world(14, capacity=2)
+    missed = 0
+    for _ in range(4):
+        f_ref, t_ref, *_ = reference.world_contact_forces(w)
+        w.step(1)
+        f, t = w.particle_forces()
+        assert np.abs(f - f_ref).max() <= 1e-10 * np.abs(f_ref).max()
+        assert np.abs(t - t_ref).max() <= 1e-10 * np.abs(t_ref).max()
+        counts = w.overflow_counts()
+        assert counts["history"] == w.contact_overflow_count()
+        missed += counts["history"]
+    assert missed > 20

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from chahan.particles import World, kernels
+from chahan.particles import World, integrate
 
 R = 0.005
 
@@ -120,7 +120,7 @@ def test_symmetric_tops_rotate_as_the_midpoint_equation_says(cells):
     b = w.add_body(np.array(cells, float) * 2 * R, [0, 0, 0], angular_velocity=(9.0, -14.0, 6.0),
                    orientation=(0.9, 0.1, -0.3, 0.2))
     Ii = w.state.body_inertia_inv[0]
-    assert kernels._symmetric_axis(Ii) >= 0, "taken as a symmetric top"
+    assert integrate._symmetric_axis(Ii) >= 0, "taken as a symmetric top"
     a = a0 = w.body_rotation(b).T @ w.body_angular_momentum(b)
     worst = 0.0
     for _ in range(300):
@@ -137,7 +137,7 @@ def test_symmetric_tops_rotate_as_the_midpoint_equation_says(cells):
 def test_an_asymmetric_body_is_not_taken_for_a_top():
     w = free_world()
     w.add_body(SHAPE, [0, 0, 0])
-    assert kernels._symmetric_axis(w.state.body_inertia_inv[0]) == -1
+    assert integrate._symmetric_axis(w.state.body_inertia_inv[0]) == -1
 
 
 if __name__ == "__main__":

@@ -198,45 +198,7 @@ def engine_steps_per_s(world, steps: int) -> float:
 
 def stage_calls(world, body_cell_size: float, coarse: bool):
     """Two stages of ``world``'s sub-step as calls on its state as it is, for timing them one by
-    one (``benchmarks/``' profiles): ``contact(use_lists, radius, box_min)`` -> (body-body,
-    body-static, overflowing) contacts, the contact stage on the body particles' grid (cells of
-    ``body_cell_size`` [m], ``coarse`` as the step searched it; built here on the particles as
-    they are now) and the statics' grid, with contacts at ``radius`` [m], bodies of ``box_min``
-    spheres or more searching their boxes (the step's ``BOX_MIN_SPHERES`` unless told);
-    ``integrate()``, the bodies' update with dt = 0 (nothing moves)."""
-    from chahan.particles import kernels
+    one: :func:`chahan.particles.profile.stage_calls`."""
+    from chahan.particles import profile
 
-    st, p, g = world.state, world.params, world.gravity
-    kernels.build_grid(st.particle_count, st.particle_position, st.static_active, False,
-                       body_cell_size, st.body_key, st.body_item, st.body_cell_start,
-                       st.body_grid_shape, st.body_grid_origin, st.body_source)
-    kernels.gather_body_items(st.particle_count, st.body_source, st.particle_body,
-                              st.particle_position, st.particle_velocity,
-                              st.body_angular_velocity, st.body_sorted_body,
-                              st.body_sorted_position, st.body_sorted_velocity,
-                              st.body_sorted_angular_velocity, st.body_rank)
-
-    def contact(use_lists: bool, radius: float, box_min: int = kernels.BOX_MIN_SPHERES):
-        return kernels.contact_stage_parallel(
-            st.body_count, st.body_particle_start, st.particle_body, st.particle_position,
-            st.particle_velocity, st.body_angular_velocity, st.body_rank, st.body_source,
-            st.body_sorted_body, st.body_sorted_position, st.body_sorted_velocity,
-            st.body_sorted_angular_velocity, st.body_cell_start, st.body_grid_shape,
-            st.body_grid_origin, body_cell_size, coarse, st.static_source,
-            st.static_sorted_position, st.static_sorted_velocity, st.static_cell_start,
-            st.static_grid_shape, st.static_grid_origin, st.static_grid_size[0], use_lists,
-            st.body_list, st.body_list_count, st.static_list, st.static_list_count,
-            st.box_buffer, box_min, radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, st.body_mu_s,
-            st.body_mu_k, p.mu_r, p.rolling_stiffness, p.dt, st.current, st.hist_count,
-            st.hist_row, st.hist_partner, st.hist_shear, st.hist_sliding, st.hist_roll,
-            st.particle_force, st.particle_torque)
-
-    def integrate():
-        kernels.integrate_stage_parallel(
-            st.body_count, 0.0, g[0], g[1], g[2], st.particle_force, st.particle_torque,
-            st.particle_offset, st.body_particle_start, st.body_mass, st.body_inertia_inv,
-            st.body_position, st.body_momentum, st.body_angular_momentum,
-            st.body_orientation, st.body_velocity, st.body_angular_velocity,
-            st.particle_position, st.particle_velocity)
-
-    return contact, integrate
+    return profile.stage_calls(world, body_cell_size, coarse)

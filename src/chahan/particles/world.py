@@ -16,7 +16,11 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from . import kernels
+from . import structs
+from .contacts import BOX_CAPACITY
+from .integrate import refresh_bodies
+from .rotation import rotation_from_quaternion
+from .step import any_static_moving, renumber_partners, set_statics, step_kernel
 
 __all__ = ["ParticleParams", "ParticleState", "World", "safe_dt", "check_dt"]
 
@@ -172,7 +176,7 @@ def _snapped_top(inertia: np.ndarray) -> np.ndarray:
     """``inertia`` (3, 3), made exactly diagonal and its equal moments exactly equal where
     they are so but for rounding (within 1e-12 of the largest moment): the offsets of a row,
     a flat 2 x 2 or a cube of spheres, recentred on their mean, miss the symmetry by an ulp,
-    and a symmetric top's rotation is solved in closed form (kernels._symmetric_axis)."""
+    and a symmetric top's rotation is solved in closed form (integrate._symmetric_axis)."""
     moments = np.diag(inertia).copy()
     scale = 1e-12 * float(np.abs(moments).max())
     if np.abs(inertia - np.diag(moments)).max() > scale:
@@ -253,7 +257,7 @@ class ParticleState:
     rebuilt when they changed or move): ``*_cell_start``, ``*_grid_shape``,
     ``*_grid_origin``, ``*_source`` and the ``*_sorted_*`` copies in cell order;
     ``body_rank`` (P,) each particle's position in the body grid; ``box_buffer`` the
-    contact stage's scratch for the candidates of a body's box (kernels._box_items).
+    contact stage's scratch for the candidates of a body's box (grids._box_items).
     """
 
     def __init__(self, capacity: int, rolling: bool = False):
@@ -278,15 +282,17 @@ class ParticleState:
         for name, (shape, dtype) in _STATIC_FIELDS.items():
             setattr(self, name, np.zeros((64,) + shape, dtype=dtype))
         self._allocate_grid()
-        # per chunk of bodies (kernels.contact_stage_parallel), four chunks a thread; its size
+        # per chunk of bodies (contacts.contact_stage), four chunks a thread; its size
         # does not follow the counts, so it is allocated once
-        self.box_buffer = np.zeros((4 * numba.config.NUMBA_NUM_THREADS, 4, kernels.BOX_CAPACITY),
+        self.box_buffer = np.zeros((4 * numba.config.NUMBA_NUM_THREADS, 4, self.box_capacity),
                                    dtype=np.int64)
 
     # Verlet list entries per body particle; a particle with more partners within
     # 2r + skin (a dense cluster pressed into a wall of statics) searches its cells
     body_list_capacity = 24
     static_list_capacity = 32
+    # candidates a body's box holds per grid, + 1 spare (more: its spheres search their cells)
+    box_capacity = BOX_CAPACITY
 
     def _allocate_grid(self) -> None:
         # 4 cells per item: a settled pile fills about one cell per sphere, so only
@@ -366,7 +372,7 @@ class World:
     parallel from ``World.parallel_threshold`` body particles on), sort_interval
     (sub-steps between :meth:`sort_bodies`; 0: never; None: every
     ``World.default_sort_interval`` from ``World.sort_threshold`` body particles on,
-    where it makes a settled pack of 100 000 spheres step 1.8x faster), skin [m]
+    where sorting pays off: a large pack reads memory in order), skin [m]
     (Verlet lists of the partners within 2r + skin, rebuilt when some pair may have
     closed the skin; None: ``World.default_skin`` radii; 0: search the contact grids
     every sub-step, best when particles cross a good part of a radius per sub-step).
@@ -413,8 +419,8 @@ class World:
         self.state = ParticleState(self.params.contact_capacity, self.params.mu_r > 0.0)
         self._next_body_id = 0
         self._slot_of_id = np.full(16, -1, dtype=np.int64)
-        # grid items, contacts, overflows, non-finite bodies, static grid items
-        self._counters = np.zeros(6, dtype=np.int64)
+        # the step's figures, slots named in structs (GRID_ITEMS, CONTACTS, ...)
+        self._counters = np.zeros(structs.COUNTER_COUNT, dtype=np.int64)
         self._kargs = None
         self._static_dirty = True   # the statics' grid must be rebuilt
         self._lists_valid = False   # the Verlet lists hold for the bodies as they are
@@ -657,7 +663,7 @@ class World:
         # partners they name are renumbered
         c = st.current
         st.hist_row[c, :P] = st.hist_row[c, :P][old_of_new]
-        kernels.renumber_partners(st.hist_count[c], st.hist_partner[c], new_of_old)
+        renumber_partners(st.hist_count[c], st.hist_partner[c], new_of_old)
         self._slot_of_id[st.body_id[:B]] = np.arange(B)
 
     def _slots(self, bodies) -> np.ndarray:
@@ -711,7 +717,7 @@ class World:
         st.static_active[s0:s0 + n] = act
         st.static_count = s0 + n
         self._kargs = None
-        self._static_moving = kernels.any_static_moving(st.static_count, st.static_velocity)
+        self._static_moving = any_static_moving(st.static_count, st.static_velocity)
         return np.arange(s0, s0 + n, dtype=np.int64)
 
     def set_static(self, ids, points, velocities=None, active=None) -> None:
@@ -742,7 +748,7 @@ class World:
                 act = np.full(n, bool(act))
             if act.shape != (n,):
                 raise ValueError(f"active must have shape ({n},), got {act.shape}")
-        bad = kernels.set_statics(idx, pts, vel, velocities is not None, act, active is not None,
+        bad = set_statics(idx, pts, vel, velocities is not None, act, active is not None,
                                   st.static_position[: st.static_count],
                                   st.static_velocity[: st.static_count],
                                   st.static_active[: st.static_count])
@@ -752,7 +758,7 @@ class World:
                               3: f"static ids must lie in [0, {st.static_count})"}[bad])
         self._static_dirty = True
         self._static_moving = (velocities is not None or self._static_moving) and \
-            kernels.any_static_moving(st.static_count, st.static_velocity)
+            any_static_moving(st.static_count, st.static_velocity)
 
     def set_static_active(self, ids, mask) -> None:
         """Choose which statics ``ids`` (n,) take part in contacts: ``mask`` (n,) or a
@@ -788,31 +794,41 @@ class World:
     # ------------------------------------------------------------------ step
 
     def _kernel_args(self):
+        """The state as the kernels' structured tuples (:mod:`structs`), built again only
+        when an array moved or a count or parameter changed (``_kargs`` None)."""
         if self._kargs is None:
             self._lists_valid = False
             p, st = self.params, self.state
-            self._kargs = (
-                p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.mu_r,
-                p.rolling_stiffness, self._gravity,
-                st.body_count, st.particle_count, st.static_count,
-                st.particle_offset, st.particle_body, st.body_particle_start,
-                st.body_mass, st.body_inertia_inv, st.body_mu_s, st.body_mu_k,
-                st.static_active, st.static_velocity,
-                st.body_key, st.body_item, st.body_cell_start, st.body_grid_shape,
-                st.body_grid_origin, st.body_source, st.body_rank, st.body_sorted_body,
-                st.body_sorted_position, st.body_sorted_velocity,
-                st.body_sorted_angular_velocity, st.box_buffer,
-                st.static_key, st.static_item, st.static_cell_start, st.static_grid_shape,
-                st.static_grid_origin, st.static_grid_size, st.static_source,
-                st.static_sorted_position, st.static_sorted_velocity, st.body_grid_size)
-            self._kargs_out = (
-                st.hist_count, st.hist_row, st.hist_partner, st.hist_shear,
-                st.hist_sliding, st.hist_roll, st.particle_force, st.particle_torque, st.body_position, st.body_momentum,
-                st.body_angular_momentum, st.body_orientation, st.body_velocity,
-                st.body_angular_velocity, st.particle_position, st.particle_velocity,
-                st.static_position, self.skin)
-            self._kargs_lists = (st.body_list, st.body_list_count,
-                st.static_list, st.static_list_count, st.list_position, self._counters)
+            params = structs.Params(p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.mu_r,
+                                    p.rolling_stiffness, self.skin, self._gravity)
+            bodies = structs.Bodies(st.body_count, st.body_particle_start, st.body_mass,
+                                    st.body_inertia_inv, st.body_mu_s, st.body_mu_k,
+                                    st.body_position, st.body_momentum, st.body_angular_momentum,
+                                    st.body_orientation, st.body_velocity,
+                                    st.body_angular_velocity)
+            particles = structs.Particles(st.particle_count, st.particle_body, st.particle_offset,
+                                          st.particle_position, st.particle_velocity,
+                                          st.particle_force, st.particle_torque)
+            statics = structs.Statics(st.static_count, st.static_active, st.static_position,
+                                      st.static_velocity)
+            body_grid = structs.Grid(st.body_key, st.body_item, st.body_cell_start,
+                                     st.body_grid_shape, st.body_grid_origin, st.body_grid_size,
+                                     st.body_source, st.body_sorted_position,
+                                     st.body_sorted_velocity, st.body_rank, st.body_sorted_body,
+                                     st.body_sorted_angular_velocity)
+            # the statics' grid has no bodies: empty arrays of the body grid's types
+            static_grid = structs.Grid(st.static_key, st.static_item, st.static_cell_start,
+                                       st.static_grid_shape, st.static_grid_origin,
+                                       st.static_grid_size, st.static_source,
+                                       st.static_sorted_position, st.static_sorted_velocity,
+                                       np.zeros(0, np.int64), np.zeros(0, np.int64),
+                                       np.zeros((0, 3)))
+            history = structs.History(st.hist_count, st.hist_row, st.hist_partner, st.hist_shear,
+                                      st.hist_sliding, st.hist_roll)
+            buffers = structs.Buffers(st.body_list, st.body_list_count, st.static_list,
+                                      st.static_list_count, st.list_position, st.box_buffer)
+            self._kargs = (params, bodies, particles, statics, body_grid, static_grid, history,
+                           buffers)
             self._static_dirty = True
         return self._kargs
 
@@ -845,21 +861,20 @@ class World:
         rebuild = self._static_dirty or self._static_moving
         threads = 0
         if not par:
-            # the kernels are prange loops (see kernels.step_kernel); serial = one thread
+            # the kernels are prange loops (see step.step_kernel); serial = one thread
             threads = numba.get_num_threads()
             if threads != 1:
                 numba.set_num_threads(1)
         keep = self._lists_valid and not rebuild
         try:
-            st.current = kernels.step_kernel(par, substeps, rebuild, self._static_moving,
-                                             *args, st.current, *self._kargs_out, keep,
-                                             *self._kargs_lists)
+            st.current = step_kernel(substeps, rebuild, self._static_moving, keep, st.current,
+                                     *args, self._counters)
             self._lists_valid = self.skin > 0.0
         finally:
             if threads > 1:
                 numba.set_num_threads(threads)
         self._static_dirty = False
-        if self._counters[3]:
+        if self._counters[structs.NON_FINITE]:
             raise FloatingPointError("particle state stopped being finite (dt too large for "
                                      "the forces in play?)")
 
@@ -867,12 +882,12 @@ class World:
 
     def contact_count(self) -> int:
         """Contacts (pairs with d <= 2r) in the last sub-step: body-body + body-static."""
-        return int(self._counters[1])
+        return int(self._counters[structs.CONTACTS])
 
     def grid_particle_count(self) -> int:
         """Particles put into the contact grid in the last sub-step, body particles plus
         active statics: the thesis's Table 1 "particles in contact tests"."""
-        return int(self._counters[0])
+        return int(self._counters[structs.GRID_ITEMS])
 
     def set_skin(self, skin) -> None:
         """Verlet-list skin [m] from the next step on (0: search the grids every sub-step)."""
@@ -885,13 +900,29 @@ class World:
     def neighbour_list_builds(self) -> int:
         """Verlet list builds so far (0 with ``skin`` 0: the grids are searched every
         sub-step)."""
-        return int(self._counters[5])
+        return int(self._counters[structs.LIST_BUILDS])
 
     def contact_overflow_count(self) -> int:
         """Contacts over all sub-steps of the last :meth:`step` that found no free
         history slot (``contact_capacity``): they were pushed apart and damped, but
         their shear spring restarted from zero. 0 in a healthy run."""
-        return int(self._counters[2])
+        return int(self._counters[structs.HISTORY_OVERFLOW])
+
+    def overflow_counts(self) -> dict:
+        """The fallbacks the last :meth:`step` took, over all its sub-steps, by name (all 0 in
+        a healthy run, but each keeps the physics exact except ``history``):
+
+        - ``history``: contacts that found no free history slot (:meth:`contact_overflow_count`).
+        - ``body_list``, ``static_list``: Verlet lists (``skin`` > 0) built with more partners
+          than ``ParticleState.body_list_capacity`` / ``static_list_capacity``; those
+          particles search their cells instead.
+        - ``box``: bodies whose box held more candidates than ``ParticleState.box_capacity``
+          (``skin`` 0), per sub-step; their spheres search their cells instead.
+        - ``grid``: grid builds whose cells were capped (particles spread far apart), so
+          cell coordinates wrap; far particles share cells with near ones and fail their
+          distance tests.
+        """
+        return {name: int(self._counters[k]) for name, k in structs.OVERFLOWS.items()}
 
     def kinetic_energy(self) -> float:
         """Sum of (1/2) M v^2 + (1/2) omega . L over bodies [J]."""
@@ -942,11 +973,8 @@ class World:
     def _refresh(self, slots: np.ndarray) -> None:
         self._lists_valid = False
         st = self.state
-        kernels.refresh_bodies(slots, st.body_position, st.body_momentum,
-                               st.body_angular_momentum, st.body_orientation, st.body_mass,
-                               st.body_inertia_inv, st.body_particle_start, st.particle_offset,
-                               st.body_velocity, st.body_angular_velocity,
-                               st.particle_position, st.particle_velocity)
+        _, bodies, particles = self._kernel_args()[:3]
+        refresh_bodies(slots, bodies, particles)
 
     def set_body_positions(self, bodies, positions) -> None:
         """Move the centres of mass of ``bodies`` (K,) ids to ``positions`` (K, 3) [m]."""
@@ -1117,7 +1145,7 @@ class World:
 
 def _rotation(q) -> np.ndarray:
     """R (3, 3) of the unit quaternion q = (s, x, y, z) (eq. 25)."""
-    return np.array(kernels.rotation_from_quaternion(q[0], q[1], q[2], q[3])).reshape(3, 3)
+    return np.array(rotation_from_quaternion(q[0], q[1], q[2], q[3])).reshape(3, 3)
 
 
 def _rotations(q: np.ndarray) -> np.ndarray:
