@@ -159,17 +159,15 @@ def _sum6(a, b):
 
 
 @njit(cache=True, inline="always")
-def _contact(a, row, cur, old_count, new_count, q, offset, d2, vi, wi, vj, wj, mu_s, mu_k,
-             constants, history):
-    """One contact of the body particle at grid position ``a`` with partner ``q``: last
-    step's shear spring and rolling moment from its history row ``row`` of buffer ``cur``
-    (``old_count`` contacts; zero for a new contact), the force of :func:`_pair_force`, and
-    the new history in slot ``new_count`` of row ``a`` of buffer ``1 - cur`` if there is
-    room. Returns (F (3), torque (3), whether it was written)."""
-    hist_partner = history[HISTORY_PARTNER]  # written: by index (see structs)
-    hist_shear = history[HISTORY_SHEAR]
-    hist_sliding = history[HISTORY_SLIDING]
-    hist_roll = history[HISTORY_ROLL]
+def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, hist_partner, hist_shear,
+             hist_sliding, hist_roll):
+    """One contact of the body particle at grid position ``a`` with partner ``q``, ``slot`` =
+    (a, row, cur, old_count, new_count, q): last step's shear spring and rolling moment from
+    its history row ``row`` of buffer ``cur`` (``old_count`` contacts; zero for a new
+    contact), the force of :func:`_pair_force`, and the new history in slot ``new_count`` of
+    row ``a`` of buffer ``1 - cur`` if there is room. Returns (F (3), torque (3), whether it
+    was written)."""
+    a, row, cur, old_count, new_count, q = slot
     mu_r = constants[4]
     # the search walks the same partners in the same order every step, so the match is
     # nearly always at this contact's own index
@@ -208,41 +206,42 @@ def _contact(a, row, cur, old_count, new_count, q, offset, d2, vi, wi, vj, wj, m
 
 
 @njit(cache=True, inline="always")
-def _partner(static, j, me, ft, n, grid, bodies, history, constants):
-    """The item at grid position ``j`` of ``grid`` (the statics' if ``static``, else the
-    body particles') as a candidate partner of the body particle ``me`` = (grid position a,
-    body b, history row, its old contact count, history buffer cur, x, y, z [m], v (3)
-    [m/s], omega (3) [rad/s], mu_s, mu_k): if it touches (within 2r; a body particle of
-    another body), its contact (:func:`_contact`) added into the force and torque ``ft``
-    with history slot ``n``. Friction: the sphere's (``me``) and, for a body partner, the
-    smaller of that and its body's. Returns (ft, n, touched 0/1, 1 if no history slot was
-    left else 0)."""
+def _partner(static, j, me, ft, n, sorted_body, position, velocity, spin, source, body_mu_s,
+             body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants):
+    """The item at grid position ``j`` of a grid (the statics' if ``static``, else the body
+    particles'; its ``sorted_body``, ``sorted_position``, ``sorted_velocity``,
+    ``sorted_angular_velocity`` and ``source``) as a candidate partner of the body particle
+    ``me`` = (grid position a, body b, history row, its old contact count, history buffer
+    cur, x, y, z [m], v (3) [m/s], omega (3) [rad/s], mu_s, mu_k): if it touches (within 2r;
+    a body particle of another body), its contact (:func:`_contact`) added into the force and
+    torque ``ft`` with history slot ``n``. Friction: the sphere's (``me``) and, for a body
+    partner, the smaller of that and its body's (``body_mu_s``, ``body_mu_k``). Returns (ft,
+    n, touched 0/1, 1 if no history slot was left else 0). Arrays, not the state's tuples:
+    inside a ``prange`` each read of a tuple's array pays a reference count."""
     a, b, row, old_count, cur, xi, yi, zi, vix, viy, viz, wix, wiy, wiz, mu_s, mu_k = me
     other = -1
     if not static:
-        other = grid.sorted_body[j]
+        other = sorted_body[j]
         if other == b:
             return ft, n, 0, 0  # a sphere of its own rigid body
-    position = grid.sorted_position
     dx = position[j, 0] - xi
     dy = position[j, 1] - yi
     dz = position[j, 2] - zi
     d2 = dx * dx + dy * dy + dz * dz
     if d2 > constants[7] or d2 == 0.0:
         return ft, n, 0, 0  # apart (d > 2r), or coincident: no normal
-    velocity = grid.sorted_velocity
     vj = (velocity[j, 0], velocity[j, 1], velocity[j, 2])
     if static:
-        q = -(grid.source[j] + 1)
+        q = -(source[j] + 1)
         wj = (0.0, 0.0, 0.0)
     else:
-        q = grid.source[j]
-        spin = grid.sorted_angular_velocity
+        q = source[j]
         wj = (spin[j, 0], spin[j, 1], spin[j, 2])
-        mu_s = min(mu_s, bodies.mu_s[other])
-        mu_k = min(mu_k, bodies.mu_k[other])
-    r = _contact(a, row, cur, old_count, n, q, (dx, dy, dz), d2, (vix, viy, viz),
-                 (wix, wiy, wiz), vj, wj, mu_s, mu_k, constants, history)
+        mu_s = min(mu_s, body_mu_s[other])
+        mu_k = min(mu_k, body_mu_k[other])
+    r = _contact((a, row, cur, old_count, n, q), (dx, dy, dz), d2, (vix, viy, viz),
+                 (wix, wiy, wiz), vj, wj, mu_s, mu_k, constants, hist_partner, hist_shear,
+                 hist_sliding, hist_roll)
     ft = _sum6(ft, r)
     if r[6]:
         return ft, n + 1, 1, 0
@@ -250,56 +249,62 @@ def _partner(static, j, me, ft, n, grid, bodies, history, constants):
 
 
 @njit(cache=True, inline="always")
-def _sphere_partners(static, me, ft, n, grid, inv_cell, coarse, listed, partner_list, box,
-                     candidates, near, bodies, history, constants):
-    """Every contact of the body particle ``me`` (see :func:`_partner`) with the items of
-    ``grid``, added into ``ft`` from history slot ``n``. The candidates: its Verlet list
-    (row a of ``partner_list``, ``listed`` of them; -1: none, or it overflowed); else the
-    ``box`` (-1: none) ``candidates`` its body gathered (:func:`_box_items`; into ``near``:
-    those near this sphere, :func:`_near_items`); else the cells around it
-    (8 of a ``coarse`` grid, else 27). Each source has its own loop: a choice made per
-    candidate would cost the grid's loop. Returns (ft (6), n, contacts, without a slot), flat:
-    a nested tuple unpacked here trips numba's parfor array analysis."""
+def _sphere_partners(static, me, ft, n, sorted_body, position, velocity, spin, source,
+                     cell_start, shape, origin, way, partner_list, candidates, near, body_mu_s,
+                     body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants):
+    """Every contact of the body particle ``me`` (see :func:`_partner`) with the items of a
+    grid (its arrays as :func:`_partner` takes them, and ``cell_start``, ``shape``,
+    ``origin``), added into ``ft`` from history slot ``n``. ``way`` = (inv_cell, coarse,
+    listed, box) says where the candidates are: its Verlet list (row a of ``partner_list``,
+    ``listed`` of them; -1: none, or it overflowed); else the ``box`` (-1: none)
+    ``candidates`` its body gathered (:func:`_box_items`; into ``near``: those near this
+    sphere, :func:`_near_items`); else the cells around it (8 of a ``coarse`` grid, else
+    27). Each source has its own loop: a choice made per candidate would cost the grid's
+    loop. Returns (ft (6), n, contacts, without a slot), flat: a nested tuple unpacked here
+    trips numba's parfor array analysis."""
+    inv_cell, coarse, listed, box = way
     a = me[0]
     hits = 0
     missed = 0
     if listed >= 0:
         for t in range(listed):
-            ft, n, hit, miss = _partner(static, partner_list[a, t], me, ft, n, grid, bodies,
-                                        history, constants)
+            ft, n, hit, miss = _partner(static, partner_list[a, t], me, ft, n, sorted_body,
+                                        position, velocity, spin, source, body_mu_s, body_mu_k,
+                                        hist_partner, hist_shear, hist_sliding, hist_roll,
+                                        constants)
             hits += hit
             missed += miss
     elif box >= 0:
-        kept = _near_items(candidates, box, grid.sorted_position, me[5], me[6], me[7],
-                           constants[7], near)
+        kept = _near_items(candidates, box, position, me[5], me[6], me[7], constants[7], near)
         for t in range(kept):
-            ft, n, hit, miss = _partner(static, near[t], me, ft, n, grid, bodies, history,
+            ft, n, hit, miss = _partner(static, near[t], me, ft, n, sorted_body, position,
+                                        velocity, spin, source, body_mu_s, body_mu_k,
+                                        hist_partner, hist_shear, hist_sliding, hist_roll,
                                         constants)
             hits += hit
             missed += miss
     else:
-        cx, cy, cz, nseg, rows = _search_start(coarse, me[5], me[6], me[7], grid.origin,
-                                               inv_cell, grid.shape)
+        cx, cy, cz, nseg, rows = _search_start(coarse, me[5], me[6], me[7], origin, inv_cell,
+                                               shape)
         for ddz in range(rows):
             for ddy in range(rows):
                 for seg in range(nseg):
-                    lo, hi = _candidates(coarse, grid.cell_start, grid.shape, cx, cy, cz, ddz,
-                                         ddy, seg, nseg)
+                    lo, hi = _candidates(coarse, cell_start, shape, cx, cy, cz, ddz, ddy, seg,
+                                         nseg)
                     for t in range(lo, hi):
-                        ft, n, hit, miss = _partner(static, t, me, ft, n, grid, bodies,
-                                                    history, constants)
+                        ft, n, hit, miss = _partner(static, t, me, ft, n, sorted_body,
+                                                    position, velocity, spin, source,
+                                                    body_mu_s, body_mu_k, hist_partner,
+                                                    hist_shear, hist_sliding, hist_roll,
+                                                    constants)
                         hits += hit
                         missed += miss
     return ft[0], ft[1], ft[2], ft[3], ft[4], ft[5], n, hits, missed
 
 
 @njit(cache=True, inline="always")
-def _box_gather(p0, p1, b, particle_position, reach, body_grid, static_grid, search, buf,
-                sbuf):
-    """The candidates of body ``b`` (spheres p0..p1-1) in each grid, gathered once from the
-    box around its spheres grown by ``reach`` [m] into ``buf`` and ``sbuf``
-    (:func:`_box_items`). Returns their counts, (-1, -1) with 1 if either overflowed (its
-    spheres search their cells), else 0."""
+def _box_span(p0, p1, particle_position, reach):
+    """The box around spheres p0..p1-1 grown by ``reach`` [m]: (lo (3), hi (3))."""
     lo0 = lo1 = lo2 = np.inf
     hi0 = hi1 = hi2 = -np.inf
     for p in range(p0, p1):
@@ -309,75 +314,35 @@ def _box_gather(p0, p1, b, particle_position, reach, body_grid, static_grid, sea
         hi1 = max(hi1, particle_position[p, 1])
         lo2 = min(lo2, particle_position[p, 2])
         hi2 = max(hi2, particle_position[p, 2])
-    lo0 -= reach
-    lo1 -= reach
-    lo2 -= reach
-    hi0 += reach
-    hi1 += reach
-    hi2 += reach
-    lo = (lo0, lo1, lo2)
-    hi = (hi0, hi1, hi2)
-    nbox = _box_items(lo, hi, 0.0, body_grid, search[4], True, b, buf)
-    nsbox = _box_items(lo, hi, search[6], static_grid, search[5], False, b, sbuf)
-    if nbox >= buf.shape[0] or nsbox >= sbuf.shape[0]:
-        return -1, -1, 1
-    return nbox, nsbox, 0
+    return (lo0 - reach, lo1 - reach, lo2 - reach, hi0 + reach, hi1 + reach, hi2 + reach)
 
 
 @njit(cache=True, inline="always")
-def _sphere_contacts(p, b, nbox, nsbox, box_rows, bodies, particles, body_grid, static_grid,
-                     buffers, history, search, constants):
-    """All contacts of body particle ``p`` of body ``b``: its body partners, then the
-    statics; writes its force, torque and new history row (its grid position). ``nbox``,
-    ``nsbox``: its body's box candidates in each grid (-1: none), in rows 0 and 1 of
-    ``box_rows`` (4, K). Returns (body-body contacts, body-static contacts, contacts without
-    a history slot)."""
-    cur = search[0]
-    coarse = search[1]
-    use_lists = search[2]
-    a = body_grid.rank[p]
-    row = history.row[cur, p]
-    old_count = history.count[cur, row] if row >= 0 else 0
-    position = particles.position
-    velocity = particles.velocity
-    spin = bodies.angular_velocity
-    mu_s = bodies.mu_s[b]
-    mu_k = bodies.mu_k[b]
-    me = (a, b, row, old_count, cur, position[p, 0], position[p, 1], position[p, 2],
-          velocity[p, 0], velocity[p, 1], velocity[p, 2], spin[b, 0], spin[b, 1], spin[b, 2],
-          mu_s, mu_k)
-    listed = -1
-    if use_lists and buffers.body_list_count[a] <= buffers.body_list.shape[1]:
-        listed = buffers.body_list_count[a]
-    ft = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # force and torque
-    n = 0  # history slots taken
-    f0, f1, f2, f3, f4, f5, n, bb, ov = _sphere_partners(
-        False, me, ft, n, body_grid, search[4], coarse, listed, buffers.body_list, nbox,
-        box_rows[0], box_rows[2], bodies, history, constants)
-    # statics, the same ways, with the smaller of the body's and the world's friction; their
-    # grid is coarse whenever there are no lists
-    me = (a, b, row, old_count, cur, position[p, 0], position[p, 1], position[p, 2],
-          velocity[p, 0], velocity[p, 1], velocity[p, 2], spin[b, 0], spin[b, 1], spin[b, 2],
-          min(mu_s, search[8]), min(mu_k, search[9]))
-    listed = -1
-    if use_lists and buffers.static_list_count[a] <= buffers.static_list.shape[1]:
-        listed = buffers.static_list_count[a]
-    ft = (f0, f1, f2, f3, f4, f5)
-    f0, f1, f2, f3, f4, f5, n, bs, ovs = _sphere_partners(
-        True, me, ft, n, static_grid, search[5], not use_lists, listed, buffers.static_list,
-        nsbox, box_rows[1], box_rows[3], bodies, history, constants)
-    # written: by index (see structs)
-    history[HISTORY_COUNT][1 - cur, a] = n
-    history[HISTORY_ROW][1 - cur, p] = a
-    force = particles[PARTICLE_FORCE]
-    torque = particles[PARTICLE_TORQUE]
+def _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position, particle_velocity,
+                  body_spin, mu_s, mu_k):
+    """The body particle ``p`` of body ``b`` as :func:`_partner` takes it (``me``), with
+    friction ``mu_s``, ``mu_k``."""
+    a = rank[p]
+    row = hist_row[cur, p]
+    old_count = hist_count[cur, row] if row >= 0 else 0
+    return (a, b, row, old_count, cur, particle_position[p, 0], particle_position[p, 1],
+            particle_position[p, 2], particle_velocity[p, 0], particle_velocity[p, 1],
+            particle_velocity[p, 2], body_spin[b, 0], body_spin[b, 1], body_spin[b, 2], mu_s,
+            mu_k)
+
+
+@njit(cache=True, inline="always")
+def _sphere_store(p, a, nxt, n, f0, f1, f2, f3, f4, f5, hist_count, hist_row, force, torque):
+    """Body particle ``p`` (grid position ``a``) done: its history count ``n`` and row into
+    buffer ``nxt``, its force (f0, f1, f2) and torque (f3, f4, f5)."""
+    hist_count[nxt, a] = n
+    hist_row[nxt, p] = a
     force[p, 0] = f0
     force[p, 1] = f1
     force[p, 2] = f2
     torque[p, 0] = f3
     torque[p, 1] = f4
     torque[p, 2] = f5
-    return bb, bs, ov + ovs
 
 
 @njit(cache=True, parallel=True, fastmath=_CONTRACT)
@@ -416,13 +381,32 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
     # how far past a box the statics' cells are visited: they moved since their (coarse)
     # grid was built by at most its cell's half less the reach (see step_kernel)
     static_margin = max(0.0, 0.5 * static_grid.size[0] - reach)
-    search = (cur, coarse, use_lists, box_min, 1.0 / body_grid.size[0],
-              1.0 / static_grid.size[0], static_margin, reach, params.mu_s, params.mu_k)
+    body_inv_cell = 1.0 / body_grid.size[0]
+    static_inv_cell = 1.0 / static_grid.size[0]
+    # Every array the loop uses is taken out of its tuple here, those it writes by index
+    # (see structs): inside the prange each read of a tuple's array pays a reference count.
+    particle_start, particle_body = bodies.particle_start, particles.body
+    body_mu_s, body_mu_k, body_spin = bodies.mu_s, bodies.mu_k, bodies.angular_velocity
+    particle_position, particle_velocity = particles.position, particles.velocity
+    force, torque = particles[PARTICLE_FORCE], particles[PARTICLE_TORQUE]
+    rank, source, sorted_body = body_grid.rank, body_grid.source, body_grid.sorted_body
+    b_position, b_velocity = body_grid.sorted_position, body_grid.sorted_velocity
+    b_spin, b_cells = body_grid.sorted_angular_velocity, body_grid.cell_start
+    b_shape, b_origin = body_grid.shape, body_grid.origin
+    s_position, s_velocity = static_grid.sorted_position, static_grid.sorted_velocity
+    s_source, s_cells = static_grid.source, static_grid.cell_start
+    s_shape, s_origin = static_grid.shape, static_grid.origin
+    body_list, body_list_count = buffers.body_list, buffers.body_list_count
+    static_list, static_list_count = buffers.static_list, buffers.static_list_count
     box_buffer = buffers.box
+    hist_count, hist_row = history[HISTORY_COUNT], history[HISTORY_ROW]
+    hist_partner, hist_shear = history[HISTORY_PARTNER], history[HISTORY_SHEAR]
+    hist_sliding, hist_roll = history[HISTORY_SLIDING], history[HISTORY_ROLL]
+    world_mu_s, world_mu_k = params.mu_s, params.mu_k
+    kb = body_list.shape[1]
+    ks = static_list.shape[1]
+    nxt = 1 - cur
     body_count = bodies.count
-    particle_start = bodies.particle_start
-    particle_body = particles.body
-    source = body_grid.source
     particle_count = particle_start[body_count]
     chunks = max(1, min(box_buffer.shape[0], body_count))
     bb = 0
@@ -430,7 +414,10 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
     ov = 0
     box_over = 0
     for c in prange(chunks):
-        box_rows = box_buffer[c]
+        buf = box_buffer[c, 0]
+        sbuf = box_buffer[c, 1]
+        near = box_buffer[c, 2]   # a sphere's partners among them
+        snear = box_buffer[c, 3]
         # the bodies whose first sphere lies in this chunk's share of the grid, in grid
         # order: neighbours in turn, whose candidates are in cache
         for first in range((c * particle_count) // chunks, ((c + 1) * particle_count) // chunks):
@@ -442,15 +429,47 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
             nbox = -1   # the body's candidates in each grid (-1: its spheres search cells)
             nsbox = -1
             if not use_lists and p1 - p0 >= box_min:
-                nbox, nsbox, over = _box_gather(p0, p1, b, particles.position, reach,
-                                                body_grid, static_grid, search, box_rows[0],
-                                                box_rows[1])
-                box_over += over
+                lo0, lo1, lo2, hi0, hi1, hi2 = _box_span(p0, p1, particle_position, reach)
+                lo = (lo0, lo1, lo2)
+                hi = (hi0, hi1, hi2)
+                nbox = _box_items(lo, hi, 0.0, b_position, sorted_body, b_cells, b_shape,
+                                  b_origin, body_inv_cell, True, b, buf)
+                nsbox = _box_items(lo, hi, static_margin, s_position, sorted_body, s_cells,
+                                   s_shape, s_origin, static_inv_cell, False, b, sbuf)
+                if nbox >= buf.shape[0] or nsbox >= sbuf.shape[0]:
+                    nbox = nsbox = -1
+                    box_over += 1
+            mu_s = body_mu_s[b]
+            mu_k = body_mu_k[b]
             for p in range(p0, p1):
-                hb, hs, miss = _sphere_contacts(p, b, nbox, nsbox, box_rows, bodies, particles,
-                                                body_grid, static_grid, buffers, history,
-                                                search, constants)
+                # body partners, then the statics with the smaller of the body's and the
+                # world's friction (their grid is coarse whenever there are no lists)
+                me = _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position,
+                                   particle_velocity, body_spin, mu_s, mu_k)
+                a = me[0]
+                listed = -1
+                if use_lists and body_list_count[a] <= kb:
+                    listed = body_list_count[a]
+                f0, f1, f2, f3, f4, f5, n, hb, miss_b = _sphere_partners(
+                    False, me, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0, sorted_body, b_position,
+                    b_velocity, b_spin, source, b_cells, b_shape, b_origin,
+                    (body_inv_cell, coarse, listed, nbox), body_list, buf, near, body_mu_s,
+                    body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants)
                 bb += hb
+                me = _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position,
+                                   particle_velocity, body_spin, min(mu_s, world_mu_s),
+                                   min(mu_k, world_mu_k))
+                listed = -1
+                if use_lists and static_list_count[a] <= ks:
+                    listed = static_list_count[a]
+                f0, f1, f2, f3, f4, f5, n, hs, miss_s = _sphere_partners(
+                    True, me, (f0, f1, f2, f3, f4, f5), n, sorted_body, s_position,
+                    s_velocity, b_spin, s_source, s_cells, s_shape, s_origin,
+                    (static_inv_cell, not use_lists, listed, nsbox), static_list, sbuf, snear,
+                    body_mu_s, body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll,
+                    constants)
                 bs += hs
-                ov += miss
+                ov += miss_b + miss_s
+                _sphere_store(p, a, nxt, n, f0, f1, f2, f3, f4, f5, hist_count, hist_row,
+                              force, torque)
     return bb, bs, ov, box_over

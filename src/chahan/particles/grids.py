@@ -123,19 +123,17 @@ def _axis_span(lo, hi, origin, inv_cell, n):
 
 
 @njit(cache=True, inline="always")
-def _box_items(lo, hi, margin, grid, inv_cell, skip_body, my_body, buf):
-    """The grid positions of the items of ``grid`` (its ``sorted_position``, now) inside the
-    box [lo, hi] (3-tuples) [m], in cell order, into ``buf``; with ``skip_body``, not those
-    of body ``my_body`` (the grid's ``sorted_body``). Cells are visited out to ``margin``
-    [m] past the box: the farthest an item has moved since the grid was built. Returns their
-    count: more than ``buf.size - 1`` when they do not fit (the caller falls back)."""
+def _box_items(lo, hi, margin, position, sorted_body, cell_start, shape, origin, inv_cell,
+               skip_body, my_body, buf):
+    """The grid positions of the items of a grid (its ``sorted_position``, now, and
+    ``cell_start``, ``shape``, ``origin``) inside the box [lo, hi] (3-tuples) [m], in cell
+    order, into ``buf``; with ``skip_body``, not those of body ``my_body`` (the grid's
+    ``sorted_body``). Cells are visited out to ``margin`` [m] past the box: the farthest an
+    item has moved since the grid was built. Returns their count: more than
+    ``buf.size - 1`` when they do not fit (the caller falls back). Arrays, not the Grid: it
+    runs inside a ``prange``, where each read of a tuple's array pays a reference count."""
     lo0, lo1, lo2 = lo
     hi0, hi1, hi2 = hi
-    position = grid.sorted_position
-    sorted_body = grid.sorted_body
-    cell_start = grid.cell_start
-    shape = grid.shape
-    origin = grid.origin
     nx = shape[0]
     ny = shape[1]
     nz = shape[2]
@@ -314,14 +312,13 @@ def gather_static_items(n, statics, grid):
 
 
 @njit(cache=True, inline="always")
-def _partners_within(a, xi, yi, zi, cut2, grid, inv_cell, sorted_body, my_body, out):
-    """The grid positions of the items of ``grid`` within sqrt(cut2) of (xi, yi, zi),
-    skipping those of body ``my_body`` (``sorted_body``; -1: none), into row ``a`` of
-    ``out`` as far as it holds; returns how many there are."""
-    position = grid.sorted_position
-    cell_start = grid.cell_start
-    shape = grid.shape
-    origin = grid.origin
+def _partners_within(a, xi, yi, zi, cut2, position, cell_start, shape, origin, inv_cell,
+                     sorted_body, my_body, out):
+    """The grid positions of the items of a grid (its ``sorted_position``, ``cell_start``,
+    ``shape``, ``origin``) within sqrt(cut2) of (xi, yi, zi), skipping those of body
+    ``my_body`` (``sorted_body``; -1: none), into row ``a`` of ``out`` as far as it holds;
+    returns how many there are. Arrays, not the Grid: it runs inside a ``prange``, where
+    each read of a tuple's array pays a reference count."""
     n = 0
     width = out.shape[1]
     cx, cy, cz, nseg = _home_cell(xi, yi, zi, origin, inv_cell, shape)
@@ -354,6 +351,13 @@ def build_neighbour_lists(particle_count, body_grid, static_grid, cutoff, buffer
     many statics' lists overflowed."""
     body_sorted_body = body_grid.sorted_body
     body_sorted_position = body_grid.sorted_position
+    body_cell_start = body_grid.cell_start
+    body_shape = body_grid.shape
+    body_origin = body_grid.origin
+    static_sorted_position = static_grid.sorted_position
+    static_cell_start = static_grid.cell_start
+    static_shape = static_grid.shape
+    static_origin = static_grid.origin
     body_list = buffers.body_list
     body_list_count = buffers.body_list_count
     static_list = buffers.static_list
@@ -374,10 +378,12 @@ def build_neighbour_lists(particle_count, body_grid, static_grid, cutoff, buffer
         list_position[a, 0] = xi
         list_position[a, 1] = yi
         list_position[a, 2] = zi
-        nb = _partners_within(a, xi, yi, zi, cut2, body_grid, body_inv_cell, body_sorted_body,
+        nb = _partners_within(a, xi, yi, zi, cut2, body_sorted_position, body_cell_start,
+                              body_shape, body_origin, body_inv_cell, body_sorted_body,
                               my_body, body_list)
-        ns = _partners_within(a, xi, yi, zi, cut2, static_grid, static_inv_cell,
-                              body_sorted_body, -1, static_list)
+        ns = _partners_within(a, xi, yi, zi, cut2, static_sorted_position, static_cell_start,
+                              static_shape, static_origin, static_inv_cell, body_sorted_body,
+                              -1, static_list)
         body_list_count[a] = nb
         static_list_count[a] = ns
         body_over += 1 if nb > kb else 0

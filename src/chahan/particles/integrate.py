@@ -19,25 +19,25 @@ from .structs import BODY_ANGULAR_MOMENTUM, BODY_ANGULAR_VELOCITY, BODY_MOMENTUM
 
 
 @njit(cache=True, inline='always')
-def refresh_body(b, bodies, particles):
+def refresh_body(b, particle_start, mass, inertia_inv, body_position, momentum,
+                 angular_momentum, orientation, body_velocity, body_angular_velocity, offset,
+                 position, velocity):
     """Derived state of body slot ``b`` from (M, P, L, q): v (11), omega (12)(28), and its
-    particles' positions p_t = x + R p_0 (18) and velocities."""
-    M = bodies.mass[b]
-    px, py, pz = _row3(bodies.momentum, b)
+    particles' positions p_t = x + R p_0 (18) and velocities. Arrays, not the state's
+    tuples: inside a ``prange`` each read of a tuple's array pays a reference count."""
+    M = mass[b]
+    px, py, pz = _row3(momentum, b)
     vx = px / M
     vy = py / M
     vz = pz / M
-    _store3(bodies[BODY_VELOCITY], b, vx, vy, vz)
-    qs, qx, qy, qz = _row4(bodies.orientation, b)
+    _store3(body_velocity, b, vx, vy, vz)
+    qs, qx, qy, qz = _row4(orientation, b)
     R = rotation_from_quaternion(qs, qx, qy, qz)
-    Lx, Ly, Lz = _row3(bodies.angular_momentum, b)
-    wx, wy, wz = world_angular_velocity(R, bodies.inertia_inv[b], Lx, Ly, Lz)
-    _store3(bodies[BODY_ANGULAR_VELOCITY], b, wx, wy, wz)
-    X, Y, Z = _row3(bodies.position, b)
-    offset = particles.offset
-    position = particles[PARTICLE_POSITION]
-    velocity = particles[PARTICLE_VELOCITY]
-    for p in range(bodies.particle_start[b], bodies.particle_start[b + 1]):
+    Lx, Ly, Lz = _row3(angular_momentum, b)
+    wx, wy, wz = world_angular_velocity(R, inertia_inv[b], Lx, Ly, Lz)
+    _store3(body_angular_velocity, b, wx, wy, wz)
+    X, Y, Z = _row3(body_position, b)
+    for p in range(particle_start[b], particle_start[b + 1]):
         rx, ry, rz = rotate(R, offset[p, 0], offset[p, 1], offset[p, 2])
         position[p, 0] = X + rx
         position[p, 1] = Y + ry
@@ -51,39 +51,43 @@ def refresh_body(b, bodies, particles):
 def refresh_bodies(slots, bodies, particles):
     """Recompute the derived state of the body slots ``slots`` (K,) after the caller set state."""
     for i in range(slots.shape[0]):
-        refresh_body(slots[i], bodies, particles)
+        refresh_body(slots[i], bodies.particle_start, bodies.mass, bodies.inertia_inv,
+                     bodies.position, bodies.momentum, bodies.angular_momentum,
+                     bodies.orientation, bodies[BODY_VELOCITY], bodies[BODY_ANGULAR_VELOCITY],
+                     particles.offset, particles[PARTICLE_POSITION],
+                     particles[PARTICLE_VELOCITY])
 
 
 @njit(cache=True, inline='always')
-def _integrate_sphere(b, dt, gravity, bodies, particles):
+def _integrate_sphere(b, dt, gravity, particle_start, mass, inertia_inv, body_position,
+                      momentum, angular_momentum, orientation, body_velocity,
+                      body_angular_velocity, force, torque, position, velocity):
     """:func:`_integrate_body` for a body of one sphere (offset 0, isotropic inertia):
     the same scheme with nothing to rotate. With I = c^-1 1, omega = c L in any
     frame and the free rotation keeps omega (no gyroscopic term), so the implicit
     midpoint is exact at once; q <- dq_world (x) q (22) with the same half-angle."""
     gx, gy, gz = gravity
-    force = particles.force
-    torque = particles.torque
-    p = bodies.particle_start[b]
-    M = bodies.mass[b]
-    Px = bodies.momentum[b, 0] + (M * gx + force[p, 0]) * dt
-    Py = bodies.momentum[b, 1] + (M * gy + force[p, 1]) * dt
-    Pz = bodies.momentum[b, 2] + (M * gz + force[p, 2]) * dt
+    p = particle_start[b]
+    M = mass[b]
+    Px = momentum[b, 0] + (M * gx + force[p, 0]) * dt
+    Py = momentum[b, 1] + (M * gy + force[p, 1]) * dt
+    Pz = momentum[b, 2] + (M * gz + force[p, 2]) * dt
     vx = Px / M
     vy = Py / M
     vz = Pz / M
-    X = bodies.position[b, 0] + vx * dt
-    Y = bodies.position[b, 1] + vy * dt
-    Z = bodies.position[b, 2] + vz * dt
-    Lx = bodies.angular_momentum[b, 0] + torque[p, 0] * dt
-    Ly = bodies.angular_momentum[b, 1] + torque[p, 1] * dt
-    Lz = bodies.angular_momentum[b, 2] + torque[p, 2] * dt
-    c_inv = bodies.inertia_inv[b, 0, 0]
+    X = body_position[b, 0] + vx * dt
+    Y = body_position[b, 1] + vy * dt
+    Z = body_position[b, 2] + vz * dt
+    Lx = angular_momentum[b, 0] + torque[p, 0] * dt
+    Ly = angular_momentum[b, 1] + torque[p, 1] * dt
+    Lz = angular_momentum[b, 2] + torque[p, 2] * dt
+    c_inv = inertia_inv[b, 0, 0]
     wx = c_inv * Lx
     wy = c_inv * Ly
     wz = c_inv * Lz
-    _store3(bodies[BODY_MOMENTUM], b, Px, Py, Pz)
-    _store3(bodies[BODY_POSITION], b, X, Y, Z)
-    _store3(bodies[BODY_ANGULAR_MOMENTUM], b, Lx, Ly, Lz)
+    _store3(momentum, b, Px, Py, Pz)
+    _store3(body_position, b, X, Y, Z)
+    _store3(angular_momentum, b, Lx, Ly, Lz)
     if wx != 0.0 or wy != 0.0 or wz != 0.0:
         th = 0.5 * dt * math.sqrt(wx * wx + wy * wy + wz * wz)
         c = 1.0 / math.sqrt(1.0 + th * th)
@@ -91,16 +95,16 @@ def _integrate_sphere(b, dt, gravity, bodies, particles):
         dx = wx * sc
         dy = wy * sc
         dz = wz * sc
-        qs, qx, qy, qz = _row4(bodies.orientation, b)
+        qs, qx, qy, qz = _row4(orientation, b)
         ns = c * qs - dx * qx - dy * qy - dz * qz
         nxq = c * qx + qs * dx + (dy * qz - dz * qy)
         nyq = c * qy + qs * dy + (dz * qx - dx * qz)
         nzq = c * qz + qs * dz + (dx * qy - dy * qx)
-        _store_unit_quaternion(bodies[BODY_ORIENTATION], b, ns, nxq, nyq, nzq)
-    _store3(bodies[BODY_VELOCITY], b, vx, vy, vz)
-    _store3(bodies[BODY_ANGULAR_VELOCITY], b, wx, wy, wz)
-    _store3(particles[PARTICLE_POSITION], p, X, Y, Z)
-    _store3(particles[PARTICLE_VELOCITY], p, vx, vy, vz)
+        _store_unit_quaternion(orientation, b, ns, nxq, nyq, nzq)
+    _store3(body_velocity, b, vx, vy, vz)
+    _store3(body_angular_velocity, b, wx, wy, wz)
+    _store3(position, p, X, Y, Z)
+    _store3(velocity, p, vx, vy, vz)
     return _non_finite(X + Y + Z, Px + Py + Pz, Lx + Ly + Lz)
 
 
@@ -189,21 +193,19 @@ def _symmetric_top_midpoint(k, Ii, ax, ay, az, dt):
 
 
 @njit(cache=True, inline='always')
-def _net_force_torque(b, gravity, bodies, particles):
+def _net_force_torque(b, gravity, particle_start, mass, body_position, force, torque,
+                      position):
     """Force F = M g + sum f (13) [N] and torque tau = sum r_f x f (14)(15) [N m] on body
     ``b``: lever to each particle centre plus the particle's torque about its centre from the
     contact points."""
     gx, gy, gz = gravity
-    force = particles.force
-    torque = particles.torque
-    position = particles.position
-    M = bodies.mass[b]
-    X, Y, Z = _row3(bodies.position, b)
+    M = mass[b]
+    X, Y, Z = _row3(body_position, b)
     Fx = M * gx
     Fy = M * gy
     Fz = M * gz
     Tx = Ty = Tz = 0.0
-    for p in range(bodies.particle_start[b], bodies.particle_start[b + 1]):
+    for p in range(particle_start[b], particle_start[b + 1]):
         fx = force[p, 0]
         fy = force[p, 1]
         fz = force[p, 2]
@@ -253,7 +255,9 @@ def _midpoint_angular_velocity(Ii, ax, ay, az, dt):
 
 
 @njit(cache=True, inline='always')
-def _integrate_body(b, dt, gravity, bodies, particles):
+def _integrate_body(b, dt, gravity, particle_start, mass, inertia_inv, body_position, momentum,
+                    angular_momentum, orientation, body_velocity, body_angular_velocity,
+                    offset, force, torque, position, velocity):
     """One step of body slot ``b``; returns 0, or 1 if its state stopped being finite.
 
     Translation: symplectic Euler, P += F dt (13), v = P/M (11), x += v dt.
@@ -264,17 +268,18 @@ def _integrate_body(b, dt, gravity, bodies, particles):
     angle theta = 2 atan(|omega| dt / 2) (= |omega| dt + O(dt^3)). The midpoint
     equation is solved by fixed-point sweeps, or in closed form for a symmetric top
     (:func:`_symmetric_top_midpoint`: the lumps' rows of spheres, a flat 2 x 2, a cube).
-    Bodies of one sphere take the fast path :func:`_integrate_sphere`.
+    Bodies of one sphere take the fast path :func:`_integrate_sphere`. Arrays, not the
+    state's tuples: inside a ``prange`` each read of a tuple's array pays a reference count.
     """
-    start = bodies.particle_start
-    if start[b + 1] - start[b] == 1:
-        return _integrate_sphere(b, dt, gravity, bodies, particles)
-    Fx, Fy, Fz, Tx, Ty, Tz = _net_force_torque(b, gravity, bodies, particles)
-    momentum = bodies[BODY_MOMENTUM]
-    angular_momentum = bodies[BODY_ANGULAR_MOMENTUM]
-    orientation = bodies[BODY_ORIENTATION]
-    M = bodies.mass[b]
-    X, Y, Z = _row3(bodies.position, b)
+    if particle_start[b + 1] - particle_start[b] == 1:
+        return _integrate_sphere(b, dt, gravity, particle_start, mass, inertia_inv,
+                                 body_position, momentum, angular_momentum, orientation,
+                                 body_velocity, body_angular_velocity, force, torque,
+                                 position, velocity)
+    Fx, Fy, Fz, Tx, Ty, Tz = _net_force_torque(b, gravity, particle_start, mass,
+                                               body_position, force, torque, position)
+    M = mass[b]
+    X, Y, Z = _row3(body_position, b)
     Px = momentum[b, 0] + Fx * dt
     Py = momentum[b, 1] + Fy * dt
     Pz = momentum[b, 2] + Fz * dt
@@ -282,7 +287,7 @@ def _integrate_body(b, dt, gravity, bodies, particles):
     X += Px / M * dt
     Y += Py / M * dt
     Z += Pz / M * dt
-    _store3(bodies[BODY_POSITION], b, X, Y, Z)
+    _store3(body_position, b, X, Y, Z)
     Lx = angular_momentum[b, 0] + Tx * dt
     Ly = angular_momentum[b, 1] + Ty * dt
     Lz = angular_momentum[b, 2] + Tz * dt
@@ -290,7 +295,7 @@ def _integrate_body(b, dt, gravity, bodies, particles):
     qs, qx, qy, qz = _row4(orientation, b)
     R = rotation_from_quaternion(qs, qx, qy, qz)
     ax, ay, az = rotate_back(R, Lx, Ly, Lz)  # L in the body frame
-    wx, wy, wz = _midpoint_angular_velocity(bodies.inertia_inv[b], ax, ay, az, dt)
+    wx, wy, wz = _midpoint_angular_velocity(inertia_inv[b], ax, ay, az, dt)
     wn = math.sqrt(wx * wx + wy * wy + wz * wz)
     if wn > 0.0:
         # theta/2 = atan(|omega| dt/2), so cos and sin(theta/2)/|omega| need no trig
@@ -306,7 +311,9 @@ def _integrate_body(b, dt, gravity, bodies, particles):
         nyq = qs * dy + qy * c + qz * dx - qx * dz
         nzq = qs * dz + qz * c + qx * dy - qy * dx
         _store_unit_quaternion(orientation, b, ns, nxq, nyq, nzq)
-    refresh_body(b, bodies, particles)
+    refresh_body(b, particle_start, mass, inertia_inv, body_position, momentum,
+                 angular_momentum, orientation, body_velocity, body_angular_velocity, offset,
+                 position, velocity)
     return _non_finite(X + Y + Z, Px + Py + Pz, Lx + Ly + Lz)
 
 
@@ -314,9 +321,20 @@ def _integrate_body(b, dt, gravity, bodies, particles):
 def integrate_stage(dt, gravity, bodies, particles):
     """Advance every body by dt [s] under ``gravity`` (3-tuple) [m/s^2], ``prange`` over
     bodies. Returns how many stopped being finite."""
+    # every array taken out of its tuple here, those written by index (see structs): inside
+    # the prange each read of a tuple's array pays a reference count
+    particle_start, mass, inertia_inv = bodies.particle_start, bodies.mass, bodies.inertia_inv
+    body_position, momentum = bodies[BODY_POSITION], bodies[BODY_MOMENTUM]
+    angular_momentum, orientation = bodies[BODY_ANGULAR_MOMENTUM], bodies[BODY_ORIENTATION]
+    body_velocity, body_angular_velocity = bodies[BODY_VELOCITY], bodies[BODY_ANGULAR_VELOCITY]
+    offset, force, torque = particles.offset, particles.force, particles.torque
+    position, velocity = particles[PARTICLE_POSITION], particles[PARTICLE_VELOCITY]
     bad = 0
     for b in prange(bodies.count):
-        bad += _integrate_body(b, dt, gravity, bodies, particles)
+        bad += _integrate_body(b, dt, gravity, particle_start, mass, inertia_inv, body_position,
+                               momentum, angular_momentum, orientation, body_velocity,
+                               body_angular_velocity, offset, force, torque, position,
+                               velocity)
     return bad
 
 

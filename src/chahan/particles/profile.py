@@ -88,8 +88,12 @@ def _box_census(mode, bodies, position, body_grid, static_grid, static_margin, r
             lo2, hi2 = min(lo2, position[q, 2]), max(hi2, position[q, 2])
         lo = (lo0 - reach, lo1 - reach, lo2 - reach)
         hi = (hi0 + reach, hi1 + reach, hi2 + reach)
-        nb = _box_items(lo, hi, 0.0, body_grid, body_inv_cell, True, b, rows[0])
-        ns = _box_items(lo, hi, static_margin, static_grid, static_inv_cell, False, b, rows[1])
+        nb = _box_items(lo, hi, 0.0, body_grid.sorted_position, body_grid.sorted_body,
+                        body_grid.cell_start, body_grid.shape, body_grid.origin, body_inv_cell,
+                        True, b, rows[0])
+        ns = _box_items(lo, hi, static_margin, static_grid.sorted_position,
+                        body_grid.sorted_body, static_grid.cell_start, static_grid.shape,
+                        static_grid.origin, static_inv_cell, False, b, rows[1])
         if mode == 0 or nb >= rows.shape[1] or ns >= rows.shape[1]:
             continue
         for q in range(p0, p1):
