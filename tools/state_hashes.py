@@ -32,13 +32,12 @@ SWITCH_ORDER = ("conventional", "proposed", "proposed+noise", "conventional", "p
 
 
 def engine_world(sim):
-    """The particle World behind a simulation, or None (the conventional model without
-    ingredients). Knows the layout before issue 18 (``_hybrid``) and after it (``engine``)."""
-    hybrid = getattr(sim, "_hybrid", None)
-    if hybrid is not None:
-        return hybrid.world
-    model = getattr(sim, "engine", None)
-    return getattr(model, "world", None) if model is not None else None
+    """The particle World behind a simulation, or None (no bodies in the pan). Knows the layout
+    before issue 18 (``sim._hybrid``) and after it (``sim.engine.bodies``)."""
+    if hasattr(sim, "_hybrid"):
+        return sim._hybrid.world if sim._hybrid is not None else None
+    bodies = sim.engine.bodies
+    return bodies.state.world if bodies is not None else None
 
 
 def _items(prefix: str, value):

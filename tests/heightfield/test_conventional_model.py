@@ -45,7 +45,7 @@ FLAT_AFTER_SHAKING = [(1, 0.0, 0.0, 0.0, 0.5), (1, 0.0, 0.0, 0.0, 1.499268118632
 @example(plan=FLAT_AFTER_SHAKING, rings=10, noise=False, collapse=True)
 def test_volume_is_conserved_over_100k_steps_of_random_tilting_and_shaking(plan, rings, noise, collapse):
     sim = sim_for(**{"grid.rings": rings, "noise.enabled": noise, "conventional.collapse": collapse})
-    params, grid, state = sim._params, sim.grid, sim._base
+    params, grid, state = sim.engine.rice.params, sim.grid, sim.engine.rice.base
     v0 = sim.config.rice.volume
     dt = sim.config.sim.dt
     steps = 0
@@ -114,9 +114,9 @@ def test_tilt_20_moves_rice_downhill_until_it_rests_at_the_rim_then_back(alpha_d
 @pytest.mark.parametrize("beta_deg", [0, 20, 30])
 def test_settled_rice_is_nowhere_steeper_than_the_angle_of_repose(beta_deg):
     sim = sim_for()
-    sim._base.heights[:] = 0.0
-    sim._base.heights[:40] = 0.1  # a tall column in the middle
-    heightfield.kernels.correct_volume(sim._base.heights, sim.grid.areas, sim.config.rice.volume)
+    sim.engine.rice.base.heights[:] = 0.0
+    sim.engine.rice.base.heights[:40] = 0.1  # a tall column in the middle
+    heightfield.kernels.correct_volume(sim.engine.rice.base.heights, sim.grid.areas, sim.config.rice.volume)
     control = Control.from_tilt(math.radians(beta_deg), 0.4)
     for _ in range(1200):
         sim.step(control)
@@ -127,7 +127,7 @@ def test_settled_rice_is_nowhere_steeper_than_the_angle_of_repose(beta_deg):
 
 def test_collapse_off_runs_the_model_as_printed():
     sim = sim_for(**{"conventional.collapse": False, "noise.enabled": False})
-    grid, p = sim.grid, sim._params
+    grid, p = sim.grid, sim.engine.rice.params
     h = sim.heights.copy()
     g = Control.from_tilt(math.radians(30), 1.0).apparent_gravity(G)
     sim.step(Control.from_tilt(math.radians(30), 1.0))

@@ -90,16 +90,17 @@ def test_activate_near_sets_what_testing_every_particle_sets():
     # The model's own surface particles: the vertices' and the wall's rows (searched by arc).
     from chahan import Simulation, load_config
 
-    h = Simulation(load_config(overrides={"grid.rings": 12}), model="proposed")._hybrid
-    grid, r, n = h.grid, h.particle_radius, h.grid.vertex_count
-    wall = h.surface_points[n:]
+    bodies = Simulation(load_config(overrides={"grid.rings": 12}), model="proposed").engine.bodies
+    h = bodies.state
+    grid, r, n = h.grid, bodies.params.particle_radius, h.grid.vertex_count
+    wall = h.surface.points[n:]
     rng = np.random.default_rng(3)
     rho = np.concatenate([rng.uniform(0.0, grid.radius, 300), grid.radius + rng.uniform(-4 * r, 2 * r, 300)])
     phi = rng.uniform(-np.pi, np.pi, len(rho))
     # on every bearing, the rows' seams included (phi = +-pi), at the wall's heights and between
     phi[:8] = [np.pi, -np.pi, 0.0, np.pi / 2, -np.pi / 2, np.nextafter(np.pi, 0), 1e-17, -1e-17]
     rho[:8] = grid.radius
-    particles = np.column_stack([rho * np.cos(phi), rng.uniform(-r, h.wall_height + 2 * r, len(rho)),
+    particles = np.column_stack([rho * np.cos(phi), rng.uniform(-r, bodies.params.wall_height + 2 * r, len(rho)),
                                  rho * np.sin(phi)])
     # bodies of 1 to 8 of them (chains wider than an egg, so the per-body disc matters), every
     # other one a target
@@ -135,7 +136,7 @@ def test_activate_near_sets_what_testing_every_particle_sets():
         expected = ref.activate_near(particles[chosen], lead * velocities[chosen], reach, wall, grid.positions,
                                      got.copy())
         nearest = np.full(len(targets), -1)
-        K.activate_near(particles, velocities, start, targets, centres, reach, lead, wall, h._wall_per_row,
+        K.activate_near(particles, velocities, start, targets, centres, reach, lead, wall, h.surface.wall_per_row,
                         grid.radius, *grid.query_buffers(), scratch(grid), got, nearest)
         np.testing.assert_array_equal(got, expected)
         np.testing.assert_array_equal(nearest, want_nearest)
@@ -144,28 +145,38 @@ def test_activate_near_sets_what_testing_every_particle_sets():
     reached = {}
     for name, v in (("rest", np.zeros_like(velocities)), ("moving", velocities)):
         reached[name] = np.zeros(n + len(wall), dtype=bool)
-        K.activate_near(particles, v, start, targets, centres, 3.0 * r, 1 / 60, wall, h._wall_per_row,
+        K.activate_near(particles, v, start, targets, centres, 3.0 * r, 1 / 60, wall, h.surface.wall_per_row,
                         grid.radius, *grid.query_buffers(), scratch(grid), reached[name], nearest)
     assert not (reached["rest"] & ~reached["moving"]).any()
     assert reached["moving"].sum() > reached["rest"].sum()
 
 
-@pytest.mark.parametrize("spheres", [1, 2, 5, 8])
-def test_spilled_lumps_fly_and_land_as_the_numpy_step(spheres):
-    rng = np.random.default_rng(spheres)
-    s = 40
-    particles = rng.uniform(-0.5, 0.5, (s, spheres, 3))
-    particles[: s // 2, :, 1] = rng.uniform(-0.01, 0.02, (s // 2, spheres))  # near the counter: some land
-    particles[-3:, :, 0] += 3.2  # some leave the simulated space
-    velocity = rng.normal(0.0, 1.0, (s, 3))
-    landed = np.where(rng.random(s) < 0.3, rng.uniform(0.0, 3.0, s), -1.0)
+def test_what_left_the_pan_flies_and_lands_as_the_numpy_step():
+    """Lumps (removed once rested or gone) and ingredients (kept wherever they land, the floor
+    beyond the counter) of 1 to 8 spheres in one table, against a body-at-a-time numpy step."""
+    rng = np.random.default_rng(3)
+    f = 60
+    counts = rng.integers(1, 9, f)
+    start = np.r_[0, np.cumsum(counts)]
+    particles = rng.uniform(-0.5, 0.5, (start[-1], 3))
+    near = np.repeat(rng.random(f) < 0.5, counts)
+    particles[near, 1] = rng.uniform(-0.01, 0.02, near.sum())  # near the counter: some land
+    far = np.repeat(rng.random(f) < 0.2, counts)
+    particles[far, 0] += 0.9  # beyond the counter: lumps fall on, ingredients land on the floor
+    particles[far, 1] -= 0.9
+    particles[start[-4]:, 0] += 3.2  # some leave the simulated space
+    velocity = rng.normal(0.0, 1.0, (f, 3))
+    landed = np.where(rng.random(f) < 0.3, rng.uniform(0.0, 3.0, f), -1.0)
+    keeps = rng.random(f) < 0.4
     want = [a.copy() for a in (particles, velocity, landed)]
-    gone_want = ref.fly_spilled(*want, 9.81, 1 / 60, 0.003, 0.3, 2.0)
-    gone = np.zeros(s, dtype=np.bool_)
-    count = K.fly_spilled(particles, velocity, landed, 9.81, 1 / 60, 0.003, 0.3, 2.0, gone)
+    gone_want = ref.fly(want[0], start, want[1], want[2], keeps, 9.81, 1 / 60, 0.003, 0.3, 2.0, -0.9)
+    gone = np.zeros(f, dtype=np.bool_)
+    count = K.fly(particles, start, velocity, landed, keeps, 9.81, 1 / 60, 0.003, 0.3, 2.0, -0.9, gone)
     for got, expected in zip((particles, velocity, landed, gone), (*want, gone_want)):
         np.testing.assert_array_equal(got, expected)  # the same arithmetic: bit for bit
-    assert count == gone.sum() and 0 < count < s
+    assert count == gone.sum() and 0 < count < f and not gone[keeps].any()
+    landed_now = (landed == 0.0)
+    assert landed_now[keeps].any() and landed_now[~keeps].any()
 
 
 def test_drift_is_added_as_the_numpy_step():

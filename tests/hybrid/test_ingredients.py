@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from chahan import Control, Simulation, load_config
 from chahan.errors import UserError
 from chahan.hybrid.ingredients import catalogue, load_catalogue, parse_spec
+from chahan.hybrid.state import INGREDIENT
 from chahan.traces import scenario
 
 
@@ -112,10 +113,10 @@ def test_shaken_hard_on_a_steep_tilt_ingredients_spill_downhill_only_and_all_are
         sim.step(Control(base.orientation, (push, 0.3 * push, 0.0)))
     items = sim.ingredients()
     assert sorted(i["id"] for i in items) == sorted(added), "every ingredient is in the pan or spilled"
-    spilled = [i for i in sim._hybrid.spilled_ingredients]
-    assert spilled, "a steep shaken pan spills ingredients"
-    for item in spilled:
-        exit_xz = item["exit"]
+    flight = sim.engine.bodies.state.flight
+    exits = flight.flight_exit[flight.flight_role == INGREDIENT]
+    assert len(exits), "a steep shaken pan spills ingredients"
+    for exit_xz in exits:
         assert exit_xz[0] / np.hypot(*exit_xz) > 0.3, "only over the downhill (+x) rim"
     counts = sim.report_totals()["ingredients"]
     assert sum(counts["in_pan"].values()) + sum(counts["spilled"].values()) == len(added)
@@ -129,7 +130,7 @@ def test_ingredients_sloshing_with_the_rice_touch_every_surface_particle_they_re
     # were not, some 1.9 r deep).
     sim = sim_for(**{"grid.rings": 20})
     sim.add_ingredients("egg:25,shrimp:25,pea:25,carrot:25")
-    h, r = sim._hybrid, sim.particle_radius
+    h, r = sim.engine.bodies.state, sim.particle_radius
     touching = missed = 0
     deepest = 0.0
     for control in scenario("bench").controls(sim.config.sim.dt, 2.0):
@@ -160,14 +161,14 @@ def test_with_ingredients_the_engine_runs_on_the_threads_and_a_run_is_bitwise_th
             sim = sim_for(**{"grid.rings": 8})
             sim.add_ingredients("egg:4,shrimp:3,pea:6,carrot:4")
             sim.run(scenario("bench").controls(sim.config.sim.dt, 2.5))  # keeps lumps alive
-            return sim._hybrid.world.ran_parallel, sim._hybrid.state_arrays(), sim._hybrid.display_heights.copy()
+            return sim.engine.bodies.state.world.ran_parallel, sim.state_arrays(), sim.heights.copy()
         finally:
             numba.set_num_threads(before)
 
     parallel_one, state_one, display_one = run(1)
     parallel_two, state_two, display_two = run(2)
     assert parallel_one and parallel_two, "the engine took the prange kernels"
-    assert state_one["lump_id"].size and state_one["ingredient_id"].size, "lumps and ingredients were in play"
+    assert state_one["table.lump_id"].size and state_one["table.ingredient_id"].size, "lumps and ingredients in play"
     for key in state_one:
         np.testing.assert_array_equal(state_one[key], state_two[key], err_msg=key)
     np.testing.assert_array_equal(display_one, display_two)
@@ -183,7 +184,7 @@ plans = st.lists(st.tuples(st.integers(5, 300), st.floats(0.0, 1.3), st.floats(-
 def test_no_ingredient_below_the_bottom_or_outside_the_wall_over_100k_random_steps(model, steps_total, plan):
     sim = sim_for(model, **{"grid.rings": 4})
     sim.add_ingredients("egg:2,shrimp:1,pea:2,carrot:1")
-    h = sim._hybrid
+    h = sim.engine.bodies.state
     r, radius, wall = sim.particle_radius, sim.grid.radius, sim.config.pan.wall_height
     steps, k = 0, 0
     while steps < steps_total:
@@ -194,7 +195,7 @@ def test_no_ingredient_below_the_bottom_or_outside_the_wall_over_100k_random_ste
             push = amp * math.sin(2 * math.pi * freq * (steps + i) / 60)
             sim.step(Control(base.orientation, (push * math.cos(alpha), 0.3 * push, push * math.sin(alpha))))
         steps += n
-        pan = h._particles_of(1)
+        pan = h.particles_of(INGREDIENT)
         if len(pan):
             assert np.all(pan[:, 1] >= r - 1e-9), "below the pan bottom while in the pan"
             low = pan[:, 1] < wall
@@ -205,11 +206,11 @@ def test_no_ingredient_below_the_bottom_or_outside_the_wall_over_100k_random_ste
 
 def test_each_kind_keeps_its_own_density_and_friction_in_the_engine():
     sim = sim_for()
-    h = sim._hybrid
     for kind in ("egg", "pea"):
         sim.add_ingredient(kind)
+        h = sim.engine.bodies.state
         spec = catalogue()[kind]
-        body = int(h.ing_body[-1])
+        body = int(h.world.body_ids()[h.layout()[3][-1]])
         assert h.world.body_friction(body) == pytest.approx((spec.mu_static, spec.mu_kinetic))
         sphere = 4.0 / 3.0 * math.pi * sim.particle_radius**3
         assert h.world.body_mass(body) == pytest.approx(spec.density * sphere * len(spec.cells))

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from chahan import Control, Simulation, load_config
 from chahan.heightfield import Diagnostics
+from chahan.hybrid import stages
 from chahan.traces import scenario
 
 G = 9.81
@@ -41,7 +42,7 @@ plans = st.lists(st.tuples(st.integers(5, 300), st.floats(0.0, 1.3), st.floats(-
 @given(plan=plans, model=st.sampled_from(["proposed", "proposed+noise"]))
 def test_nothing_is_created_or_lost_over_random_input_with_violent_shakes(plan, model):
     sim = sim_for(model, **{"grid.rings": 6})
-    h = sim._hybrid
+    h, inner_radius = sim.engine.bodies.state, sim.engine.bodies.params.inner_radius
     steps, k = 0, 0
     spilled_seen = set()
     while steps < 50_000:
@@ -55,7 +56,7 @@ def test_nothing_is_created_or_lost_over_random_input_with_violent_shakes(plan, 
             # A spilled lump left by (44): beyond R' and at or above the wall height.
             if len(h.spill_exits) > len(spilled_seen):
                 exits = h.spill_exits
-                assert np.all(np.hypot(exits[:, 0], exits[:, 1]) > h.inner_radius)
+                assert np.all(np.hypot(exits[:, 0], exits[:, 1]) > inner_radius)
                 spilled_seen = set(range(len(exits)))
         steps += n
     assert v["spilled"] >= 0
@@ -71,7 +72,7 @@ def test_flat_and_at_rest_no_lumps_form_and_nothing_spills():
 
 def test_lumps_form_along_the_scan_line_and_travel_downhill():
     sim = sim_for()
-    h = sim._hybrid
+    h = sim.engine.bodies.state
     created_on_line = []
     track = {}
     for c in scenario("tilt-reverse").controls(sim.config.sim.dt):
@@ -80,7 +81,7 @@ def test_lumps_form_along_the_scan_line_and_travel_downhill():
         if sim.counts()["grid_to_lump"]:
             # Generation points lie on the chord through G perpendicular to S (41).
             g, s = np.array(d.centroid), np.array(d.downhill)
-            pts = h._generation_points
+            pts = h.generation_points
             assert len(pts) >= 2
             np.testing.assert_allclose((pts - g) @ s, 0.0, atol=1e-12)
             assert np.all(np.hypot(pts[:, 0], pts[:, 1]) < sim.grid.radius)
@@ -121,7 +122,7 @@ def test_steep_shaken_pan_spills_over_the_downhill_rim_only_and_more_when_steepe
     spilled = {}
     for beta in (30, 40, 50):
         sim = spill_run(beta)
-        h = sim._hybrid
+        h = sim.engine.bodies.state
         spilled[beta] = sim.volumes()["spilled"]
         if len(h.spill_exits):
             direction = h.spill_exits / np.hypot(h.spill_exits[:, 0], h.spill_exits[:, 1])[:, None]
@@ -176,91 +177,92 @@ def diag(noise, centroid=(0.0, 0.0), surface_centre=(0.0, 0.0), downhill=(1.0, 0
 def model():
     sim = sim_for(**{"proposed.max_tag": 6, "proposed.residual_tag": 3, "proposed.quiet_steps": 4,
                      "proposed.overflow": False})
-    h = sim._hybrid
-    h.control = Control.rest()
-    return h
+    bodies = sim.engine.bodies
+    bodies.state.control = Control.rest()
+    return bodies.params, bodies.state
 
 
-def spawn_step(h, noise):
+def spawn_step(model, noise):
     """Stages 3, 5 and the tag bookkeeping of one step, by hand."""
-    h.composite_grid()
-    reset = h.tag_reset(noise)
+    p, s = model
+    stages.composite_grid(s)
+    reset = stages.tag_reset(p, s, noise)
     if noise and not reset:
-        h.grid_to_lumps(diag(True))
-    h._previous_noise = noise
+        stages.grid_to_lumps(p, s, diag(True))
+    s.previous_noise = noise
     return reset
 
 
 def test_new_lumps_tags_count_consecutive_noise_steps_up_to_the_max(model):
-    h = model
+    p, h = model
     tags = []
-    spawn_step(h, False)
+    spawn_step(model, False)
     for _ in range(9):
-        before = set(h.lump_id)
-        spawn_step(h, True)
-        new = [t for i, t in zip(h.lump_id, h.lump_tag) if i not in before]
+        before = set(h.lumps.lump_id)
+        spawn_step(model, True)
+        new = [t for i, t in zip(h.lumps.lump_id, h.lumps.lump_tag) if i not in before]
         tags.append(sorted(set(new)))
-        h._remove_pan_lumps(np.ones(len(h.lump_id), dtype=bool))  # make room at the same spots
+        h.remove_lumps(np.ones(h.lumps.count, dtype=bool))  # make room at the same spots
     # After quiet steps the first noise step is a reset (no lumps); then 0?, 1, 2, ... up to T_tag.
     assert tags[0] == []
     assert [t[0] for t in tags[1:] if t] == [1, 2, 3, 4, 5, 6, 6, 6]
-    spawn_step(h, False)
-    before = set(h.lump_id)
-    spawn_step(h, True)  # noise again after one quiet step: not a reset, tag restarts at 0
-    assert {t for i, t in zip(h.lump_id, h.lump_tag) if i not in before} == {0}
+    spawn_step(model, False)
+    before = set(h.lumps.lump_id)
+    spawn_step(model, True)  # noise again after one quiet step: not a reset, tag restarts at 0
+    assert {t for i, t in zip(h.lumps.lump_id, h.lumps.lump_tag) if i not in before} == {0}
 
 
-def put_lumps(h, tags, x=0.0):
+def put_lumps(model, tags, x=0.0):
     for k, tag in enumerate(tags):
-        h._cut_lump(np.array([x + 0.02 * (k - len(tags) / 2), 0.05]), (1.0, 0.0), tag)
+        stages.cut_lump(*model, np.array([x + 0.02 * (k - len(tags) / 2), 0.05]), (1.0, 0.0), tag)
 
 
 def test_only_the_lowest_tag_is_tested_and_failures_carry_over(model):
-    h = model
-    h.composite_grid()
-    put_lumps(h, [2, 1, 1, 4, 0])
-    h._still_steps = 10**6  # the rice has arrived
+    p, h = model
+    stages.composite_grid(h)
+    put_lumps(model, [2, 1, 1, 4, 0])
+    h.still_steps = 10**6  # the rice has arrived
     h.base.heights[:] = 0.0  # the base grid holds nothing there: every test fails
-    h.lumps_to_grid(diag(False))
-    assert sorted(h.lump_tag) == [1, 1, 1, 2, 4]  # only the tag-0 lump was tested, now 1
-    h.lumps_to_grid(diag(False))
-    assert sorted(h.lump_tag) == [2, 2, 2, 2, 4]  # the three 1s tested together
-    h.lumps_to_grid(diag(False))
-    assert sorted(h.lump_tag) == [3, 3, 3, 3, 4]  # the 2s reached t = 3: residual from now on
-    h.lumps_to_grid(diag(False))
-    assert sorted(h.lump_tag) == [3, 3, 3, 3, 4], "tags >= t are never tested"
+    stages.lumps_to_grid(p, h, diag(False))
+    assert sorted(h.lumps.lump_tag) == [1, 1, 1, 2, 4]  # only the tag-0 lump was tested, now 1
+    stages.lumps_to_grid(p, h, diag(False))
+    assert sorted(h.lumps.lump_tag) == [2, 2, 2, 2, 4]  # the three 1s tested together
+    stages.lumps_to_grid(p, h, diag(False))
+    assert sorted(h.lumps.lump_tag) == [3, 3, 3, 3, 4]  # the 2s reached t = 3: residual from now on
+    stages.lumps_to_grid(p, h, diag(False))
+    assert sorted(h.lumps.lump_tag) == [3, 3, 3, 3, 4], "tags >= t are never tested"
 
 
 def test_a_lump_returns_when_the_base_grid_holds_more_than_its_volume(model):
-    h = model
-    h.composite_grid()
-    put_lumps(h, [0, 1])
-    h._still_steps = 10**6
+    p, h = model
+    stages.composite_grid(h)
+    put_lumps(model, [0, 1])
+    h.still_steps = 10**6
     volume_before = h.composite @ h.grid.areas
-    h.lumps_to_grid(diag(False))  # the base still holds the mound there: the tag-0 lump returns
-    assert list(h.lump_tag) == [1] and h.step_counts["lump_to_grid"] == 1
+    stages.lumps_to_grid(p, h, diag(False))  # the base still holds the mound there: the tag-0 lump returns
+    assert list(h.lumps.lump_tag) == [1] and h.step_counts["lump_to_grid"] == 1
     assert h.composite @ h.grid.areas > volume_before
 
 
 def test_no_return_before_the_rice_has_arrived(model):
-    h = model
-    h.composite_grid()
-    put_lumps(h, [0, 0])
-    h._still_steps = 0
-    h.lumps_to_grid(diag(False, surface_centre=(0.05, 0.0)))
-    assert list(h.lump_tag) == [0, 0]
-    h.lumps_to_grid(diag(False, surface_centre=(0.2, 0.0)))  # |D| > R: the thesis's own test
-    assert len(h.lump_tag) == 0
+    p, h = model
+    stages.composite_grid(h)
+    put_lumps(model, [0, 0])
+    h.still_steps = 0
+    stages.lumps_to_grid(p, h, diag(False, surface_centre=(0.05, 0.0)))
+    assert list(h.lumps.lump_tag) == [0, 0]
+    stages.lumps_to_grid(p, h, diag(False, surface_centre=(0.2, 0.0)))  # |D| > R: the thesis's own test
+    assert len(h.lumps.lump_tag) == 0
 
 
 def test_noise_after_quiet_steps_resets_every_tag_and_makes_no_lumps(model):
-    h = model
-    h.composite_grid()
-    put_lumps(h, [5, 3, 2])
+    p, h = model
+    stages.composite_grid(h)
+    put_lumps(model, [5, 3, 2])
     for _ in range(4):
-        assert not spawn_step(h, False)
-    count = len(h.lump_id)
-    assert spawn_step(h, True), "noise now, none in the previous 4 steps: reset"
-    assert list(h.lump_tag) == [0, 0, 0] and len(h.lump_id) == count
-    assert not spawn_step(h, True) and len(h.lump_id) > count, "the next noise step converts again"
-    assert set(h.lump_tag[count:]) == {1}
+        assert not spawn_step(model, False)
+    count = len(h.lumps.lump_id)
+    assert spawn_step(model, True), "noise now, none in the previous 4 steps: reset"
+    assert list(h.lumps.lump_tag) == [0, 0, 0] and len(h.lumps.lump_id) == count
+    assert not spawn_step(model, True) and len(h.lumps.lump_id) > count, "the next noise step converts again"
+    assert set(h.lumps.lump_tag[count:]) == {1}

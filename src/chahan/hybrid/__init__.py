@@ -1,5 +1,10 @@
-"""The proposed model: heightfield + particle lumps (SPEC 4, thesis 3)."""
+"""The proposed model: heightfield + particle lumps (SPEC 4, thesis 3).
 
-from chahan.hybrid.model import HybridModel
+``state`` holds its parameters and state (one table per kind of body), ``stages`` its steps,
+``bodies`` what is added and read, ``resume`` its state as arrays; the model itself is
+:class:`chahan.models.ProposedModel`.
+"""
 
-__all__ = ["HybridModel"]
+from chahan.hybrid.state import HybridParams, HybridState, lump_offsets
+
+__all__ = ["HybridParams", "HybridState", "lump_offsets"]

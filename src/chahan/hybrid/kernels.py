@@ -425,48 +425,55 @@ def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radiu
 
 
 @njit(cache=True)
-def fly_spilled(particles, velocity, landed, g, dt, radius, half_size, lifetime, gone):
-    """Stage 6 in the world frame (after (44)): the spilled lumps, one step, in place. A
-    flying one (``landed`` < 0) falls (v_y -= g dt, x += v dt) and lands when its lowest
-    sphere centre is below y = r with its centre within ``half_size`` of the counter's in x
-    and z (lifted onto the counter, at rest, ``landed`` = 0); a landed one counts its
-    resting time [s]. ``gone`` (S,): it has rested ``lifetime`` [s], fallen 1 m below the
-    counter or left |x|, |z| <= 3 m (tested on the lowest sphere and the centre before
-    landing). particles: (S, L, 3); velocity: (S, 3); landed: (S,). Returns how many are
-    gone."""
-    lumps = particles.shape[0]
-    spheres = particles.shape[1]
+def fly(particles, start, velocity, landed, keeps, g, dt, radius, half_size, lifetime, floor, gone):
+    """Everything that has left the pan, one step in the world frame, in place. A flying body
+    (``landed`` < 0) falls (v_y -= g dt, x += v dt) and lands when its lowest sphere centre is
+    below a radius above the floor: the counter (y = 0) where its centre lies within
+    ``half_size`` of the counter's in x and z, else ``floor`` [m] for a body that ``keeps``
+    (an ingredient: it stays where it lands) and nothing for one that does not (a lump's rice
+    falls on). It is lifted onto it, at rest (``landed`` = 0). A landed body that does not keep
+    counts its resting time [s]. ``gone`` (F,): a body that does not keep has rested
+    ``lifetime`` [s], fallen 1 m below the counter or left |x|, |z| <= 3 m.
+    particles: (M, 3) every body's spheres in turn, body f's from ``start[f]`` (F+1,);
+    velocity: (F, 3); landed: (F,); keeps: (F,) bool. Returns how many are gone."""
     fall = g * dt
     count = 0
-    for s in range(lumps):
-        flying = landed[s] < 0
+    for f in range(start.shape[0] - 1):
+        p0, p1 = start[f], start[f + 1]
+        flying = landed[f] < 0
+        gone[f] = False
+        if keeps[f] and not flying:
+            continue
         if flying:
-            velocity[s, 1] -= fall
-            for m in range(spheres):
+            velocity[f, 1] -= fall
+            for m in range(p0, p1):
                 for k in range(3):
-                    particles[s, m, k] += velocity[s, k] * dt
-        lowest = particles[s, 0, 1]
-        cx = particles[s, 0, 0]
-        cz = particles[s, 0, 2]
-        for m in range(1, spheres):
-            lowest = min(lowest, particles[s, m, 1])
-            cx += particles[s, m, 0]
-            cz += particles[s, m, 2]
-        cx /= spheres
-        cz /= spheres
+                    particles[m, k] += velocity[f, k] * dt
+        lowest = particles[p0, 1]
+        cx = particles[p0, 0]
+        cz = particles[p0, 2]
+        for m in range(p0 + 1, p1):
+            lowest = min(lowest, particles[m, 1])
+            cx += particles[m, 0]
+            cz += particles[m, 2]
+        cx /= p1 - p0
+        cz /= p1 - p0
         if flying:
-            if abs(cx) <= half_size and abs(cz) <= half_size and lowest < radius:
-                lift = radius - lowest
-                for m in range(spheres):
-                    particles[s, m, 1] += lift
+            on_counter = abs(cx) <= half_size and abs(cz) <= half_size
+            base = 0.0 if on_counter else (floor if keeps[f] else -np.inf)
+            if lowest < base + radius:
+                lift = base + radius - lowest
+                for m in range(p0, p1):
+                    particles[m, 1] += lift
                 for k in range(3):
-                    velocity[s, k] = 0.0
-                landed[s] = 0.0
-        else:
-            landed[s] += dt
-        gone[s] = landed[s] >= lifetime or lowest < -1.0 or abs(cx) > 3.0 or abs(cz) > 3.0
-        if gone[s]:
-            count += 1
+                    velocity[f, k] = 0.0
+                landed[f] = 0.0
+        elif not keeps[f]:
+            landed[f] += dt
+        if not keeps[f]:
+            gone[f] = landed[f] >= lifetime or lowest < -1.0 or abs(cx) > 3.0 or abs(cz) > 3.0
+            if gone[f]:
+                count += 1
     return count
 
 

@@ -82,20 +82,30 @@ def activate_near(targets, paths, reach, wall_points, vertex_xz, active):
     return active
 
 
-def fly_spilled(particles, velocity, landed, g, dt, radius, half_size, lifetime):
-    """The spilled lumps' step as whole-array numpy, in place; returns ``gone`` (S,)."""
-    flying = landed < 0
-    velocity[flying, 1] -= g * dt
-    particles[flying] += velocity[flying, None, :] * dt
-    lowest = particles[:, :, 1].min(axis=1)
-    centre = particles.mean(axis=1)
-    on_counter = (np.abs(centre[:, 0]) <= half_size) & (np.abs(centre[:, 2]) <= half_size)
-    landing = flying & on_counter & (lowest < radius)
-    particles[landing, :, 1] += (radius - lowest[landing])[:, None]
-    velocity[landing] = 0.0
-    landed[landing] = 0.0
-    landed[~flying] += dt
-    return (landed >= lifetime) | (lowest < -1.0) | (np.abs(centre[:, 0]) > 3.0) | (np.abs(centre[:, 2]) > 3.0)
+def fly(particles, start, velocity, landed, keeps, g, dt, radius, half_size, lifetime, floor):
+    """The flight step as numpy, one body at a time, in place; returns ``gone`` (F,)."""
+    gone = np.zeros(len(start) - 1, dtype=bool)
+    for f in range(len(start) - 1):
+        body = particles[start[f]:start[f + 1]]
+        flying = landed[f] < 0
+        if keeps[f] and not flying:
+            continue
+        if flying:
+            velocity[f, 1] -= g * dt
+            body += velocity[f] * dt
+        lowest, centre = body[:, 1].min(), body.mean(axis=0)
+        if flying:
+            on_counter = abs(centre[0]) <= half_size and abs(centre[2]) <= half_size
+            base = 0.0 if on_counter else (floor if keeps[f] else -np.inf)
+            if lowest < base + radius:
+                body[:, 1] += base + radius - lowest
+                velocity[f] = 0.0
+                landed[f] = 0.0
+        elif not keeps[f]:
+            landed[f] += dt
+        if not keeps[f]:
+            gone[f] = landed[f] >= lifetime or lowest < -1.0 or abs(centre[0]) > 3.0 or abs(centre[2]) > 3.0
+    return gone
 
 
 def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):

@@ -48,24 +48,15 @@ class FrameView:
         origin = np.asarray(sim.pan_origin, dtype=float)
         if pan_offset is not None:
             origin = origin + np.asarray(pan_offset, dtype=float)
-        lumps = sim.lumps()
-        # The proposed models report the particle radius and the rice that landed below the
-        # pan in their overlay (until Simulation has accessors for them).
-        ov = sim.overlay() if (overlay or lumps or sim.model != "conventional") else {}
-        radius = getattr(sim, "particle_radius", None) or ov.get("particle_radius") or DEFAULT_PARTICLE_RADIUS
-        ingredients = getattr(sim, "ingredients", None)
-        ingredients = list(ingredients() if callable(ingredients) else ingredients or [])
-        landed = getattr(sim, "landed_rice", None)
-        landed = landed() if callable(landed) else ov.get("landed_rice", landed)
         return cls(
             heights=np.asarray(sim.heights, dtype=float),
             orientation=np.asarray(sim.control.orientation, dtype=float),
             pan_origin=origin,
-            lumps=lumps,
-            particle_radius=float(radius),
-            overlay=ov if overlay else None,
-            landed=np.zeros((0, 3)) if landed is None else np.asarray(landed, dtype=float).reshape(-1, 3),
-            ingredients=ingredients,
+            lumps=sim.lumps(),
+            particle_radius=float(sim.particle_radius),
+            overlay=sim.overlay() if overlay else None,
+            landed=np.asarray(sim.landed_rice(), dtype=float).reshape(-1, 3),
+            ingredients=sim.ingredients(),
         )
 
     def model_matrix(self) -> np.ndarray:

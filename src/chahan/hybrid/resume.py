@@ -1,0 +1,70 @@
+"""The proposed model's state as flat named arrays, and back: for state files and resume.
+
+Everything that changes in time is written, so a run loaded at step k and stepped to N is the
+same, bit for bit, as one stepped straight to N: the grids, every table, the surface
+particles, the World (bodies, contact history, grids), the conditions of 3.6.2 and 3.8, the
+tallies, the placement generator and the last Control.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from chahan.control import Control
+from chahan.hybrid.state import HybridState
+
+__all__ = ["hybrid_state_arrays", "load_hybrid_state"]
+
+_GRIDS = ("composite", "display_heights", "landed_rice", "spill_exits", "generation_points")
+_NUMBERS = ("next_lump_id", "next_ingredient_id", "spilled_volume", "spilled_lumps", "previous_noise",
+            "spawn_tag", "steps_since_noise", "still_steps")
+_TABLES = ("bodies", "lumps", "ingredients", "flight")
+
+
+def hybrid_state_arrays(s: HybridState) -> dict[str, np.ndarray]:
+    out = {f"hybrid.{name}": np.array(getattr(s, name), copy=True) for name in _GRIDS + _NUMBERS}
+    out["hybrid.previous_composite"] = (np.zeros(0) if s.previous_composite is None
+                                        else s.previous_composite.copy())
+    out["hybrid.has_previous_composite"] = np.array(s.previous_composite is not None)
+    out["hybrid.previous_centroid"] = np.array(s.previous_centroid if s.previous_centroid is not None else [])
+    out["hybrid.scan"] = np.zeros((0, 2)) if s.scan is None else np.array(s.scan)
+    out["hybrid.counters"] = np.array(json.dumps({"step_counts": s.step_counts, "totals": s.totals}))
+    out["hybrid.placement"] = np.array(json.dumps(s.placement.bit_generator.state))
+    for name in _TABLES:
+        out.update({f"table.{k}": v for k, v in getattr(s, name).arrays().items()})
+    surface = s.surface
+    out.update({"surface.points": surface.points.copy(), "surface.velocities": surface.velocities.copy(),
+                "surface.active": surface.active.copy()})
+    if s.control is not None:
+        out["hybrid.control.orientation"] = s.control.orientation.copy()
+        out["hybrid.control.acceleration"] = s.control.acceleration.copy()
+    out.update({f"world.{k}": v for k, v in s.world.state_arrays().items()})
+    return out
+
+
+def load_hybrid_state(s: HybridState, arrays) -> None:
+    """Restore ``s`` (built for the same config) from :func:`hybrid_state_arrays`'s arrays."""
+    for name in _GRIDS:
+        setattr(s, name, np.array(arrays[f"hybrid.{name}"]))
+    for name in _NUMBERS:
+        setattr(s, name, type(getattr(s, name))(arrays[f"hybrid.{name}"]))
+    s.previous_composite = (np.array(arrays["hybrid.previous_composite"])
+                            if bool(arrays["hybrid.has_previous_composite"]) else None)
+    centroid = arrays["hybrid.previous_centroid"]
+    s.previous_centroid = (float(centroid[0]), float(centroid[1])) if len(centroid) else None
+    scan = arrays["hybrid.scan"]
+    s.scan = (scan[0].copy(), scan[1].copy()) if len(scan) else None
+    counters = json.loads(str(arrays["hybrid.counters"]))
+    s.step_counts, s.totals = counters["step_counts"], counters["totals"]
+    s.placement.bit_generator.state = json.loads(str(arrays["hybrid.placement"]))
+    for name in _TABLES:
+        table = getattr(s, name)
+        table.load({k: arrays[f"table.{k}"] for k in table.names})
+    s.surface.points[:] = arrays["surface.points"]
+    s.surface.velocities[:] = arrays["surface.velocities"]
+    s.surface.active = np.array(arrays["surface.active"])
+    s.control = (Control(arrays["hybrid.control.orientation"], arrays["hybrid.control.acceleration"])
+                 if "hybrid.control.orientation" in arrays else None)
+    s.world.load_state_arrays({k[len("world."):]: arrays[k] for k in arrays if k.startswith("world.")})

@@ -1,0 +1,400 @@
+"""The stages of the proposed model (SPEC 4, thesis 3), each a function of (params, state).
+
+The base grid F carries the whole mass in the pan and moves by the conventional model. A share
+of it travels as *lumps*: rigid bodies of a few particles cut out of the composite grid along a
+scan line when the noise condition holds, moved by contacts with each other and with the rice's
+surface particles, returned to the grid when the rice has arrived, or spilled over the rim.
+What is drawn is the display grid: the composite grid plus a bump of rice around every lump.
+
+    1. input            -> the apparent gravity (done by the Simulation)
+    2. conventional     -> F, G, D, S and the noise condition            (SPEC 2)
+    3. composite grid   C = ((V - v') / V) F                            (40)
+    4. surface particles on C and the pan wall, velocity = height rate  (3.5)
+    5. grid -> lumps    along the scan line through G                   (41)(42), 3.6.2
+                        and where rice stands above the downhill wall   (our second condition, 5)
+    6. lump motion      contacts, drift, confinement, spill             (43)-(45)
+       flight           what has left the pan, in the world frame
+    7. lumps -> grid    lowest tag first, carry-over, residue, reset    (46), 3.8
+    8. partition        only the downhill surface in contacts           (47)
+    9. display grid     C + a bump per lump                             (48)-(50)
+
+Invariant, every step, to rounding: display volume = base volume = initial - spilled.
+Ingredients (issue 8) ride in the same World; the conventional model carrying them runs these
+stages without 5 and 7.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from chahan.geometry.kernels import nearest_vertex
+from chahan.hybrid import kernels as K
+from chahan.hybrid.state import INGREDIENT, LUMP, HybridParams, HybridState
+
+__all__ = ["step", "composite_grid", "update_display", "scan_line", "rotation_y", "yaw_quaternion"]
+
+_NO_POINTS = np.zeros((0, 2))
+_NO_POINTS.flags.writeable = False
+_NO_FLAGS = np.zeros(0, dtype=np.bool_)
+_MAX_LANDED_POINTS = 20000
+_KITCHEN_FLOOR = -0.9  # [m] below the counter: where an ingredient that misses it comes to rest
+
+
+def step(p: HybridParams, s: HybridState, control, gravity, lumps: bool) -> None:
+    """One step of SPEC 4 after the conventional stage (2) has moved F; ``gravity`` is the
+    apparent gravity (3,) [m/s^2], pan frame. ``lumps`` False: the conventional model
+    carrying ingredients (no stage 5 or 7)."""
+    s.step_counts = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0}
+    s.control = control
+    d = s.base.diagnostics()
+    composite_grid(s)                                     # 3, (40)
+    surface_particles(p, s, d.downhill)                   # 4 and 8, (47)
+    reset = tag_reset(p, s, d.noise_condition)            # 3.8 last paragraph
+    s.generation_points = _NO_POINTS
+    if lumps and d.noise_condition and not reset:
+        grid_to_lumps(p, s, d)                            # 5, (41)(42)
+    if lumps and p.proposed.overflow:
+        overflow_to_lumps(p, s, d)                        # 5, the thesis's missing spawn condition
+    lump_motion(p, s, gravity, d)                         # 6, (43)-(45); ingredients too
+    fly(p, s)                                             # 6, the world frame; 8: leaving the space
+    if lumps:
+        lumps_to_grid(p, s, d)                            # 7, (46)
+    update_display(p, s)                                  # 9, (48)-(50)
+    s.previous_noise = d.noise_condition
+
+
+def composite_grid(s: HybridState) -> None:
+    """Stage 3, eq. (40): C = ((V - v') / V) F, v' the lumps' volume in the pan. C is written
+    from F and never back into it; last step's C becomes ``previous_composite``."""
+    volume = s.base.target_volume
+    in_lumps = float(s.lumps.lump_volume.sum())
+    scale = (volume - in_lumps) / volume if volume > 0 else 0.0
+    if s.previous_composite is None:
+        np.multiply(s.base.heights, max(scale, 0.0), out=s.composite)
+        s.previous_composite = s.composite.copy()
+        return
+    s.previous_composite, s.composite = s.composite, s.previous_composite  # swap buffers: no copy
+    np.multiply(s.base.heights, max(scale, 0.0), out=s.composite)
+
+
+def surface_particles(p: HybridParams, s: HybridState, downhill) -> None:
+    """Stages 4 and 8: the vertex particles sit just under C (their tops on the rice surface,
+    or on the pan bottom where C = 0) and move at the height's rate of change (SPEC 4.4
+    Decision), so a rising pile pushes lumps up; only those with (P/|P|).S >= U take part in
+    contacts (47). Ingredients touch all of the surface near the path their velocity takes
+    them along in this step, 2r of contact plus 2r to spare for a velocity that turns within
+    the step (a fixed reach let a sloshing pile through: docs/model.md)."""
+    surface, r = s.surface, p.particle_radius
+    n = s.grid.vertex_count
+    K.follow_surface(s.previous_composite, s.composite, r, p.dt, surface.points, surface.velocities)
+    surface.active = (surface.direction @ np.array(downhill)) >= p.contact_cos
+    if s.ingredients.count:
+        _, start, _, rows, _ = s.layout()
+        world = s.world
+        K.activate_near(world.particle_positions(), world.particle_velocities(), start, rows, world.body_positions(),
+                        4.0 * r, p.dt, surface.points[n:], surface.wall_per_row, s.grid.radius, *s.query, s.scratch,
+                        surface.active, s.ingredients.ingredient_vertex)
+    s.world.set_static(surface.ids, surface.points, surface.velocities, active=surface.active)
+
+
+def tag_reset(p: HybridParams, s: HybridState, noise_now: bool) -> bool:
+    """3.8: noise now after ``quiet_steps`` steps without it: every tag becomes 0, and this
+    step makes no lumps."""
+    reset = noise_now and s.steps_since_noise >= p.proposed.quiet_steps
+    if reset:
+        s.lumps.lump_tag[:] = 0
+        s.totals["tag_resets"] += 1
+        s.spawn_tag = 0
+    s.steps_since_noise = 0 if noise_now else s.steps_since_noise + 1
+    return reset
+
+
+def scan_line(grid_radius: float, d) -> tuple[np.ndarray, np.ndarray] | None:
+    """(41): the chord through G parallel to the deformation surface's axis (perpendicular
+    to S), clipped to the pan's circle; None when it misses it."""
+    g = np.array(d.centroid)
+    t = np.array([-d.downhill[1], d.downhill[0]])
+    b = float(g @ t)
+    disc = b * b - float(g @ g) + grid_radius * grid_radius
+    if disc <= 0:
+        return None
+    root = math.sqrt(disc)
+    return g + (-b - root) * t, g + (-b + root) * t
+
+
+def grid_to_lumps(p: HybridParams, s: HybridState, d) -> None:
+    """Stage 5 (3.6): at the points dividing the scan line 1 : I-1, 2 : I-2, ... with
+    I = floor(L / 2r), cut a lump out of the composite grid by (42)."""
+    pp = p.proposed
+    s.spawn_tag = min(s.spawn_tag + 1, pp.max_tag) if s.previous_noise else 0
+    chord = scan_line(s.grid.radius, d)
+    s.scan = chord
+    if chord is None:
+        s.generation_points = np.zeros((0, 2))
+        return
+    a, b = chord
+    length = float(np.linalg.norm(b - a))
+    count = int(length // (2.0 * p.conversion_radius))
+    if count < 2:
+        s.generation_points = np.zeros((0, 2))
+        return
+    fractions = np.arange(1, count) / count
+    points = a[None, :] + fractions[:, None] * (b - a)[None, :]
+    s.generation_points = points
+    direction = (b - a) / length
+    for point in points:
+        if s.lumps.count + _flying_lumps(s) >= pp.max_lumps:
+            break
+        cut_lump(p, s, point, direction, s.spawn_tag)
+
+
+def _flying_lumps(s: HybridState) -> int:
+    return int((s.flight.flight_role == LUMP).sum())
+
+
+def overflow_to_lumps(p: HybridParams, s: HybridState, d) -> None:
+    """The second spawn condition the thesis asks for (5: "an over-full pan does not spill
+    until it is tilted"): where the composite rice on the downhill part of the rim band stands
+    above the wall (C > Y_S), cut lumps there by (42) from the rice above the wall only,
+    highest first, with the largest tag (material for spills, never returned), moving downhill
+    at ``overflow_speed``. They then leave by the spill rule (44) like any lump."""
+    pp = p.proposed
+    band, rim_direction = p.rim_band, p.rim_direction
+    downhill = (rim_direction @ np.array(d.downhill)) >= pp.contact_cos
+    heights = s.composite[band]
+    over = np.nonzero(downhill & (heights > p.wall_height))[0]
+    if len(over) == 0:
+        return
+    order = over[np.argsort(-heights[over])][:pp.overflow_lumps_per_step]
+    sd = np.array(d.downhill)
+    velocity = np.array([sd[0], 0.0, sd[1]]) * pp.overflow_speed
+    for k in order:
+        if s.lumps.count + _flying_lumps(s) >= pp.max_lumps:
+            break
+        vertex = band[k]
+        if s.composite[vertex] <= p.wall_height:
+            continue  # an earlier cut this step took it
+        cut_lump(p, s, s.grid.positions[vertex], (-sd[1], sd[0]), pp.max_tag, velocity, floor=p.wall_height)
+
+
+def cut_lump(p: HybridParams, s: HybridState, point, direction, tag, velocity=(0.0, 0.0, 0.0), floor=0.0) -> None:
+    """(42): take up to ``lump_volume_max`` of rice above ``floor`` around ``point`` out of C
+    and make it a lump on the surface there, lifted clear of lumps already there by at most two
+    layers; a spot buried deeper keeps its rice in the grid (never an overlap, never a tower)."""
+    grid, r = s.grid, p.particle_radius
+    taken = K.extract_lump(s.composite, grid.areas, float(point[0]), float(point[1]), p.conversion_radius,
+                           grid.spacing, p.proposed.lump_volume_max, floor, *s.query, s.scratch)
+    if taken <= 0.0:
+        return
+    nearest = nearest_vertex(float(point[0]), float(point[1]), *s.query, s.scratch)
+    q = yaw_quaternion(direction)
+    rot = rotation_y(q)
+    centre = np.array([point[0], s.composite[nearest] + r, point[1]])
+    existing = s.world.particle_positions()
+    for _ in range(3):
+        mine = centre + p.lump_offsets @ rot.T
+        if K.min_distance(existing, mine) >= 1.98 * r:
+            break
+        centre[1] += 2.0 * r
+    else:
+        K.deposit_lump(s.composite, grid.areas, float(point[0]), float(point[1]), p.conversion_radius, taken,
+                       *s.query, s.scratch)
+        return
+    s.add_body(LUMP, p.lump_offsets, centre, velocity=velocity, orientation=q)
+    s.lumps.append(lump_id=s.next_lump_id, lump_volume=taken, lump_tag=tag)
+    s.next_lump_id += 1
+    s.step_counts["grid_to_lump"] += 1
+    s.totals["grid_to_lump"] += 1
+
+
+def lump_motion(p: HybridParams, s: HybridState, gravity, d) -> None:
+    """Stage 6: contacts give each lump its velocity H_n; lumps within R' also move with the
+    bulk, v = H_n + (G_n - G_{n-1}) T_v (43) (a carried velocity that does not build up: it is
+    taken off again after the step); the pan bottom and wall keep the lumps in; a lump beyond
+    R' and at or above Y_S spills (44), and the pan loses its volume (45). Ingredients move in
+    the same World: carried with the bulk only while they lie on rice (they ride on it), held
+    by the same bottom and wall, spilled by the same rule."""
+    g = d.centroid
+    moved = np.zeros(3)
+    if s.previous_centroid is not None:
+        dx, dz = g[0] - s.previous_centroid[0], g[1] - s.previous_centroid[1]
+        moved = np.array([dx, 0.0, dz]) * p.proposed.drift_gain
+        speed = float(np.hypot(dx, dz)) / p.dt
+        s.still_steps = s.still_steps + 1 if speed < p.proposed.stop_speed else 0
+    s.previous_centroid = g
+    s.world.set_gravity(gravity)
+    if s.bodies.count == 0:
+        return
+    velocities = s.world.body_velocities()
+    rows = s.layout()[3]
+    K.add_drift(s.world.body_positions(), velocities, s.bodies.body_drift, moved, p.inner_radius, rows,
+                on_rice(p, s) if len(rows) else _NO_FLAGS)
+    s.world.set_body_velocities(None, velocities)  # every body, in slot order
+    s.world.step(p.substeps)
+    spill(p, s, confine(p, s, abs(float(gravity[1]))))
+
+
+def on_rice(p: HybridParams, s: HybridState) -> np.ndarray:
+    """(I,) bool: the ingredient's lowest sphere is within a diameter of the rice surface
+    under its centre (``ingredient_vertex``, found by stage 4), and there is rice there."""
+    _, start, _, rows, _ = s.layout()
+    out = np.empty(len(rows), dtype=np.bool_)
+    K.ingredients_on_rice(s.world.particle_positions(), start, rows, s.ingredients.ingredient_vertex, s.composite,
+                          p.particle_radius, out)
+    return out
+
+
+def confine(p: HybridParams, s: HybridState, g_normal: float) -> np.ndarray:
+    """Keep every body on the pan bottom (y >= r) and inside the wall below Y_S, with the
+    rice's kinetic friction mu' on the bottom (``g_normal`` [m/s^2] the gravity into it): the
+    surface particles do this where they take part in contacts (47), this holds where they do
+    not. Returns the bodies' positions (B, 3) after it, as the engine holds them."""
+    world = s.world
+    positions = world.body_positions()
+    velocities = world.body_velocities()
+    fixed = np.zeros(len(positions), dtype=np.bool_)
+    count = K.confine_bodies(world.particle_positions(), s.layout()[0], positions, velocities, p.particle_radius,
+                             s.grid.radius, p.wall_height, p.mu_bottom, g_normal, p.dt, fixed)
+    if count:
+        ids = world.body_ids()[fixed]
+        world.set_body_positions(ids, positions[fixed])
+        world.set_body_velocities(ids, velocities[fixed])
+    return positions
+
+
+def spill(p: HybridParams, s: HybridState, positions: np.ndarray) -> None:
+    """(44): r' > R' and height >= Y_S -> the body leaves the pan into the flight table; for a
+    lump (45) V' = V - v_i, applied to F by a uniform rescale (an ingredient carries no rice).
+    positions: (B, 3) the bodies' centres."""
+    out = np.empty(len(positions), dtype=np.bool_)
+    if not K.beyond_rim(positions, p.inner_radius, p.wall_height, out):
+        return
+    rot = s.control.orientation
+    origin = p.pan_origin
+    velocities = s.world.body_velocities() - s.bodies.body_drift
+    role = s.bodies.body_role
+    lumps = role == LUMP
+    leaving = np.nonzero(out[lumps])[0]
+    if len(leaving):
+        _spill_lumps(p, s, leaving, np.nonzero(lumps)[0][leaving], positions, velocities, rot, origin)
+    ings = role == INGREDIENT
+    going = np.nonzero(out[ings])[0]
+    if len(going):
+        rows = np.nonzero(ings)[0][going]
+        particles = s.particles_by_body(INGREDIENT)
+        t = s.ingredients
+        for k, row in zip(going, rows):
+            s.flight.append(members=particles[k] @ rot.T + origin, flight_role=INGREDIENT,
+                            flight_id=t.ingredient_id[k], flight_volume=0.0, flight_tag=0,
+                            flight_kind=t.ingredient_kind[k], flight_velocity=velocities[row] @ rot.T,
+                            flight_landed=-1.0, flight_exit=positions[row, [0, 2]],
+                            flight_particle_count=len(particles[k]))
+    s.remove_bodies(out)
+
+
+def _spill_lumps(p, s, leaving, pan_rows, positions, velocities, rot, origin) -> None:
+    """The lumps ``leaving`` (rows of the lumps table; ``pan_rows`` their body rows) leave."""
+    t = s.lumps
+    k = len(p.lump_offsets)
+    particles = s.particles_of(LUMP).reshape(t.count, k, 3)
+    volume = float(t.lump_volume[leaving].sum())
+    count = len(leaving)
+    s.flight.append(rows=count, members=particles[leaving] @ rot.T + origin, flight_role=np.full(count, LUMP),
+                    flight_id=t.lump_id[leaving], flight_volume=t.lump_volume[leaving],
+                    flight_tag=t.lump_tag[leaving], flight_kind=np.full(count, -1),
+                    flight_velocity=velocities[pan_rows] @ rot.T, flight_landed=np.full(count, -1.0),
+                    flight_exit=positions[pan_rows][:, [0, 2]], flight_particle_count=np.full(count, k))
+    s.spill_exits = np.concatenate([s.spill_exits, positions[pan_rows][:, [0, 2]]])
+    s.spilled_volume += volume
+    s.spilled_lumps += count
+    s.step_counts["spilled"] += count
+    s.totals["spilled"] += count
+    old = s.base.target_volume
+    new = max(old - volume, 0.0)
+    s.base.target_volume = new
+    s.base.heights *= (new / old) if old > 0 else 0.0
+
+
+def fly(p: HybridParams, s: HybridState) -> None:
+    """What has left the pan flies under gravity in the world frame and lands on the counter
+    (y = 0, within ``counter_half_size``). A lump rests there ``landed_lifetime`` and is then
+    removed, as is one that leaves the simulated space (its rice stays in the spilled volume,
+    and landed rice stays drawn). An ingredient stays where it lands, on the counter or on the
+    kitchen floor 0.9 m below it: it is never lost from the report."""
+    f = s.flight
+    if f.count == 0:
+        return
+    gone = np.empty(f.count, dtype=np.bool_)
+    keeps = f.flight_role == INGREDIENT
+    if K.fly(f.flight_particles, f.member_start(), f.flight_velocity, f.flight_landed, keeps, p.g, p.dt,
+             p.particle_radius, p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR, gone):
+        rested = gone & (f.flight_landed >= 0)
+        if rested.any():
+            at_rest = np.repeat(rested, f.flight_particle_count)
+            s.landed_rice = np.concatenate([s.landed_rice, f.flight_particles[at_rest]])
+            s.landed_rice = s.landed_rice[-_MAX_LANDED_POINTS:]
+        f.remove(gone)
+
+
+def rice_has_arrived(p: HybridParams, s: HybridState, d) -> bool:
+    """3.8's trigger: the deformation surface has left the pan (|D| > R) or, SPEC's Decision,
+    the base centroid has been still for ``stop_steps`` steps."""
+    return math.hypot(*d.surface_centre) > s.grid.radius or s.still_steps >= p.proposed.stop_steps
+
+
+def lumps_to_grid(p: HybridParams, s: HybridState, d) -> None:
+    """Stage 7 (3.8): of the lumps with tag < t only those with the lowest tag are tested; one
+    converts when the base grid holds more than its volume within r of it (sum y_j A_j > v_i),
+    adding v_i over the composite vertices there (46); one that fails gets tag + 1 (at most
+    T_tag). Lumps with tag >= t stay: the material for spills."""
+    t = s.lumps
+    if t.count == 0 or not rice_has_arrived(p, s, d):
+        return
+    pp = p.proposed
+    candidates = t.lump_tag < pp.residual_tag
+    if not candidates.any():
+        return
+    lowest = t.lump_tag[candidates].min()
+    tested = np.nonzero(candidates & (t.lump_tag == lowest))[0]
+    positions = s.world.body_positions()[s.bodies.body_role == LUMP]
+    grid = s.grid
+    convert = np.zeros(t.count, dtype=bool)
+    for k in tested:
+        x, z = float(positions[k, 0]), float(positions[k, 2])
+        held = K.volume_within(s.base.heights, grid.areas, x, z, p.conversion_radius, *s.query, s.scratch)
+        if held > t.lump_volume[k]:
+            K.deposit_lump(s.composite, grid.areas, x, z, p.conversion_radius, float(t.lump_volume[k]), *s.query,
+                           s.scratch)
+            convert[k] = True
+        else:
+            t.lump_tag[k] = min(t.lump_tag[k] + 1, pp.max_tag)
+    if convert.any():
+        s.remove_lumps(convert)
+        n = int(convert.sum())
+        s.step_counts["lump_to_grid"] += n
+        s.totals["lump_to_grid"] += n
+
+
+def update_display(p: HybridParams, s: HybridState) -> None:
+    """Stage 9, (48)-(50): the display grid is C plus a bump of each lump's volume."""
+    grid = s.grid
+    np.copyto(s.display_heights, s.composite)
+    if s.lumps.count:
+        xz = s.world.body_positions()[s.layout()[4], [0, 2]]  # (L, 2), contiguous
+        K.add_lump_display(s.display_heights, grid.areas, xz, s.lumps.lump_volume, p.conversion_radius,
+                           grid.spacing, *s.query, s.scratch)
+
+
+def yaw_quaternion(direction_xz) -> tuple[float, float, float, float]:
+    """Quaternion (s, x, y, z) turning the body x axis onto (dx, 0, dz)."""
+    phi = math.atan2(-direction_xz[1], direction_xz[0])
+    return (math.cos(0.5 * phi), 0.0, math.sin(0.5 * phi), 0.0)
+
+
+def rotation_y(q) -> np.ndarray:
+    s, y = q[0], q[2]
+    c = 1.0 - 2.0 * y * y
+    sn = 2.0 * s * y
+    return np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])

@@ -1,0 +1,264 @@
+"""One interface for every model (as Brax puts several physics backends behind one signature).
+
+A model moves the rice of one pan. Every model offers the same small protocol, :class:`Model`,
+so the :class:`~chahan.Simulation` and everything above it (reports, the renderer, the CLI)
+never ask which one is running:
+
+- ``step(control, gravity)``: one fixed step under this step's Control and apparent gravity;
+- ``heights`` (N,) display heights [m] on the grid, ``base_heights`` the base grid F;
+- ``volumes()``, ``lumps()``, ``ingredients()``, ``landed_rice()``, ``counts()``, ``overlay()``;
+- ``add_ingredient(kind, position)``;
+- ``state_arrays()`` / ``load_state_arrays(arrays)``: every array of the state, for resume;
+- ``become(name)``: the model named ``name`` on the same rice (live switching).
+
+The thesis's three models share the heightfield (:class:`Rice`) and, once there are bodies in
+the pan, the proposed model's state (:class:`~chahan.hybrid.state.HybridState`):
+
+- ``conventional``: the heightfield (SPEC 2); carrying ingredients it runs the proposed model's
+  body stages without lumps (they ride its rice);
+- ``proposed``, ``proposed+noise``: the heightfield plus lumps (SPEC 4), noise off or on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from chahan.config import Config
+from chahan.control import Control
+from chahan.errors import UserError
+from chahan.geometry import RingGrid
+from chahan import heightfield
+from chahan.hybrid import stages
+from chahan.hybrid.bodies import add_ingredient, ingredient_list, lump_list
+from chahan.hybrid.resume import hybrid_state_arrays, load_hybrid_state
+from chahan.hybrid.state import INGREDIENT, LUMP, HybridParams, HybridState
+
+__all__ = ["Model", "Rice", "MODELS", "check_model", "make_model"]
+
+MODELS = ("conventional", "proposed", "proposed+noise")
+
+
+def check_model(name: str) -> str:
+    if name not in MODELS:
+        raise UserError(f"model {name!r} is not known; it must be one of {', '.join(MODELS)}")
+    return name
+
+
+class Model(Protocol):
+    """What every model offers; see the module docstring."""
+
+    name: str
+    rice: "Rice"
+    bodies: Any  # the proposed model's params and state while there are bodies in the pan, else None
+
+    @property
+    def heights(self) -> np.ndarray: ...
+    @property
+    def particle_radius(self) -> float: ...
+    def step(self, control: Control, gravity: np.ndarray) -> None: ...
+    def volumes(self) -> dict[str, float]: ...
+    def lumps(self) -> list[dict[str, Any]]: ...
+    def ingredients(self) -> list[dict[str, Any]]: ...
+    def landed_rice(self) -> np.ndarray: ...
+    def counts(self) -> dict[str, int]: ...
+    def overlay(self) -> dict[str, Any]: ...
+    def add_ingredient(self, kind: str, position=None) -> int: ...
+    def state_arrays(self) -> dict[str, np.ndarray]: ...
+    def load_state_arrays(self, arrays) -> None: ...
+    def become(self, name: str) -> "Model": ...
+
+
+@dataclass(eq=False)
+class Rice:
+    """The heightfield every thesis model moves: the config, the grid, the conventional
+    model's constants and its state (the base grid F)."""
+
+    config: Config
+    grid: RingGrid
+    params: heightfield.ConventionalParams
+    base: heightfield.Heightfield
+
+    @classmethod
+    def serve(cls, config: Config) -> "Rice":
+        grid = RingGrid.build(config.pan.radius, config.grid.rings)
+        params = heightfield.ConventionalParams.from_config(config, grid)
+        base = heightfield.Heightfield(heightfield.initial_heights(config, grid), config.rice.volume, config.noise.seed)
+        return cls(config, grid, params, base)
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        b = self.base
+        return {"heightfield.heights": b.heights.copy(), "heightfield.target_volume": np.array(b.target_volume),
+                "heightfield.rng_state": b.rng_state.copy(), "heightfield.diag": b.diag.copy(),
+                "heightfield.step_index": np.array(b.step_index)}
+
+    def load_state_arrays(self, arrays) -> None:
+        b = self.base
+        np.copyto(b.heights, arrays["heightfield.heights"])
+        b.target_volume = float(arrays["heightfield.target_volume"])
+        np.copyto(b.rng_state, arrays["heightfield.rng_state"])
+        np.copyto(b.diag, arrays["heightfield.diag"])
+        b.step_index = int(arrays["heightfield.step_index"])
+
+
+class _Bodies:
+    """The proposed model's parameters and state, once a pan has bodies (hybrid.state)."""
+
+    def __init__(self, rice: Rice):
+        self.params = HybridParams.from_config(rice.config, rice.grid, rice.params)
+        self.state = HybridState(self.params, rice.config, rice.grid, rice.base)
+        stages.composite_grid(self.state)
+        stages.update_display(self.params, self.state)
+
+
+class _HeightfieldModel:
+    """What the thesis's models share: the rice, and bodies in the pan once there are any."""
+
+    name = "conventional"
+    noise = False
+
+    def __init__(self, rice: Rice, bodies: _Bodies | None = None):
+        self.rice = rice
+        self.bodies = bodies
+
+    @property
+    def heights(self) -> np.ndarray:
+        return self.rice.base.heights if self.bodies is None else self.bodies.state.display_heights
+
+    @property
+    def particle_radius(self) -> float:
+        return self.rice.config.particles.radius_factor * self.rice.grid.spacing
+
+    def _conventional_step(self, gravity) -> None:
+        """Stage 2: the conventional model on the base grid F (SPEC 2), with this model's noise."""
+        heightfield.step(self.rice.params, self.rice.grid, self.rice.base, gravity, noise_enabled=self.noise)
+
+    def volumes(self) -> dict[str, float]:
+        """[m^3]: base (F), display, composite, lumps (in the pan), spilled, initial; with
+        bodies in the pan also spilled_in_flight (lumps that have left and still fly or rest)."""
+        rice = self.rice
+        base = float(np.dot(rice.base.heights, rice.grid.areas))
+        spilled = rice.config.rice.volume - rice.base.target_volume
+        if self.bodies is None:
+            return {"base": base, "display": base, "composite": base, "lumps": 0.0, "spilled": spilled,
+                    "initial": rice.config.rice.volume}
+        s, areas = self.bodies.state, rice.grid.areas
+        return {"base": base, "display": float(s.display_heights @ areas), "composite": float(s.composite @ areas),
+                "lumps": float(s.lumps.lump_volume.sum()), "spilled": spilled,
+                "spilled_in_flight": float(s.flight.flight_volume[s.flight.flight_role == LUMP].sum()),
+                "initial": rice.config.rice.volume}
+
+    def lumps(self) -> list[dict[str, Any]]:
+        return [] if self.bodies is None else lump_list(self.bodies.params, self.bodies.state)
+
+    def ingredients(self) -> list[dict[str, Any]]:
+        return [] if self.bodies is None else ingredient_list(self.bodies.params, self.bodies.state)
+
+    def landed_rice(self) -> np.ndarray:
+        """(K, 3) world positions [m] of the spilled rice at rest below the pan (drawn)."""
+        return np.zeros((0, 3)) if self.bodies is None else self.bodies.state.landed_rice.copy()
+
+    def counts(self) -> dict[str, int]:
+        if self.bodies is None:
+            return {"surface_particles": 0, "surface_particles_in_contact_tests": 0, "lumps": 0,
+                    "lumps_spilled": 0, "grid_to_lump": 0, "lump_to_grid": 0}
+        s = self.bodies.state
+        role = s.flight.flight_role
+        return {"surface_particles": len(s.surface.points),
+                "surface_particles_in_contact_tests": int(s.surface.active.sum()),
+                "particles_in_contact_tests": s.world.grid_particle_count(), "lumps": s.lumps.count,
+                "lumps_spilled": int((role == LUMP).sum()), "grid_to_lump": s.step_counts["grid_to_lump"],
+                "lump_to_grid": s.step_counts["lump_to_grid"], "spilled_this_step": s.step_counts["spilled"],
+                "ingredients": s.ingredients.count, "ingredients_spilled": int((role == INGREDIENT).sum())}
+
+    def overlay(self) -> dict[str, Any]:
+        """The conventional stage's G, D, S, a, b and noise condition; with bodies also the
+        surface particles, the scan line and the generation points (pan frame)."""
+        d = self.rice.base.diagnostics()
+        out: dict[str, Any] = {"centroid": d.centroid, "surface_centre": d.surface_centre, "downhill": d.downhill,
+                               "travel": d.travel, "bump": d.bump, "noise_condition": d.noise_condition}
+        if self.bodies is not None:
+            s = self.bodies.state
+            out.update({"surface_particles": s.surface.points.copy(), "surface_active": s.surface.active.copy(),
+                        "scan_line": None if s.scan is None else (tuple(s.scan[0]), tuple(s.scan[1])),
+                        "generation_points": s.generation_points.copy(), "landed_rice": s.landed_rice.copy(),
+                        "particle_radius": self.bodies.params.particle_radius})
+        return out
+
+    def add_ingredient(self, kind: str, position=None) -> int:
+        if self.bodies is None:
+            self.bodies = _Bodies(self.rice)
+        return add_ingredient(self.bodies.params, self.bodies.state, kind, position)
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        out = self.rice.state_arrays()
+        out["bodies.present"] = np.array(self.bodies is not None)
+        if self.bodies is not None:
+            out.update(hybrid_state_arrays(self.bodies.state))
+        return out
+
+    def load_state_arrays(self, arrays) -> None:
+        self.rice.load_state_arrays(arrays)
+        if bool(arrays["bodies.present"]):
+            if self.bodies is None:
+                self.bodies = _Bodies(self.rice)
+            load_hybrid_state(self.bodies.state, arrays)
+        else:
+            self.bodies = None
+
+    def become(self, name: str) -> Model:
+        """The model ``name`` on this rice. Leaving the proposed models, the lumps in the pan
+        return to the grid (F already holds their rice); the bodies' state stays while there
+        are ingredients (they ride the conventional model's rice) and goes with the last of them."""
+        check_model(name)
+        if name == self.name:
+            return self
+        bodies = self.bodies
+        if name == "conventional" and bodies is not None:
+            s = bodies.state
+            if s.lumps.count:
+                s.remove_lumps(np.ones(s.lumps.count, dtype=bool))
+            if not s.has_ingredients():
+                return ConventionalModel(self.rice)
+            stages.composite_grid(s)
+            stages.update_display(bodies.params, s)
+            return ConventionalModel(self.rice, bodies)
+        if name == "conventional":
+            return ConventionalModel(self.rice)
+        return ProposedModel(self.rice, bodies if bodies is not None else _Bodies(self.rice),
+                             noise=name == "proposed+noise")
+
+
+class ConventionalModel(_HeightfieldModel):
+    """SPEC 2: the heightfield moved by the deformation surface (noise as the config says)."""
+
+    name = "conventional"
+
+    def __init__(self, rice: Rice, bodies: _Bodies | None = None):
+        super().__init__(rice, bodies)
+        self.noise = rice.params.noise_enabled
+
+    def step(self, control: Control, gravity) -> None:
+        self._conventional_step(gravity)
+        if self.bodies is not None:
+            stages.step(self.bodies.params, self.bodies.state, control, gravity, lumps=False)
+
+
+class ProposedModel(_HeightfieldModel):
+    """SPEC 4: the heightfield plus particle lumps; ``noise`` the conventional noise on."""
+
+    def __init__(self, rice: Rice, bodies: _Bodies, noise: bool):
+        super().__init__(rice, bodies)
+        self.noise = bool(noise)
+        self.name = "proposed+noise" if noise else "proposed"
+
+    def step(self, control: Control, gravity) -> None:
+        self._conventional_step(gravity)
+        stages.step(self.bodies.params, self.bodies.state, control, gravity, lumps=True)
+
+
+def make_model(name: str, config: Config) -> Model:
+    """A model of ``name`` on freshly served rice."""
+    return ConventionalModel(Rice.serve(config)).become(check_model(name))

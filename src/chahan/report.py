@@ -1,0 +1,66 @@
+"""What a model adds to the ``chahan simulate`` report (docs/report.md), read off its state.
+
+Reporting lives outside the models: these functions read a model's tables and tallies. A
+model without bodies in the pan adds nothing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from chahan.hybrid.bodies import ingredient_counts
+from chahan.models import Model
+
+__all__ = ["model_sample", "model_totals", "summary_lines"]
+
+
+def model_sample(model: Model) -> dict[str, Any]:
+    """Keys one report sample gains: lumps, spill, surface particles, conversions, ingredients."""
+    bodies = model.bodies
+    if bodies is None:
+        return {}
+    s = bodies.state
+    tags = np.bincount(s.lumps.lump_tag, minlength=1) if s.lumps.count else np.zeros(1, dtype=np.int64)
+    counts = model.counts()
+    return {
+        "lumps": {"in_pan": counts["lumps"], "spilled_in_flight": counts["lumps_spilled"],
+                  "volume": float(s.lumps.lump_volume.sum()), "tags": [int(t) for t in tags]},
+        "spilled": {"volume": s.spilled_volume, "lumps": s.spilled_lumps},
+        "surface_particles": {"total": counts["surface_particles"],
+                              "in_contact_tests": counts["surface_particles_in_contact_tests"],
+                              "all_particles_in_contact_tests": counts["particles_in_contact_tests"]},
+        "conversions_total": {"grid_to_lump": s.totals["grid_to_lump"], "lump_to_grid": s.totals["lump_to_grid"]},
+        "ingredients": ingredient_counts(s),
+    }
+
+
+def model_totals(model: Model) -> dict[str, Any]:
+    """Keys the report's totals gain."""
+    bodies = model.bodies
+    if bodies is None:
+        return {}
+    s, p = bodies.state, bodies.params
+    return {"lumps_created": s.totals["grid_to_lump"], "lumps_returned": s.totals["lump_to_grid"],
+            "lumps_spilled": s.totals["spilled"], "tag_resets": s.totals["tag_resets"],
+            "spilled_volume": s.spilled_volume, "substeps": p.substeps, "particle_radius": p.particle_radius,
+            "ingredients": ingredient_counts(s)}
+
+
+def summary_lines(model: Model) -> list[str]:
+    """The lines ``chahan simulate`` prints about the bodies after its summary."""
+    bodies = model.bodies
+    if bodies is None:
+        return []
+    s, p = bodies.state, bodies.params
+    lines = []
+    if s.has_ingredients():
+        c = ingredient_counts(s)
+        lines.append("ingredients in the pan: " + ", ".join(f"{k} {v}" for k, v in c["in_pan"].items() if v)
+                     + "; spilled: " + (", ".join(f"{k} {v}" for k, v in c["spilled"].items() if v) or "none"))
+    if model.name == "conventional":
+        return lines
+    return lines + [f"lumps: {s.totals['grid_to_lump']} made, {s.totals['lump_to_grid']} returned, "
+                    f"{s.totals['spilled']} spilled, {s.lumps.count} in the pan now; "
+                    f"{p.substeps} particle sub-steps a step, r = {p.particle_radius * 1e3:.1f} mm"]
