@@ -186,3 +186,87 @@ def test_min_distance():
     a, b = rng.normal(size=(20, 3)), rng.normal(size=(4, 3))
     assert K.min_distance(a, b) == np.min(np.linalg.norm(a[None] - b[:, None], axis=2))
     assert K.min_distance(a[:0], b) == np.inf
+
+
+def random_bodies(rng, bodies, r, spread):
+    """(particles (P, 3), particle_slot (P,), centres (B, 3)): bodies of 1-8 spheres within
+    ``spread`` of their centres, the particles in shuffled order as the world may hold them."""
+    sizes = rng.integers(1, 9, bodies)
+    slot = rng.permutation(np.repeat(np.arange(bodies), sizes))
+    centres = np.column_stack([rng.uniform(-0.13, 0.13, bodies), rng.uniform(-0.01, 0.08, bodies),
+                               rng.uniform(-0.13, 0.13, bodies)])
+    particles = centres[slot] + rng.uniform(-spread, spread, (len(slot), 3))
+    return particles, slot, centres
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_confine_bodies_as_the_numpy_passes(seed):
+    rng = np.random.default_rng(seed)
+    r, pan_radius, wall_height, mu, g_normal, dt = 0.006, 0.12, 0.05, 0.25, 9.81, 1 / 60
+    particles, slot, positions = random_bodies(rng, 60, r, [r, 3.0 * r][seed % 2])  # wide ones need passes
+    velocities = rng.normal(0.0, 0.3, (60, 3))
+    velocities[:5, [0, 2]] = 0.0  # not sliding: no friction to apply
+    want = ref.confine_bodies(particles, slot, positions, velocities, r, pan_radius, wall_height, mu, g_normal, dt)
+    fixed = np.zeros(60, dtype=np.bool_)
+    before = positions.copy()
+    count = K.confine_bodies(particles, slot, positions, velocities, r, pan_radius, wall_height, mu, g_normal, dt,
+                             fixed)
+    for got, expected in zip((particles, positions, velocities, fixed), want):
+        np.testing.assert_array_equal(got, expected)  # the same arithmetic: bit for bit
+    assert count == fixed.sum() and 0 < count < 60
+    np.testing.assert_array_equal(positions[~fixed], before[~fixed])
+    # what it is for: every particle on the bottom, and inside the wall below its top
+    assert particles[:, 1].min() >= r - 1e-15
+    low = particles[:, 1] < wall_height
+    assert np.hypot(particles[low, 0], particles[low, 2]).max() <= pan_radius - r
+    moved_up = positions[:, 1] > before[:, 1]
+    assert moved_up.any() and (velocities[moved_up, 1] >= 0.0).all()
+
+
+def test_confine_bodies_slides_with_kinetic_friction_and_stops_at_the_wall():
+    r, mu, g_normal, dt = 0.006, 0.25, 9.81, 1 / 60
+    # body 0: one sphere sunk 1 mm into the bottom, sliding at 0.2 m/s along x;
+    # body 1: one sphere 2 mm through the wall at +z, moving outward and falling
+    particles = np.array([[0.0, r - 0.001, 0.0], [0.0, 0.02, 0.12 - r + 0.002]])
+    positions = particles.copy()
+    velocities = np.array([[0.2, -0.1, 0.0], [0.05, -0.3, 0.4]])
+    fixed = np.zeros(2, dtype=np.bool_)
+    assert K.confine_bodies(particles, np.arange(2), positions, velocities, r, 0.12, 0.05, mu, g_normal, dt,
+                            fixed) == 2
+    assert positions[0, 1] == pytest.approx(r) and velocities[0, 1] == 0.0
+    assert velocities[0, 0] == pytest.approx(0.2 - mu * g_normal * dt, rel=1e-12)
+    assert positions[1, 2] == pytest.approx(0.12 - r, abs=1e-11)
+    np.testing.assert_allclose(velocities[1], [0.05, -0.3, 0.0])  # the outward part only is taken off
+    np.testing.assert_array_equal(particles, positions)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_ingredients_on_rice_as_numpy(seed):
+    rng = np.random.default_rng(seed)
+    grid = RingGrid.build(0.12, 11)
+    r = 0.5 * grid.spacing
+    composite = rng.uniform(0.0, 0.03, grid.vertex_count)
+    composite[rng.random(grid.vertex_count) < 0.3] = rng.uniform(0.0, 0.5 * r)  # bare or nearly: no rice
+    sizes = rng.integers(1, 9, 40)
+    start = np.concatenate([[0], np.cumsum(sizes)])
+    nearest = rng.integers(0, grid.vertex_count, 25)
+    bodies = rng.choice(40, 25, replace=False)  # ingredient slots among lumps' slots
+    particles = rng.uniform(-0.1, 0.1, (start[-1], 3))
+    for i, b in enumerate(bodies):  # lowest spheres about the rice there, some within 2r, some above
+        particles[start[b]:start[b + 1], 1] = composite[nearest[i]] + rng.uniform(-r, 5.0 * r, sizes[b])
+    out = np.empty(25, dtype=np.bool_)
+    K.ingredients_on_rice(particles, start, bodies, nearest, composite, r, out)
+    expected = ref.ingredients_on_rice(particles, start, bodies, nearest, composite, r)
+    np.testing.assert_array_equal(out, expected)
+    assert out.any() and not out.all()
+
+
+def test_ingredients_on_rice_by_hand():
+    r = 0.006
+    composite = np.array([0.01, 0.5 * r, 0.0])
+    # one sphere each: just within a diameter above rice, just beyond, on bare-ish rice, on bare pan
+    particles = np.array([[0.0, 0.01 + 3.0 * r - 1e-6, 0.0], [0.0, 0.01 + 3.0 * r + 1e-6, 0.0],
+                          [0.0, r, 0.0], [0.0, r, 0.0]])
+    out = np.empty(4, dtype=np.bool_)
+    K.ingredients_on_rice(particles, np.arange(5), np.arange(4), np.array([0, 0, 1, 2]), composite, r, out)
+    np.testing.assert_array_equal(out, [True, False, False, False])

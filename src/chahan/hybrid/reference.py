@@ -104,3 +104,54 @@ def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
     carried[rows] &= on_rice
     now = np.where(carried[:, None], moved[None, :], 0.0)
     return (velocities - drift) + now, now
+
+
+def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
+                   dt):
+    """:func:`chahan.hybrid.kernels.confine_bodies` as whole-array numpy, one pass at a time
+    (at most 8). Returns new (particles, positions, velocities, fixed)."""
+    particles, positions, velocities = particles.copy(), positions.copy(), velocities.copy()
+    bodies = len(positions)
+    fixed = np.zeros(bodies, dtype=bool)
+    for sweep in range(8):
+        lift = np.zeros(bodies)
+        np.maximum.at(lift, particle_slot, radius - particles[:, 1])
+        push = np.zeros(bodies)
+        low = particles[:, 1] < wall_height
+        np.maximum.at(push, particle_slot[low],
+                      np.sqrt(particles[low, 0] ** 2 + particles[low, 2] ** 2) - (pan_radius - radius))
+        moving = (lift > 0.0) | (push > 0.0)
+        if not moving.any():
+            break
+        fixed |= moving
+        shift = np.zeros((bodies, 3))
+        up = lift > 0.0
+        shift[up, 1] = lift[up]
+        velocities[up & (velocities[:, 1] < 0.0), 1] = 0.0
+        if sweep == 0:
+            speed = np.sqrt(velocities[:, 0] ** 2 + velocities[:, 2] ** 2)
+            sliding = up & (speed > 0.0)
+            keep = np.maximum(0.0, 1.0 - mu * g_normal * dt / speed[sliding])
+            velocities[sliding, 0] *= keep
+            velocities[sliding, 2] *= keep
+        rho = np.sqrt(positions[:, 0] ** 2 + positions[:, 2] ** 2)
+        inward = (push > 0.0) & (rho > 0.0)
+        ux, uz = positions[inward, 0] / rho[inward], positions[inward, 2] / rho[inward]
+        shift[inward, 0] = -ux * (push[inward] + 1e-12)
+        shift[inward, 2] = -uz * (push[inward] + 1e-12)
+        outward = velocities[inward, 0] * ux + velocities[inward, 2] * uz
+        v = velocities[inward]
+        v[outward > 0.0, 0] -= (ux * outward)[outward > 0.0]
+        v[outward > 0.0, 2] -= (uz * outward)[outward > 0.0]
+        velocities[inward] = v
+        positions += shift
+        particles += shift[particle_slot]
+    return particles, positions, velocities, fixed
+
+
+def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius):
+    """:func:`chahan.hybrid.kernels.ingredients_on_rice` as numpy: returns ``out`` (I,) bool."""
+    lowest = np.array([(particles[body_start[b]:body_start[b + 1], 1] - radius).min(initial=np.inf)
+                       for b in bodies])
+    surface = composite[nearest]
+    return (surface > 0.5 * radius) & (lowest < surface + 2.0 * radius)
