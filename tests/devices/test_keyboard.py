@@ -1,3 +1,5 @@
+"""The keyboard and mouse devices: arrows tilt, W/A/S/D push, a drag tilts; the poses they give."""
+
 import math
 
 import numpy as np
