@@ -52,10 +52,3 @@ def test_restitution_and_duration_match_spring_dashpot(zeta):
     e, t, e_an, t_an = collide(zeta)
     assert abs(e - e_an) <= 0.01 * e_an
     assert abs(t - t_an) <= 0.01 * t_an
-
-
-if __name__ == "__main__":  # figures for the report
-    for zeta in [0.05, 0.1, 0.2, 0.3, 0.4, 0.5]:
-        e, t, e_an, t_an = collide(zeta)
-        print(f"zeta={zeta:.2f}  e={e:.5f} (analytic {e_an:.5f}, {100 * (e / e_an - 1):+.3f}%)"
-              f"  t_c={t * 1e3:.5f} ms (analytic {t_an * 1e3:.5f}, {100 * (t / t_an - 1):+.3f}%)")

@@ -54,16 +54,6 @@ def test_thousand_spheres_settle_in_a_box():
     assert w.contact_overflow_count() == 0
 
 
-def _report_box():
-    w, half = poured_box()
-    ke = []
-    for _ in range(100):
-        w.step(100)
-        ke.append(w.kinetic_energy())
-    print(f"1000 spheres, 1 s: KE peak/final = {max(ke) / ke[-1]:.3g}, "
-          f"contacts {w.contact_count()}, grid particles {w.grid_particle_count()}")
-
-
 TETRA = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float) * R / math.sqrt(2)
 
 
@@ -177,21 +167,3 @@ def test_poured_angle_of_repose_grows_with_mu_s():
     high = [repose_angle(poured_heap(0.8, seed=s)) for s in range(3)]
     assert min(high) > max(low), (low, high)
     assert np.mean(high) - np.mean(low) > 2 * max(np.std(low), np.std(high)), (low, high)
-
-
-if __name__ == "__main__":
-    import sys
-
-    if "--column" in sys.argv:
-        _report_box()
-        for mu in (0.2, 0.5, 0.8):
-            a = [repose_angle(collapsed_heap(mu, seed=s)) for s in range(3)]
-            print(f"column of clumps, mu_s={mu}: angle of repose {np.mean(a):.1f} deg "
-                  "(seeds 0-2: " + ", ".join(f"{x:.1f}" for x in a) + ")", flush=True)
-    seeds = range(int(sys.argv[sys.argv.index("--seeds") + 1]) if "--seeds" in sys.argv else 3)
-    for mu_r in (0.0, 0.5):
-        for mu in (0.2, 0.5, 0.8):
-            a = [repose_angle(poured_heap(mu, mu_r, seed=s)) for s in seeds]
-            print(f"poured spheres, mu_r={mu_r}, mu_s={mu}: {np.mean(a):.1f} deg, "
-                  f"range {np.ptp(a):.1f}, std {np.std(a):.1f} (seeds: "
-                  + ", ".join(f"{x:.1f}" for x in a) + ")", flush=True)

@@ -25,12 +25,3 @@ def test_cluster_conserves_momentum():
     P = np.array([w.body_momentum(b) for b in w.body_ids()]).sum(axis=0)
     assert contacts > 1000  # the bodies did collide
     assert np.abs(P - P0).max() <= 1e-12 * scale
-
-
-if __name__ == "__main__":
-    import sys
-
-    sys.modules[__name__]  # noqa: B018
-    rng = np.random.default_rng(4)
-    test_cluster_conserves_momentum()
-    print("momentum conserved to 1e-12 of sum |P_b|")

@@ -68,15 +68,3 @@ def test_sphere_rolls_above_the_threshold_at_the_analytic_rate(tan_theta):
     th = math.atan(tan_theta)
     a_an = 5.0 / 7.0 * G * (math.sin(th) - 0.2 * math.cos(th))
     assert abs(a - a_an) <= 0.05 * a_an, (a, a_an)
-
-
-if __name__ == "__main__":
-    print("mu_r=0.4, tan 0.15: moved", roll(0.4, 0.15)[1] / R, "r")
-    for tt in (0.25, 0.35):
-        th = math.atan(tt)
-        a = roll(0.4, tt)[0]
-        a_an = 5.0 / 7.0 * G * (math.sin(th) - 0.2 * math.cos(th))
-        print(f"mu_r=0.4, tan {tt}: a={a:.4f} m/s^2, analytic {a_an:.4f} ({100 * (a / a_an - 1):+.2f}%)")
-    a = roll(0.0, 0.15)[0]
-    a_an = 5.0 / 7.0 * G * math.sin(math.atan(0.15))
-    print(f"mu_r=0, tan 0.15: a={a:.4f}, analytic {a_an:.4f} ({100 * (a / a_an - 1):+.2f}%)")

@@ -138,14 +138,3 @@ def test_an_asymmetric_body_is_not_taken_for_a_top():
     w = free_world()
     w.add_body(SHAPE, [0, 0, 0])
     assert kernels._symmetric_axis(w.state.body_inertia_inv[0]) == -1
-
-
-if __name__ == "__main__":
-    w = free_world()
-    rng = np.random.default_rng(1)
-    b = w.add_body(SHAPE + rng.normal(size=SHAPE.shape) * 0.3 * R, [0, 0, 0],
-                   angular_velocity=(3.0, -7.0, 5.0), orientation=rng.normal(size=4))
-    L0, E0 = w.body_angular_momentum(b), w.kinetic_energy()
-    w.step(10000)
-    print("10 000 steps: |dL|/|L| =", np.linalg.norm(w.body_angular_momentum(b) - L0)
-          / np.linalg.norm(L0), " |dE|/E =", abs(w.kinetic_energy() - E0) / E0)
