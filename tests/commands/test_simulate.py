@@ -1,11 +1,15 @@
+"""`chahan simulate` end to end: the JSON report, the saved state, the library's heights, `python -m chahan`."""
+
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from chahan import Simulation, load_config
-from chahan.runner import SCHEMA
+from chahan.runner import SCHEMA, simulate_report
+from chahan.traces import scenario
 
 
 def test_simulate_writes_report_and_state(run_cli, tmp_path):
@@ -35,7 +39,6 @@ def test_simulate_writes_report_and_state(run_cli, tmp_path):
 def test_same_run_through_the_library_gives_the_same_heights(run_cli, tmp_path):
     state = tmp_path / "s.npz"
     assert run_cli("simulate", "--scenario", "shake", "--save-state", state)[0] == 0
-    from chahan.traces import scenario
     sim = Simulation(load_config(), model="conventional")
     sim.run(scenario("shake").controls(sim.config.sim.dt))
     assert np.array_equal(np.load(state)["base_heights"], sim.heights)
@@ -48,3 +51,19 @@ def test_python_dash_m_and_console_script():
                           capture_output=True, text=True)
     assert done.returncode == 2 and done.stderr.startswith("chahan: error: scenario 'nope'")
     assert "Traceback" not in done.stderr
+
+
+def test_docs_report_md_names_every_key_of_a_report():
+    sim = Simulation(load_config(overrides={"grid.rings": 10}), model="proposed")
+    sim.add_ingredient("egg")
+    report = simulate_report(sim, scenario("spill"), 0.2, {"scenario": "spill"})
+
+    def keys(d):
+        for k, v in d.items():
+            yield k
+            if isinstance(v, dict) and k not in ("config", "ingredients"):  # their keys are data
+                yield from keys(v)
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "report.md").read_text()
+    missing = sorted({k for k in [*keys(report), *keys(report["samples"][-1])] if f"`{k}`" not in doc})
+    assert not missing, f"docs/report.md does not name {missing}"
