@@ -3,9 +3,8 @@
 Headless, the proposed model's particle engine runs on all of numba's threads. While a frame
 is drawn every step (``chahan play``, ``render``, ``demo``, the drawn benchmark) the models run
 on one: Mesa's llvmpipe rasterises on every core, and numba's OpenMP workers spin-wait a while
-after each parallel call, so they take the cores from the drawing. Measured on 2 cores
-(``chahan bench table1 --quick``, n = 10 / 20): 86 / 71 FPS with one thread, 74 / 60 with two;
-letting the workers sleep instead (OMP_WAIT_POLICY=passive) costs the engine 4x in steps/s.
+after each parallel call, so they take the cores from the drawing; letting them sleep instead
+(OMP_WAIT_POLICY=passive) slows the engine far more. The figures: docs/bench.md, "Drawing".
 """
 
 from __future__ import annotations

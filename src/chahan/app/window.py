@@ -1,6 +1,6 @@
 """The window: pyglet opens it and delivers events; moderngl draws into it.
 
-Why pyglet (README, docs/render.md): it is already a dependency of chahan, pure Python (no
+Why pyglet (README's dependencies, docs/render.md): it is already a dependency of chahan, pure Python (no
 SDL binary), gives an OpenGL 3.3 core context on X11 (and Xvfb) that moderngl adopts with
 ``moderngl.create_context()``, and lets us run our own loop (``dispatch_events`` / ``flip``)
 so the fixed-step accumulator, not a library timer, decides when the model steps.

@@ -1,4 +1,4 @@
-"""The bench's files: CSV, JSON, PNG plot and (table1) a README-ready Markdown table.
+"""The bench's files: CSV, JSON, PNG plot and (table1) a Markdown table ready for docs/bench.md.
 
 Documented in docs/bench.md. Files are named ``chahan-table1.*`` and ``chahan-scale.*``.
 """
@@ -139,7 +139,7 @@ def scale_text(result) -> str:
 
 
 def table1_markdown(result) -> str:
-    """The README's Table 1 reproduction: measured beside the thesis's, with date, machine, command."""
+    """docs/bench.md's Table 1 reproduction: measured beside the thesis's, with date, machine, command."""
     m = result["machine"]
     has_fps = any(r.get("fps") for r in result["rows"])
     lines = [

@@ -167,14 +167,14 @@ class Renderer:
         ctx.viewport = viewport
         ctx.disable(moderngl.DEPTH_TEST)
         if (x, y) == (0, 0) and (w, h) == tuple(target.size):
-            ctx.copy_framebuffer(target, bg_fbo)  # a blit: ~0.3 ms where a textured quad costs ~4 ms
+            ctx.copy_framebuffer(target, bg_fbo)  # a blit: far cheaper on llvmpipe than a textured quad
             target.use()
             ctx.viewport = viewport
         else:
             bg_tex.use(0)
             self.blit["offset"].value = (x, y)
             self.blit_vao.render(moderngl.TRIANGLES, vertices=3)
-        # Depth only: the colour is the background just copied (clearing it too costs ~0.5 ms).
+        # Depth only: the colour is the background just copied (clearing it too costs llvmpipe a pass).
         mask = target.color_mask
         target.color_mask = (False, False, False, False)
         ctx.scissor = viewport

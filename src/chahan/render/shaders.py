@@ -163,9 +163,9 @@ void main() {
 # Rice grains: a Voronoi pattern of elongated cells in the pan plane, each cell one grain
 # with its own brightness and, now and then, a fleck of egg, scallion or soy-browned rice.
 # The cells are baked once into a tileable texture (GRAIN_BAKE_FS, channels as there) that
-# the rice shader samples: per pixel they cost ~6 ms a frame at 1280x720 on llvmpipe. One
-# bilinear sample, no mipmaps (trilinear costs llvmpipe ~2 ms more a frame): at ~8 texels a
-# grain and ~5 pixels a grain on screen it is sampled about as finely as the per-pixel cells were.
+# the rice shader samples: computed per pixel they are too slow for llvmpipe.
+# One bilinear sample, no mipmaps (trilinear costs llvmpipe more): at ~8 texels a grain and ~5
+# pixels a grain on screen it is sampled about as finely as the per-pixel cells were.
 GRAIN_BAKE_VS = """
 #version 330
 void main() {
@@ -251,9 +251,8 @@ void main() {
 """
 
 # Lump and ingredient spheres as impostors: one camera-facing square per sphere, the sphere
-# itself found per pixel by a ray cast (its exact silhouette, normal and depth). An icosphere
-# of 80 triangles a particle cost llvmpipe ~4 ms a frame for 200 particles in vertex work and
-# triangle set-up alone; two triangles a particle cost next to nothing.
+# itself found per pixel by a ray cast (its exact silhouette, normal and depth): two triangles a
+# particle spare llvmpipe the vertex work and triangle set-up of an 80-triangle icosphere.
 SPHERE_VS = """
 #version 330
 in vec2 in_corner;      // -1..1

@@ -1,7 +1,7 @@
 """Textures baked once on the CPU, so the per-pixel shaders stay cheap on a software rasteriser.
 
-The counter (stone worktop with a gas hob under the pan) would cost ~10 ms a frame at
-1280x720 on llvmpipe as procedural noise; as a mipmapped texture it costs ~2 ms.
+Procedural noise per pixel is what llvmpipe draws slowest, so the counter (stone worktop with
+a gas hob under the pan) is a mipmapped texture (the figures: docs/bench.md, "Drawing").
 """
 
 from __future__ import annotations
