@@ -1,4 +1,4 @@
-"""README's Python example runs, and docs/config.md is current."""
+"""README runs, is short and quotes docs/bench.md; docs/config.md is current."""
 
 import re
 from pathlib import Path
@@ -21,3 +21,13 @@ def test_config_reference_is_current():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert (ROOT / "docs" / "config.md").read_text() == module.render(), "run python tools/config_reference.py"
+
+
+def test_readme_is_short_and_its_performance_figures_come_from_docs_bench_md():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 220
+    section = re.search(r"## Performance\n(.*?)\n## ", text, re.S).group(1)
+    bench = re.sub(r"(?<=\d)[  ](?=\d{3}\b)", "", (ROOT / "docs" / "bench.md").read_text())
+    figures = set(re.findall(r"\d[\d  ]*(?:\.\d+)?", section.split("| what |", 1)[1]))
+    missing = sorted(f for f in figures if re.sub(r"[  ]", "", f.strip()) not in bench)
+    assert not missing, f"README's performance figures not in docs/bench.md: {missing}"
