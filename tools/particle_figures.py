@@ -26,23 +26,13 @@ def collision(args):
 
 
 def friction(args):
-    from test_friction import G, R, block_on_plane, slide_and_stick, tilt
+    from test_friction import G, R, slide, slide_and_stick
 
     accel, moved = slide_and_stick((0.8, 0.7), (0.3, 0.25), (0.6, 0.5), 0.45)
     a_an = G * (math.sin(math.atan(0.45)) - 0.25 * math.cos(math.atan(0.45)))
     print(f"per-body friction, tan 0.45: low block a={accel:.4f} m/s^2, analytic {a_an:.4f} "
           f"({100 * (accel / a_an - 1):+.2f}%); high block moved {moved / R:.2e} r")
-    theta = math.atan(0.6)
-    w, b = block_on_plane(0.05, 0.5, 0.4, 0.1)
-    tilt(w, theta)
-    ts, xs = [], []
-    for i in range(300):
-        w.step(10)
-        ts.append((i + 1) * 1e-3)
-        xs.append(w.body_position(b)[0])
-    ts, xs = np.array(ts), np.array(xs)
-    a = 2 * np.polyfit(ts[ts > 0.05], xs[ts > 0.05], 2)[0]
-    a_an = G * (math.sin(theta) - 0.4 * math.cos(theta))
+    a, a_an, _ = slide(math.atan(0.6))
     print(f"slide: a={a:.5f} m/s^2, analytic {a_an:.5f}, error {100 * (a / a_an - 1):+.2f}%")
 
 

@@ -56,9 +56,9 @@ def test_block_sticks_below_mu_s():
     assert w.contact_count() >= 4
 
 
-def test_block_slides_above_mu_s():
-    """tan(theta) = 0.6 > mu_s: a = g (sin theta - mu_k cos theta) within 5%."""
-    theta = math.atan(0.6)
+def slide(theta):
+    """A block (mu_s 0.5, mu_k 0.4) on the plane tilted by ``theta`` for 0.3 s: (its
+    acceleration fitted after 0.05 s, g (sin theta - mu_k cos theta), the world)."""
     w, b = block_on_plane(0.05, 0.5, 0.4, 0.1)
     tilt(w, theta)
     t, x = [], []
@@ -68,8 +68,12 @@ def test_block_slides_above_mu_s():
         x.append(w.body_position(b)[0])
     t, x = np.array(t), np.array(x)
     late = t > 0.05
-    a = 2.0 * np.polyfit(t[late], x[late], 2)[0]
-    a_an = G * (math.sin(theta) - 0.4 * math.cos(theta))
+    return 2.0 * np.polyfit(t[late], x[late], 2)[0], G * (math.sin(theta) - 0.4 * math.cos(theta)), w
+
+
+def test_block_slides_above_mu_s():
+    """tan(theta) = 0.6 > mu_s: a = g (sin theta - mu_k cos theta) within 5%."""
+    a, a_an, w = slide(math.atan(0.6))
     assert abs(a - a_an) <= 0.05 * a_an, (a, a_an)
     assert w.contact_count() >= 4  # still on the plane
 
