@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from chahan.hybrid.kernels import warped_volume
+from chahan.geometry.kernels import warped_volume
 
 
 class WarpMeter:
@@ -34,7 +34,7 @@ class WarpMeter:
 
     def update(self, sim) -> None:
         current = sim.heights
-        warped = warped_volume(self.previous, current, self.grid.areas, self.occupied, self.distance, *self._query,
+        warped = warped_volume(self.previous, current, self.grid.areas, self.occupied, self.distance, self._query,
                                self._scratch)
         centroid = sim.centroid()
         jump = math.dist(centroid, self.previous_centroid)

@@ -99,9 +99,9 @@ _FILTERED_DEVICES = ("wiimote", "dualsense", "dualshock4", "joycon", "sdl")
 def trace_controls(trace: Trace, dt: float, seconds: float | None = None) -> Iterable[Control]:
     """One Control per model step of ``trace``: pose rows as they are; an accelerometer
     recording whose ``# device:`` is a known controller through the live tilt filter
-    (``chahan.devices.imu``), a bare one by the single-reading rule of eq. (51)."""
+    (``chahan.imu``), a bare one by the single-reading rule of eq. (51)."""
     if trace.kind == "accelerometer" and trace.header.get("device", "").lower() in _FILTERED_DEVICES:
-        from chahan.devices.imu import controls_from_accelerometer
+        from chahan.imu import controls_from_accelerometer
 
         return controls_from_accelerometer(trace, dt, seconds)
     return trace.controls(dt, seconds)

@@ -11,7 +11,7 @@ from chahan.devices import open_device
 from chahan.devices.base import Device, DeviceLost
 from chahan.devices.evdev_imu import ImuDevice
 from chahan.devices.fallback import FallbackDevice
-from chahan.devices.imu import PROFILES
+from chahan.imu import PROFILES
 from chahan.devices.registry import parse_spec
 from chahan.devices.sdl import (AXIS_LEFTX, AXIS_RIGHTX, SENSOR_ACCEL, GamepadDevice, SdlPad, SdlSensorDevice, classify, stick_control)
 from chahan.devices.settings import Calibration, GamepadSettings

@@ -8,7 +8,7 @@ import pytest
 
 from chahan.control import G_STANDARD, Control
 from chahan.devices.evdev_imu import ImuDevice
-from chahan.devices.imu import PROFILES, TiltFilter, remote_to_pan
+from chahan.imu import PROFILES, TiltFilter, remote_to_pan
 from chahan.devices.settings import Calibration, FilterSettings, load_calibration, save_calibration
 
 from synthetic_devices import FakeSource, raw_counts, report, specific_force

@@ -10,7 +10,7 @@ from chahan.config import load_config
 from chahan.control import G_STANDARD
 from chahan.devices import open_device
 from chahan.devices.evdev_imu import ImuDevice
-from chahan.devices.imu import PROFILES, TiltFilter, controls_from_accelerometer
+from chahan.imu import PROFILES, TiltFilter, controls_from_accelerometer
 from chahan.devices.recording import AccelerometerRecorder, Recorder
 from chahan.devices.settings import Calibration, load_calibration
 from chahan.devices.trace_device import TraceDevice

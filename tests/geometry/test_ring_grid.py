@@ -75,6 +75,6 @@ def test_nearest_vertex_matches_brute_force(rings, x, z):
 
     grid = RingGrid.build(0.12, rings)
     scratch = np.empty(grid.max_in_disc(grid.spacing), dtype=np.int64)
-    found = nearest_vertex(x, z, *grid.query_buffers(), scratch)
+    found = nearest_vertex(x, z, grid.query_buffers(), scratch)
     d = np.hypot(grid.positions[:, 0] - x, grid.positions[:, 1] - z)
     assert d[found] <= d.min() * (1 + 1e-12)  # ties between mirror-image vertices may go either way

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from chahan.commands.common import positive_float
-from chahan.devices.imu import PROFILES, ImuProfile
+from chahan.imu import PROFILES, ImuProfile
 from chahan.devices.settings import Calibration, save_calibration
 from chahan.errors import DeviceError
 

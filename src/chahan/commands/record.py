@@ -11,7 +11,7 @@ import time
 
 from chahan.commands.common import positive_float
 from chahan.devices.base import DeviceLost
-from chahan.devices.imu import PROFILES
+from chahan.imu import PROFILES
 from chahan.errors import UserError
 
 

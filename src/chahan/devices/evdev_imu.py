@@ -25,7 +25,7 @@ import numpy as np
 
 from chahan.control import Control
 from chahan.devices.base import Device, DeviceLost
-from chahan.devices.imu import PROFILES, ImuProfile, TiltFilter
+from chahan.imu import PROFILES, ImuProfile, TiltFilter
 from chahan.devices.settings import Calibration, FilterSettings, load_calibration
 from chahan.errors import DeviceError
 

@@ -33,7 +33,7 @@ clamped to what the trace reader accepts (``|roll|, |pitch| <= pi/2``, ``|a| <= 
 
 :class:`AccelerometerRecorder` (``chahan record KIND``) writes raw readings
 (``t,mx,my,mz`` in Wii Remote axes [g], ``# device: KIND`` and the calibration), which replay
-through the same filter as live (chahan.devices.imu.controls_from_accelerometer).
+through the same filter as live (chahan.imu.controls_from_accelerometer).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from chahan.control import Control
-from chahan.devices.imu import pan_to_remote
+from chahan.imu import pan_to_remote
 from chahan.devices.settings import data_dir
 from chahan.errors import UserError
 

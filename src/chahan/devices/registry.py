@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Callable
 
 from chahan.devices.base import Device
-from chahan.devices.imu import PROFILES
+from chahan.imu import PROFILES
 from chahan.devices.settings import DeviceSettings, load_settings
 from chahan.errors import DeviceError
 

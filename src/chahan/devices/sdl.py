@@ -15,7 +15,7 @@ Stick mapping (``--device gamepad``; constants in ``[gamepad]`` of devices.toml)
 Sensors: SDL reports acceleration in m/s^2 including gravity and rotation rates in rad/s in
 its controller frame (x right, y up out of the face, z toward the user when held in front of
 you), which is the pan frame for a gamepad held flat like the pan. The readings go through
-:class:`chahan.devices.imu.TiltFilter`, gyro included.
+:class:`chahan.imu.TiltFilter`, gyro included.
 
 PySDL2 is imported only when a device is opened (:class:`SdlBackend`); the tests use a fake
 backend with the same methods.
@@ -32,7 +32,7 @@ import numpy as np
 
 from chahan.control import G_STANDARD, Control
 from chahan.devices.base import Device, DeviceLost
-from chahan.devices.imu import TiltFilter
+from chahan.imu import TiltFilter
 from chahan.devices.settings import FilterSettings, GamepadSettings
 from chahan.errors import DeviceError
 

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from chahan.errors import DeviceError
+from chahan.imu import Calibration, FilterSettings
 
 __all__ = ["FilterSettings", "GamepadSettings", "DeviceSettings", "Calibration", "config_dir", "data_dir",
            "load_settings", "load_calibration", "save_calibration", "calibration_path", "settings_path"]
@@ -57,35 +58,6 @@ def settings_path() -> Path:
 
 def calibration_path() -> Path:
     return config_dir() / "calibration.toml"
-
-
-@dataclass(frozen=True)
-class FilterSettings:
-    """The accelerometer filter that splits a reading into tilt and movement (thesis 4.1.1, eq. 51).
-
-    tilt_time_constant: [s] low-pass of the gravity direction when there is no gyro: a still
-        tilt settles to 95 % in 3x this; shorter follows faster but lets hand tremor through.
-    gyro_time_constant: [s] with a gyro (complementary filter): how slowly the accelerometer
-        corrects the gyro-integrated gravity direction (the gyro carries fast rotations).
-    noise_time_constant: [s] light low-pass of the whole reading against sensor noise; what it
-        lets through beyond the tilt is the pan's acceleration (a shake).
-    still_tolerance: [g] eq. (51) with a noise allowance: a reading whose magnitude is within
-        this of 1 g counts fully as "only tilted"; the weight falls linearly to 0 at twice it,
-        beyond which the controller is "moved" and the tilt estimate is held.
-    """
-
-    tilt_time_constant: float = 0.15
-    gyro_time_constant: float = 0.5
-    noise_time_constant: float = 0.02
-    still_tolerance: float = 0.05
-
-    def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise DeviceError(f"filter.{f.name} = {value!r}: must be a number >= 0")
-        if self.still_tolerance <= 0 or self.still_tolerance >= 0.5:
-            raise DeviceError(f"filter.still_tolerance = {self.still_tolerance!r} g: must be in (0, 0.5)")
 
 
 @dataclass(frozen=True)
@@ -167,36 +139,6 @@ def load_settings(path: str | os.PathLike | None = None) -> DeviceSettings:
 
 
 # --- calibrations ------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Calibration:
-    """Per-axis accelerometer calibration in the controller's own axes (evdev axis order).
-
-    reading [g] = (raw - zero) / counts_per_g, axis by axis. ``counts_per_g`` may be negative
-    (an axis the driver reports the other way round). ``source``: 'nominal' or where it came from.
-    """
-
-    zero: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    counts_per_g: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    source: str = "nominal"
-
-    def __post_init__(self):
-        z = tuple(float(v) for v in self.zero)
-        c = tuple(float(v) for v in self.counts_per_g)
-        if len(z) != 3 or len(c) != 3 or not all(math.isfinite(v) for v in z + c):
-            raise DeviceError("calibration: zero and counts_per_g must be 3 finite numbers each")
-        if any(abs(v) < 1e-9 for v in c):
-            raise DeviceError("calibration: counts_per_g must not be 0 (an axis that never moved?)")
-        object.__setattr__(self, "zero", z)
-        object.__setattr__(self, "counts_per_g", c)
-
-    def apply(self, raw) -> tuple[float, float, float]:
-        return tuple((float(r) - z) / c for r, z, c in zip(raw, self.zero, self.counts_per_g))
-
-    def describe(self) -> str:
-        return (f"zero={','.join(repr(v) for v in self.zero)} "
-                f"counts_per_g={','.join(repr(v) for v in self.counts_per_g)} source={self.source}")
-
-
 _ID_RE = re.compile(r"[^0-9A-Za-z_-]")
 
 

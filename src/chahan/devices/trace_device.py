@@ -4,7 +4,7 @@ A pose trace (``t,roll,pitch,ax,ay,az``) gives exactly the Controls ``chahan sim
 steps with (the same :meth:`chahan.traces.Trace.sample` rows and the same
 :meth:`chahan.Control.from_roll_pitch`), so a session recorded with F5 replays bit for bit
 when the model, config and seed are the same. An accelerometer trace (``t,mx,my,mz``)
-goes through the live filter (:func:`chahan.devices.imu.controls_from_accelerometer`).
+goes through the live filter (:func:`chahan.imu.controls_from_accelerometer`).
 After the end the last pose holds and :attr:`TraceDevice.ended` is True.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from chahan.control import Control
 from chahan.devices.base import Device
-from chahan.devices.imu import accelerometer_stream
+from chahan.imu import accelerometer_stream
 from chahan.traces import Trace, read_trace
 
 __all__ = ["TraceDevice"]

@@ -1,4 +1,5 @@
-"""numba kernels for the ring grid: the radius query the models call thousands of times a second."""
+"""numba kernels for the ring grid: the radius query the models call thousands of times a second,
+the nearest vertex, and the queries the metrics share (the warp)."""
 
 from __future__ import annotations
 
@@ -7,14 +8,16 @@ from numba import njit
 
 
 @njit(cache=True)
-def query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, out):
+def query_disc(px, pz, radius, query, out):
     """Indices of the vertices within ``radius`` of ``(px, pz)``, written into ``out``.
 
-    positions: (N, 2) [m]; bucket_start: (B+1,) CSR offsets into bucket_items (N,) of a
-    square bucket grid of side ``bucket_size`` [m] and ``bucket_dim`` buckets a side whose
-    corner is ``origin`` (2,). out: (K,) int64, K >= the most vertices a query can find.
-    Returns the count found (the first ``count`` entries of ``out``); stops at len(out).
+    query: :meth:`RingGrid.query_buffers`, the tuple (positions (N, 2) [m], bucket_start (B+1,)
+    CSR offsets into bucket_items (N,) of a square bucket grid of side ``bucket_size`` [m] and
+    ``bucket_dim`` buckets a side whose corner is ``origin`` (2,)). out: (K,) int64, K >= the
+    most vertices a query can find. Returns the count found (the first ``count`` entries of
+    ``out``); stops at len(out).
     """
+    positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim = query
     r2 = radius * radius
     i0 = int(np.floor((px - radius - origin[0]) / bucket_size))
     i1 = int(np.floor((px + radius - origin[0]) / bucket_size))
@@ -59,19 +62,39 @@ def _closest(px, pz, positions, candidates, count):
 
 
 @njit(cache=True)
-def nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch):
+def nearest_vertex(px, pz, query, scratch):
     """The vertex nearest to ``(px, pz)``: searched among those within one bucket (one grid
     spacing, which always holds a vertex inside the disc), else over all vertices (a point
     beyond the rim)."""
-    count = query_disc(px, pz, bucket_size, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                       scratch)
+    positions, bucket_size = query[0], query[4]
+    count = query_disc(px, pz, bucket_size, query, scratch)
     best = _closest(px, pz, positions, scratch, count)
     return best if best >= 0 else _closest(px, pz, positions, None, 0)
 
 
 @njit(cache=True)
-def nearest_vertices(points, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, out):
+def nearest_vertices(points, query, scratch, out):
     """:func:`nearest_vertex` of each of ``points`` (K, 2), into ``out`` (K,)."""
     for k in range(points.shape[0]):
-        out[k] = nearest_vertex(points[k, 0], points[k, 1], positions, bucket_start, bucket_items, origin,
-                                bucket_size, bucket_dim, scratch)
+        out[k] = nearest_vertex(points[k, 0], points[k, 1], query, scratch)
+
+
+@njit(cache=True)
+def warped_volume(previous, current, areas, occupied_height, distance, query, scratch):
+    """The warp metric (issue 4): volume that appeared this step at vertices farther than
+    ``distance`` from every vertex that held rice (height > occupied_height) the step before."""
+    positions = query[0]
+    total = 0.0
+    for i in range(current.shape[0]):
+        gain = current[i] - previous[i]
+        if gain <= 0.0 or current[i] <= occupied_height:
+            continue
+        count = query_disc(positions[i, 0], positions[i, 1], distance, query, scratch)
+        near = False
+        for k in range(count):
+            if previous[scratch[k]] > occupied_height:
+                near = True
+                break
+        if not near:
+            total += gain * areas[i]
+    return total

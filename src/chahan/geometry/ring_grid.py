@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from chahan.geometry.kernels import query_disc
+from chahan.geometry.kernels import nearest_vertices, query_disc
 
 __all__ = ["RingGrid", "vertex_count"]
 
@@ -192,6 +192,20 @@ class RingGrid:
         return (self.positions, self._bucket_start, self._bucket_items, self._bucket_origin,
                 self._bucket_size, self._bucket_dim)
 
+    def nearest_vertices(self, points) -> np.ndarray:
+        """(K,) int64: the vertex nearest each of ``points`` (K, 2) pan-frame (x, z) [m]."""
+        points = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        out = np.empty(len(points), dtype=np.int64)
+        nearest_vertices(points, self.query_buffers(), self._nearest_scratch(), out)
+        return out
+
+    def _nearest_scratch(self) -> np.ndarray:
+        scratch = self.__dict__.get("_scratch")
+        if scratch is None:
+            scratch = np.empty(max(self.max_in_disc(self._bucket_size), 16), dtype=np.int64)
+            object.__setattr__(self, "_scratch", scratch)
+        return scratch
+
     def within(self, point, radius: float, out: np.ndarray | None = None) -> np.ndarray:
         """Indices of the vertices within ``radius`` [m] of ``point`` (x, z) [m].
 
@@ -200,5 +214,5 @@ class RingGrid:
         """
         if out is None:
             out = np.empty(self.max_in_disc(radius), dtype=np.int64)
-        count = query_disc(float(point[0]), float(point[1]), float(radius), *self.query_buffers(), out)
+        count = query_disc(float(point[0]), float(point[1]), float(radius), self.query_buffers(), out)
         return out[:count]

@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from chahan.errors import UserError
-from chahan.geometry.kernels import nearest_vertices
 from chahan.hybrid import kernels as K
 from chahan.hybrid.state import INGREDIENT, LUMP, HybridParams, HybridState
 
@@ -16,12 +15,6 @@ __all__ = ["add_ingredient", "lump_list", "ingredient_list", "IN_PAN", "SPILLED"
 
 IN_PAN = "in_pan"
 SPILLED = "spilled"
-
-
-def _nearest_vertex(s: HybridState, x: float, z: float) -> int:
-    out = np.empty(1, dtype=np.int64)
-    nearest_vertices(np.array([[x, z]], dtype=np.float64), *s.query, s.scratch, out)
-    return int(out[0])
 
 
 def add_ingredient(p: HybridParams, s: HybridState, kind: str, position=None) -> int:
@@ -47,7 +40,7 @@ def add_ingredient(p: HybridParams, s: HybridState, kind: str, position=None) ->
             x, z = v[0], v[-1]
             y = v[1] if len(v) == 3 else None
         if y is None:
-            y = float(s.display_heights[_nearest_vertex(s, x, z)]) - offsets[:, 1].min() + 3.0 * r
+            y = float(s.display_heights[s.grid.nearest_vertices([[x, z]])[0]]) - offsets[:, 1].min() + 3.0 * r
         centre = np.array([x, y, z])
         if K.min_distance(existing, centre + offsets) >= 2.0 * r:
             break

@@ -1,6 +1,6 @@
 """numba kernels of the proposed model's grid <-> lump conversions and display (SPEC 4).
 
-``query`` stands for the six arrays of :meth:`chahan.geometry.RingGrid.query_buffers`;
+``query`` is the tuple :meth:`chahan.geometry.RingGrid.query_buffers` gives;
 ``scratch`` is a preallocated int64 buffer for the radius queries. Heights [m], areas
 [m^2], volumes [m^3], positions (x, z) [m] in the pan frame. ``reference.py`` holds the
 brute-force numpy versions the tests compare against.
@@ -19,21 +19,18 @@ _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 
 @njit(cache=True)
-def _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch):
+def _disc(px, pz, radius, query, scratch):
     """Vertices within ``radius``, or the nearest vertex when there are none (a lump
     beyond the rim still has somewhere to put its rice)."""
-    count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                       scratch)
+    count = query_disc(px, pz, radius, query, scratch)
     if count == 0:
-        scratch[0] = nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                                    scratch)
+        scratch[0] = nearest_vertex(px, pz, query, scratch)
         count = 1
     return count
 
 
 @njit(cache=True)
-def extract_lump(composite, areas, px, pz, radius, spacing, volume_max, floor, positions, bucket_start,
-                 bucket_items, origin, bucket_size, bucket_dim, scratch):
+def extract_lump(composite, areas, px, pz, radius, spacing, volume_max, floor, query, scratch):
     """Grid -> lump at one generation point (42); returns the volume taken [m^3].
 
     Each composite vertex i within ``radius`` loses the volume
@@ -41,8 +38,8 @@ def extract_lump(composite, areas, px, pz, radius, spacing, volume_max, floor, p
     vertices within the radius), i.e. the height ``M_i / A_i``, but at most what it holds
     above ``floor`` [m] (0 on the scan line; the wall height for overflow).
     """
-    count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                       scratch)
+    positions = query[0]
+    count = query_disc(px, pz, radius, query, scratch)
     taken = 0.0
     if count == 0:
         return taken
@@ -63,10 +60,9 @@ def extract_lump(composite, areas, px, pz, radius, spacing, volume_max, floor, p
 
 
 @njit(cache=True)
-def deposit_lump(composite, areas, px, pz, radius, volume, positions, bucket_start, bucket_items, origin,
-                 bucket_size, bucket_dim, scratch):
+def deposit_lump(composite, areas, px, pz, radius, volume, query, scratch):
     """Lump -> grid (46): the vertices within ``radius`` gain the height ``v / sum A``."""
-    count = _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch)
+    count = _disc(px, pz, radius, query, scratch)
     area = 0.0
     for k in range(count):
         area += areas[scratch[k]]
@@ -76,11 +72,9 @@ def deposit_lump(composite, areas, px, pz, radius, volume, positions, bucket_sta
 
 
 @njit(cache=True)
-def volume_within(heights, areas, px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size,
-                  bucket_dim, scratch):
+def volume_within(heights, areas, px, pz, radius, query, scratch):
     """sum f_j A_j over the vertices within ``radius`` [m^3] (the 3.8 return test)."""
-    count = query_disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                       scratch)
+    count = query_disc(px, pz, radius, query, scratch)
     total = 0.0
     for k in range(count):
         j = scratch[k]
@@ -89,8 +83,7 @@ def volume_within(heights, areas, px, pz, radius, positions, bucket_start, bucke
 
 
 @njit(cache=True)
-def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, positions, bucket_start, bucket_items,
-                     origin, bucket_size, bucket_dim, scratch):
+def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, query, scratch):
     """Display grid (48)-(50): each lump adds ``H_j = H_j1 + H_j2`` to the vertices within
     ``radius`` of it, carrying exactly its volume.
 
@@ -102,14 +95,14 @@ def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, posi
     # exp(-(d/h)^2 / 2) of each vertex in the disc: the bump's volume needs it before the
     # heights can be written, and the exponential is most of this kernel's work
     gauss = np.empty(scratch.shape[0])
+    positions = query[0]
     for m in range(lump_xz.shape[0]):
         v = lump_volume[m]
         if v <= 0.0:
             continue
         px = lump_xz[m, 0]
         pz = lump_xz[m, 1]
-        count = _disc(px, pz, radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                      scratch)
+        count = _disc(px, pz, radius, query, scratch)
         bump_volume = 0.0
         area = 0.0
         for k in range(count):
@@ -127,28 +120,6 @@ def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, posi
             layer = (v - bump_volume) / area
         for k in range(count):
             display[scratch[k]] += scale * spacing * _INV_SQRT_2PI * gauss[k] + layer
-
-
-@njit(cache=True)
-def warped_volume(previous, current, areas, occupied_height, distance, positions, bucket_start, bucket_items, origin,
-                  bucket_size, bucket_dim, scratch):
-    """The warp metric (issue 4): volume that appeared this step at vertices farther than
-    ``distance`` from every vertex that held rice (height > occupied_height) the step before."""
-    total = 0.0
-    for i in range(current.shape[0]):
-        gain = current[i] - previous[i]
-        if gain <= 0.0 or current[i] <= occupied_height:
-            continue
-        count = query_disc(positions[i, 0], positions[i, 1], distance, positions, bucket_start, bucket_items,
-                           origin, bucket_size, bucket_dim, scratch)
-        near = False
-        for k in range(count):
-            if previous[scratch[k]] > occupied_height:
-                near = True
-                break
-        if not near:
-            total += gain * areas[i]
-    return total
 
 
 @njit(cache=True)
@@ -226,143 +197,167 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
     return count
 
 
+@njit(cache=True, inline="always")
+def _paths(particles, velocities, first_p, last_p, lead, path):
+    """Each sphere's path in plan into ``path`` (5, P) (start x, z, way x, z, 1 / its length^2
+    or 0); returns the box (lox, hix, loz, hiz) around the body's paths."""
+    lox = loz = np.inf
+    hix = hiz = -np.inf
+    for q in range(first_p, last_p):
+        sx = lead * velocities[q, 0]
+        sz = lead * velocities[q, 2]
+        length2 = sx * sx + sz * sz
+        path[0, q] = particles[q, 0]
+        path[1, q] = particles[q, 2]
+        path[2, q] = sx
+        path[3, q] = sz
+        path[4, q] = 1.0 / length2 if length2 > 0.0 else 0.0
+        lox = min(lox, particles[q, 0], particles[q, 0] + sx)
+        hix = max(hix, particles[q, 0], particles[q, 0] + sx)
+        loz = min(loz, particles[q, 2], particles[q, 2] + sz)
+        hiz = max(hiz, particles[q, 2], particles[q, 2] + sz)
+    return lox, hix, loz, hiz
+
+
+@njit(cache=True, inline="always")
+def _activate_vertices(path, first_p, last_p, px, pz, box, reach, query, active):
+    """One body's walk over the buckets of its box (``reach`` wider each side, and a bucket
+    around its centre (px, pz)): each vertex not active yet tested against every path without
+    a branch; returns the vertex nearest the centre within a bucket, or -1."""
+    positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim = query
+    lox, hix, loz, hiz = box
+    r2 = reach * reach
+    near2 = bucket_size * bucket_size  # nearest_vertex's disc
+    i0 = max(int(math.floor((min(lox - reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
+    i1 = min(int(math.floor((max(hix + reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
+    j0 = max(int(math.floor((min(loz - reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
+    j1 = min(int(math.floor((max(hiz + reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
+    best = -1
+    best_d = 1e300
+    for j in range(j0, j1 + 1):
+        for k in range(bucket_start[j * bucket_dim + i0], bucket_start[j * bucket_dim + i1 + 1]):
+            v = bucket_items[k]
+            if not active[v]:
+                hit = False
+                for q in range(first_p, last_p):
+                    # the nearest point of the path, in plan: t in [0, 1] along it
+                    ax = positions[v, 0] - path[0, q]
+                    az = positions[v, 1] - path[1, q]
+                    t = min(max((ax * path[2, q] + az * path[3, q]) * path[4, q], 0.0), 1.0)
+                    dx = ax - t * path[2, q]
+                    dz = az - t * path[3, q]
+                    hit |= dx * dx + dz * dz <= r2
+                active[v] = hit
+            dx = positions[v, 0] - px
+            dz = positions[v, 1] - pz
+            d = dx * dx + dz * dz
+            if d <= near2 and d < best_d:
+                best_d = d
+                best = v
+    return best
+
+
+@njit(cache=True, inline="always")
+def _activate_wall(t, way, reach, wall, rows, row_start, offset, active):
+    """The wall particles within ``reach`` of the path from ``t`` (3,) along ``way`` (3,): each
+    row searched over the arc about the path's midpoint bearing, a row farther than ``reach``
+    in height not at all. ``wall`` (points (W, 3), per row); ``row_start`` each row's first
+    bearing; ``offset``: the wall's first row of ``active``."""
+    wall_points, wall_per_row = wall
+    tx, ty, tz = t
+    sx, sy, sz = way
+    r2 = reach * reach
+    step = 2.0 * math.pi / wall_per_row
+    wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2)
+    length2 = sx * sx + sy * sy + sz * sz
+    inverse = 1.0 / length2 if length2 > 0.0 else 0.0
+    arc = reach + 0.5 * math.sqrt(length2)
+    half = wall_per_row  # wall particles searched each side of the bearing: the whole row ...
+    if arc < wall_radius:  # ... unless the arc is shorter
+        half = int(math.asin(arc / wall_radius) / step) + 2
+    whole = 2 * half + 1 >= wall_per_row
+    bearing = math.atan2(tz + 0.5 * sz, tx + 0.5 * sx)
+    y_low = min(ty, ty + sy)
+    y_high = max(ty, ty + sy)
+    for row in range(rows):
+        first = row * wall_per_row
+        height = wall_points[first, 1]
+        dy = height - min(max(height, y_low), y_high)
+        if dy * dy > r2:
+            continue  # the whole row: farther in height than reach from every point of the path
+        lo = 0  # the arc's first particle in the row, and how many
+        count = wall_per_row
+        if not whole:
+            lo = (int(math.floor((bearing - row_start[row]) / step)) - half) % wall_per_row
+            count = 2 * half + 1
+        for k in range(lo, lo + count):
+            w = first + (k - wall_per_row if k >= wall_per_row else k)  # (no division per particle)
+            ax = wall_points[w, 0] - tx
+            ay = wall_points[w, 1] - ty
+            az = wall_points[w, 2] - tz
+            u = min(max((ax * sx + ay * sy + az * sz) * inverse, 0.0), 1.0)
+            dx = ax - u * sx
+            dy = ay - u * sy
+            dz = az - u * sz
+            active[offset + w] |= dx * dx + dy * dy + dz * dz <= r2
+
+
 @njit(cache=True)
-def activate_near(particles, velocities, body_start, bodies, centres, reach, lead, wall_points, wall_per_row,
-                  pan_radius, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim, scratch, active,
-                  nearest):
+def activate_near(particles, velocities, body_start, bodies, centres, reach, lead, wall, pan_radius, query, scratch,
+                  active, nearest):
     """Set ``active`` for the surface particles an ingredient may touch, whatever (47) says:
     the vertex particles (the first N, one per vertex) within ``reach`` [m] in plan of the
     path of any particle of the body slots ``bodies`` (I,) (body b owns ``particles`` (P, 3)
-    rows ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (W, 3; after
-    them) within ``reach`` of it in space. A particle's path is the segment from where it is
-    to where its velocity (``velocities`` (P, 3) [m/s]) takes it in ``lead`` [s]: the surface
-    it may meet before it is activated again. On the way, ``nearest`` (I,) gets the vertex
-    nearest each body's centre (``centres`` (B, 3), in plan), as :func:`nearest_vertex`
-    finds it.
+    rows ``body_start[b]`` .. ``body_start[b + 1]``), and the wall particles (after them)
+    within ``reach`` of it in space. A particle's path is the segment from where it is to where
+    its velocity (``velocities`` (P, 3) [m/s]) takes it in ``lead`` [s]: the surface it may
+    meet before it is activated again. On the way, ``nearest`` (I,) gets the vertex nearest
+    each body's centre (``centres`` (B, 3), in plan), as :func:`nearest_vertex` finds it.
 
-    Vertices: one walk per body over the buckets of the box around its paths ``reach``
-    wider each side and around its centre a bucket wider, each vertex not active yet tested
-    against every path without a branch (a branch per path mispredicts; one on the vertex
-    does not, as in a pile most of them are active already: 109 -> 82 us a step in the model
-    with 100 ingredients at n = 20, 75 with the wall's rows wrapped without a division per
-    particle; 47 for discs of 3r about the spheres, before the paths, and 72 with a disc query
-    per body and a branch per sphere). Every vertex
-    within ``reach`` of a path, and within a bucket of the centre, lies in that box; the
-    vertices within a bucket of the centre are met in :func:`nearest_vertex`'s order, so
-    the strict minimum picks the same one (its search over every vertex, when none is
-    that near, is called as it is, with ``scratch``).
+    Vertices: one walk per body over the buckets of the box around its paths, each vertex not
+    active yet tested against every path without a branch (a branch per path mispredicts; one
+    on the vertex does not, as in a pile most are active already). Every vertex within
+    ``reach`` of a path, and within a bucket of the centre, lies in that box; those within a
+    bucket of the centre are met in :func:`nearest_vertex`'s order, so the strict minimum
+    picks the same one.
 
-    The wall particles come in rows of ``wall_per_row``, each row at one height and evenly
-    spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle
-    W within R of a point T lies within asin(R / |W|) of T's bearing (|W - T| >= |W| sin(angle
-    between them)), and one within ``reach`` of a path within ``reach`` + half its length of
-    its midpoint; so each row is searched over that arc about the midpoint's bearing, with a
-    particle to spare each side against rounding, and a row farther than ``reach`` in height
-    from the path not at all: the same particles are set as by testing every one (the
-    reference's brute force), without a pass over the whole wall per path near the rim.
+    The wall: ``wall`` = (points (W, 3), particles per row); rows at one height each, evenly
+    spaced in angle, counter-clockwise in (x, z) (as the model builds them). A wall particle W
+    within R of a point T lies within asin(R / |W|) of T's bearing, and one within ``reach``
+    of a path within ``reach`` + half its length of its midpoint; so each row is searched over
+    that arc, a particle to spare each side against rounding: the same particles are set as by
+    testing every one (the reference's brute force).
     """
-    n_vertices = positions.shape[0]
-    r2 = reach * reach
-    near2 = bucket_size * bucket_size  # nearest_vertex's disc
+    wall_points, wall_per_row = wall
+    n_vertices = query[0].shape[0]
     rows = wall_points.shape[0] // wall_per_row if wall_per_row > 0 else 0
-    step = 2.0 * math.pi / wall_per_row if wall_per_row > 0 else 0.0
-    start = np.empty(rows)  # each row's first bearing
+    row_start = np.empty(rows)  # each row's first bearing
     for row in range(rows):
-        start[row] = math.atan2(wall_points[row * wall_per_row, 2], wall_points[row * wall_per_row, 0])
-    wall_radius = math.sqrt(wall_points[0, 0] ** 2 + wall_points[0, 2] ** 2) if rows > 0 else 0.0
-    path = np.empty((5, particles.shape[0]))  # a sphere's start and way in plan, 1 / its length^2 (0: none)
+        row_start[row] = math.atan2(wall_points[row * wall_per_row, 2], wall_points[row * wall_per_row, 0])
+    path = np.empty((5, particles.shape[0]))
     for i in range(bodies.shape[0]):
         b = bodies[i]
         first_p = body_start[b]
         last_p = body_start[b + 1]
-        lox = loz = np.inf
-        hix = hiz = -np.inf
-        for q in range(first_p, last_p):
-            sx = lead * velocities[q, 0]
-            sz = lead * velocities[q, 2]
-            length2 = sx * sx + sz * sz
-            path[0, q] = particles[q, 0]
-            path[1, q] = particles[q, 2]
-            path[2, q] = sx
-            path[3, q] = sz
-            path[4, q] = 1.0 / length2 if length2 > 0.0 else 0.0
-            lox = min(lox, particles[q, 0], particles[q, 0] + sx)
-            hix = max(hix, particles[q, 0], particles[q, 0] + sx)
-            loz = min(loz, particles[q, 2], particles[q, 2] + sz)
-            hiz = max(hiz, particles[q, 2], particles[q, 2] + sz)
+        box = _paths(particles, velocities, first_p, last_p, lead, path)
         px = centres[b, 0]
         pz = centres[b, 2]
-        i0 = max(int(math.floor((min(lox - reach, px - bucket_size) - origin[0]) / bucket_size)), 0)
-        i1 = min(int(math.floor((max(hix + reach, px + bucket_size) - origin[0]) / bucket_size)), bucket_dim - 1)
-        j0 = max(int(math.floor((min(loz - reach, pz - bucket_size) - origin[1]) / bucket_size)), 0)
-        j1 = min(int(math.floor((max(hiz + reach, pz + bucket_size) - origin[1]) / bucket_size)), bucket_dim - 1)
-        best = -1
-        best_d = 1e300
-        for j in range(j0, j1 + 1):
-            for k in range(bucket_start[j * bucket_dim + i0], bucket_start[j * bucket_dim + i1 + 1]):
-                v = bucket_items[k]
-                if not active[v]:
-                    hit = False
-                    for q in range(first_p, last_p):
-                        # the nearest point of the path, in plan: t in [0, 1] along it
-                        ax = positions[v, 0] - path[0, q]
-                        az = positions[v, 1] - path[1, q]
-                        t = min(max((ax * path[2, q] + az * path[3, q]) * path[4, q], 0.0), 1.0)
-                        dx = ax - t * path[2, q]
-                        dz = az - t * path[3, q]
-                        hit |= dx * dx + dz * dz <= r2
-                    active[v] = hit
-                dx = positions[v, 0] - px
-                dz = positions[v, 1] - pz
-                d = dx * dx + dz * dz
-                if d <= near2 and d < best_d:
-                    best_d = d
-                    best = v
+        best = _activate_vertices(path, first_p, last_p, px, pz, box, reach, query, active)
         if best < 0:  # no vertex within a bucket: beyond the rim
-            best = nearest_vertex(px, pz, positions, bucket_start, bucket_items, origin, bucket_size, bucket_dim,
-                                  scratch)
+            best = nearest_vertex(px, pz, query, scratch)
         nearest[i] = best
+        if rows == 0:
+            continue
         for q in range(first_p, last_p):
             tx = particles[q, 0]
-            ty = particles[q, 1]
             tz = particles[q, 2]
             sx = lead * velocities[q, 0]
-            sy = lead * velocities[q, 1]
             sz = lead * velocities[q, 2]
             # the path's plan radius is largest at an end
             if max(math.sqrt(tx * tx + tz * tz), math.sqrt((tx + sx) ** 2 + (tz + sz) ** 2)) <= pan_radius - reach:
                 continue
-            length2 = sx * sx + sy * sy + sz * sz
-            inverse = 1.0 / length2 if length2 > 0.0 else 0.0
-            arc = reach + 0.5 * math.sqrt(length2)
-            half = wall_per_row  # wall particles searched each side of the bearing: the whole row ...
-            if arc < wall_radius:  # ... unless the arc is shorter
-                half = int(math.asin(arc / wall_radius) / step) + 2
-            whole = 2 * half + 1 >= wall_per_row
-            bearing = math.atan2(tz + 0.5 * sz, tx + 0.5 * sx)
-            y_low = min(ty, ty + sy)
-            y_high = max(ty, ty + sy)
-            for row in range(rows):
-                first = row * wall_per_row
-                height = wall_points[first, 1]
-                dy = height - min(max(height, y_low), y_high)
-                if dy * dy > r2:
-                    continue  # the whole row: farther in height than reach from every point of the path
-                lo = 0  # the arc's first particle in the row, and how many
-                count = wall_per_row
-                if not whole:
-                    lo = (int(math.floor((bearing - start[row]) / step)) - half) % wall_per_row
-                    count = 2 * half + 1
-                for k in range(lo, lo + count):
-                    w = first + (k - wall_per_row if k >= wall_per_row else k)  # (no division per particle)
-                    ax = wall_points[w, 0] - tx
-                    ay = wall_points[w, 1] - ty
-                    az = wall_points[w, 2] - tz
-                    t = min(max((ax * sx + ay * sy + az * sz) * inverse, 0.0), 1.0)
-                    dx = ax - t * sx
-                    dy = ay - t * sy
-                    dz = az - t * sz
-                    active[n_vertices + w] |= dx * dx + dy * dy + dz * dz <= r2
+            _activate_wall((tx, particles[q, 1], tz), (sx, lead * velocities[q, 1], sz), reach, wall, rows,
+                           row_start, n_vertices, active)
 
 
 @njit(cache=True)

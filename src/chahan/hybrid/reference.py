@@ -51,16 +51,6 @@ def add_lump_display(display, areas, positions, lump_xz, lump_volume, radius, sp
     return out
 
 
-def warped_volume(previous, current, areas, positions, occupied_height, distance):
-    total = 0.0
-    held = np.nonzero(previous > occupied_height)[0]
-    for i in np.nonzero((current - previous > 0) & (current > occupied_height))[0]:
-        d = np.hypot(*(positions[held] - positions[i]).T) if len(held) else np.array([np.inf])
-        if not np.any(d <= distance):
-            total += (current[i] - previous[i]) * areas[i]
-    return total
-
-
 def activate_near(targets, paths, reach, wall_points, vertex_xz, active):
     """Every vertex particle within ``reach`` [m] in plan, and every wall particle within
     ``reach`` in space, of the path of any target (Q, 3): the segment from it to it +

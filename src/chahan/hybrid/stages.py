@@ -94,7 +94,7 @@ def surface_particles(p: HybridParams, s: HybridState, downhill) -> None:
         _, start, _, rows, _ = s.layout()
         world = s.world
         K.activate_near(world.particle_positions(), world.particle_velocities(), start, rows, world.body_positions(),
-                        4.0 * r, p.dt, surface.points[n:], surface.wall_per_row, s.grid.radius, *s.query, s.scratch,
+                        4.0 * r, p.dt, (surface.points[n:], surface.wall_per_row), s.grid.radius, s.query, s.scratch,
                         surface.active, s.ingredients.ingredient_vertex)
     s.world.set_static(surface.ids, surface.points, surface.velocities, active=surface.active)
 
@@ -185,10 +185,10 @@ def cut_lump(p: HybridParams, s: HybridState, point, direction, tag, velocity=(0
     layers; a spot buried deeper keeps its rice in the grid (never an overlap, never a tower)."""
     grid, r = s.grid, p.particle_radius
     taken = K.extract_lump(s.composite, grid.areas, float(point[0]), float(point[1]), p.conversion_radius,
-                           grid.spacing, p.proposed.lump_volume_max, floor, *s.query, s.scratch)
+                           grid.spacing, p.proposed.lump_volume_max, floor, s.query, s.scratch)
     if taken <= 0.0:
         return
-    nearest = nearest_vertex(float(point[0]), float(point[1]), *s.query, s.scratch)
+    nearest = nearest_vertex(float(point[0]), float(point[1]), s.query, s.scratch)
     q = yaw_quaternion(direction)
     rot = rotation_y(q)
     centre = np.array([point[0], s.composite[nearest] + r, point[1]])
@@ -200,7 +200,7 @@ def cut_lump(p: HybridParams, s: HybridState, point, direction, tag, velocity=(0
         centre[1] += 2.0 * r
     else:
         K.deposit_lump(s.composite, grid.areas, float(point[0]), float(point[1]), p.conversion_radius, taken,
-                       *s.query, s.scratch)
+                       s.query, s.scratch)
         return
     s.add_body(LUMP, p.lump_offsets, centre, velocity=velocity, orientation=q)
     s.lumps.append(lump_id=s.next_lump_id, lump_volume=taken, lump_tag=tag)
@@ -363,9 +363,9 @@ def lumps_to_grid(p: HybridParams, s: HybridState, d) -> None:
     convert = np.zeros(t.count, dtype=bool)
     for k in tested:
         x, z = float(positions[k, 0]), float(positions[k, 2])
-        held = K.volume_within(s.base.heights, grid.areas, x, z, p.conversion_radius, *s.query, s.scratch)
+        held = K.volume_within(s.base.heights, grid.areas, x, z, p.conversion_radius, s.query, s.scratch)
         if held > t.lump_volume[k]:
-            K.deposit_lump(s.composite, grid.areas, x, z, p.conversion_radius, float(t.lump_volume[k]), *s.query,
+            K.deposit_lump(s.composite, grid.areas, x, z, p.conversion_radius, float(t.lump_volume[k]), s.query,
                            s.scratch)
             convert[k] = True
         else:
@@ -384,7 +384,7 @@ def update_display(p: HybridParams, s: HybridState) -> None:
     if s.lumps.count:
         xz = s.world.body_positions()[s.layout()[4], [0, 2]]  # (L, 2), contiguous
         K.add_lump_display(s.display_heights, grid.areas, xz, s.lumps.lump_volume, p.conversion_radius,
-                           grid.spacing, *s.query, s.scratch)
+                           grid.spacing, s.query, s.scratch)
 
 
 def yaw_quaternion(direction_xz) -> tuple[float, float, float, float]:

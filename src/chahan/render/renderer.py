@@ -16,6 +16,8 @@ from chahan.render import shaders
 from chahan.render.camera import OrbitCamera
 from chahan.render.frame import FrameView
 from chahan.render.meshes import indexed, pan_mesh
+from chahan.render.overlay import (C_ACTIVE, C_CENTROID, C_DEFORMATION, C_GENERATION, C_SCAN, C_SURFACE,
+                                   overlay_geometry)
 from chahan.render.settings import RenderSettings
 from chahan.render.textures import COUNTER_EXTENT, counter_albedo
 
@@ -30,13 +32,6 @@ GRAIN_CELLS = 64    # grains a side of the grain texture's tile (it repeats ever
 GRAIN_TEXELS = 8    # texels a grain length (a grain is ~5 pixels long at the default view)
 
 # Overlay colours (RGBA) and the legend the HUD shows for them.
-C_SURFACE = (0.45, 0.70, 1.0, 0.85)
-C_ACTIVE = (1.0, 0.30, 0.15, 1.0)
-C_CENTROID = (1.0, 0.92, 0.10, 1.0)
-C_SURFACE_CENTRE = (1.0, 0.25, 0.85, 1.0)
-C_DEFORMATION = (1.0, 0.35, 0.85, 0.9)
-C_SCAN = (0.15, 0.95, 0.95, 1.0)
-C_GENERATION = (0.35, 1.0, 0.35, 1.0)
 OVERLAY_LEGEND = [
     ("surface particles", C_SURFACE), ("in contact tests", C_ACTIVE), ("centroid G, downhill S", C_CENTROID),
     ("deformation surface (D)", C_DEFORMATION), ("scan line", C_SCAN), ("generation points", C_GENERATION),
@@ -344,93 +339,16 @@ class Renderer:
 
     # --- the model overlay (thesis Figs. 1-2, 13, 14) ----------------------------------
     def surface_height_at(self, frame: FrameView, xz: np.ndarray) -> np.ndarray:
-        """Display height [m] at pan-frame points (K, 2): the nearest grid vertex's (ring, angle)."""
-        g = self.grid
-        xz = np.atleast_2d(np.asarray(xz, dtype=float))
-        r = np.hypot(xz[:, 0], xz[:, 1])
-        ring = np.clip(np.rint(r / g.spacing).astype(int), 0, g.rings)
-        m = np.maximum(6 * ring, 1)
-        ang = np.mod(np.arctan2(xz[:, 1], xz[:, 0]), 2 * math.pi)
-        j = np.mod(np.rint(ang / (2 * math.pi) * m).astype(int), m)
-        idx = np.where(ring == 0, 0, g.ring_start[ring] + j)
-        return np.asarray(frame.heights)[idx]
+        """Display height [m] at pan-frame points (K, 2): the nearest grid vertex's."""
+        return np.asarray(frame.heights)[self.grid.nearest_vertices(xz)]
 
     def _draw_overlay(self, frame: FrameView, camera: OrbitCamera, vp_t, viewport_h: int) -> None:
-        ov = frame.overlay
-        R = self.pan_radius
         focal = viewport_h / (2 * math.tan(math.radians(camera.settings.fov_deg) / 2))
         px_per_m = focal / max(camera.distance, 1e-3)
-        sprites, lines, particles = [], [], []
-
-        def sprite(points_pan, color, size, into=None):
-            pts = frame.pan_to_world(points_pan)
-            (sprites if into is None else into).append(
-                np.c_[pts, np.tile(color, (len(pts), 1)), np.full(len(pts), size)])
-
-        def on_surface(xz, lift=0.0015):
-            xz = np.atleast_2d(np.asarray(xz, dtype=float))
-            return np.c_[xz[:, 0], self.surface_height_at(frame, xz) + lift, xz[:, 1]]
-
-        def polyline(points_pan, color):
-            pts = frame.pan_to_world(points_pan)
-            if len(pts) < 2:
-                return
-            seg = np.repeat(pts, 2, axis=0)[1:-1]
-            lines.append(np.c_[seg, np.tile(color, (len(seg), 1))])
-
-        sp = ov.get("surface_particles")
-        if sp is not None and len(sp):
-            sp = np.asarray(sp, dtype=float).reshape(-1, 3)
-            active = np.asarray(ov.get("surface_active", np.zeros(len(sp), bool)), dtype=bool)
-            size = min(9.0, max(2.0, frame.particle_radius * px_per_m * 0.6))
-            lifted = sp + [0.0, 1.2 * frame.particle_radius, 0.0]  # centres lie r below the surface: lift the flat sprites above it
-            if (~active).any():
-                sprite(lifted[~active], C_SURFACE, size, particles)
-            if active.any():
-                sprite(lifted[active], C_ACTIVE, size * 1.3, particles)
-        g = np.asarray(ov.get("centroid", (0.0, 0.0)), dtype=float)
-        s = np.asarray(ov.get("downhill", (1.0, 0.0)), dtype=float)
-        d = np.asarray(ov.get("surface_centre", g), dtype=float)
-        a, b = float(ov.get("travel", 0.0)), float(ov.get("bump", 0.0))
-        tangent = np.array([-s[1], s[0]])
-        # The deformation surface: a half-elliptic cylinder across the pan, axis perpendicular to S through D.
-        if b > 0.0:
-            half = max(a, 0.25 * self.grid.spacing)
-            for u in np.linspace(-R, R, 13):
-                ls = np.linspace(-half, half, 17)
-                xz = d[None, :] + u * tangent[None, :] + ls[:, None] * s[None, :]
-                inside = np.hypot(xz[:, 0], xz[:, 1]) <= R
-                if inside.sum() < 2:
-                    continue
-                xz, ls = xz[inside], ls[inside]
-                pts = on_surface(xz, 0.0)
-                pts[:, 1] += self.settings.overlay_bump_scale * b * np.sqrt(np.maximum(0.0, 1 - (ls / half) ** 2))
-                polyline(pts, C_DEFORMATION)
-            for off in (-half, 0.0, half):
-                us = np.linspace(-R, R, 41)
-                xz = d[None, :] + us[:, None] * tangent[None, :] + off * s[None, :]
-                xz = xz[np.hypot(xz[:, 0], xz[:, 1]) <= R]
-                if len(xz) >= 2:
-                    pts = on_surface(xz)
-                    if off == 0.0:
-                        pts[:, 1] += self.settings.overlay_bump_scale * b
-                    polyline(pts, C_DEFORMATION)
-        # Centroid G with a stalk, D, and the downhill arrow S.
-        gp = on_surface(g)[0]
-        polyline(np.array([[gp[0], 0.0, gp[2]], gp + [0, 0.025, 0]]), C_CENTROID)
-        tip = g + 0.05 * s
-        polyline(on_surface(np.array([g, tip]), 0.004), C_CENTROID)
-        sprite(np.array([gp + [0, 0.025, 0]]), C_CENTROID, 11.0)
-        sprite(on_surface(d, 0.004), C_SURFACE_CENTRE, 9.0)
-        # Scan line and generation points (thesis Fig. 13).
-        scan = ov.get("scan_line")
-        if scan is not None:
-            p0, p1 = (np.asarray(q, dtype=float) for q in scan)
-            t = np.linspace(0.0, 1.0, 33)[:, None]
-            polyline(on_surface(p0[None, :] * (1 - t) + p1[None, :] * t, 0.003), C_SCAN)
-        gen = ov.get("generation_points")
-        if gen is not None and len(gen):
-            sprite(on_surface(np.asarray(gen, dtype=float).reshape(-1, 2), 0.004), C_GENERATION, 8.0)
+        particles, lines, sprites = overlay_geometry(frame, self.grid, self.pan_radius,
+                                                     self.settings.overlay_bump_scale, px_per_m)
+        particles, lines, sprites = ([particles] if len(particles) else [], [lines] if len(lines) else [],
+                                     [sprites] if len(sprites) else [])
         ctx = self.ctx
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA

@@ -1,5 +1,8 @@
 """Accelerometer (and gyro) controllers: axes, scales, and the filter that turns readings into Controls.
 
+Plain arithmetic on readings, below the simulation: a recorded trace replays through it
+(``chahan.runner``) without importing a device; ``chahan.devices`` reads the hardware into it.
+
 Thesis 4.1.1 (SPEC 5): an accelerometer at rest reads gravity, which gives the tilt
 (``theta_x = arcsin(M_y)``, ``theta_z = atan2(M_z, M_x)``; the rotation about the vertical
 cannot be measured); a reading whose magnitude is not 1 g (eq. 51, ``|M| > g``) means the
@@ -47,18 +50,77 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Iterator, Sequence
 
 import numpy as np
 
 from chahan.control import G_STANDARD, Control
-from chahan.devices.settings import Calibration, FilterSettings
+from chahan.errors import DeviceError
 
 __all__ = ["ImuProfile", "PROFILES", "TiltFilter", "controls_from_accelerometer", "remote_to_pan", "pan_to_remote",
            "profile_for_trace", "accelerometer_stream"]
 
 # Wii Remote axes -> pan axes (as chahan.control documents: x -> x, y -> -z, z -> y).
+@dataclass(frozen=True)
+class FilterSettings:
+    """The accelerometer filter that splits a reading into tilt and movement (thesis 4.1.1, eq. 51).
+
+    tilt_time_constant: [s] low-pass of the gravity direction when there is no gyro: a still
+        tilt settles to 95 % in 3x this; shorter follows faster but lets hand tremor through.
+    gyro_time_constant: [s] with a gyro (complementary filter): how slowly the accelerometer
+        corrects the gyro-integrated gravity direction (the gyro carries fast rotations).
+    noise_time_constant: [s] light low-pass of the whole reading against sensor noise; what it
+        lets through beyond the tilt is the pan's acceleration (a shake).
+    still_tolerance: [g] eq. (51) with a noise allowance: a reading whose magnitude is within
+        this of 1 g counts fully as "only tilted"; the weight falls linearly to 0 at twice it,
+        beyond which the controller is "moved" and the tilt estimate is held.
+    """
+
+    tilt_time_constant: float = 0.15
+    gyro_time_constant: float = 0.5
+    noise_time_constant: float = 0.02
+    still_tolerance: float = 0.05
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise DeviceError(f"filter.{f.name} = {value!r}: must be a number >= 0")
+        if self.still_tolerance <= 0 or self.still_tolerance >= 0.5:
+            raise DeviceError(f"filter.still_tolerance = {self.still_tolerance!r} g: must be in (0, 0.5)")
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Per-axis accelerometer calibration in the controller's own axes (evdev axis order).
+
+    reading [g] = (raw - zero) / counts_per_g, axis by axis. ``counts_per_g`` may be negative
+    (an axis the driver reports the other way round). ``source``: 'nominal' or where it came from.
+    """
+
+    zero: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    counts_per_g: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    source: str = "nominal"
+
+    def __post_init__(self):
+        z = tuple(float(v) for v in self.zero)
+        c = tuple(float(v) for v in self.counts_per_g)
+        if len(z) != 3 or len(c) != 3 or not all(math.isfinite(v) for v in z + c):
+            raise DeviceError("calibration: zero and counts_per_g must be 3 finite numbers each")
+        if any(abs(v) < 1e-9 for v in c):
+            raise DeviceError("calibration: counts_per_g must not be 0 (an axis that never moved?)")
+        object.__setattr__(self, "zero", z)
+        object.__setattr__(self, "counts_per_g", c)
+
+    def apply(self, raw) -> tuple[float, float, float]:
+        return tuple((float(r) - z) / c for r, z, c in zip(raw, self.zero, self.counts_per_g))
+
+    def describe(self) -> str:
+        return (f"zero={','.join(repr(v) for v in self.zero)} "
+                f"counts_per_g={','.join(repr(v) for v in self.counts_per_g)} source={self.source}")
+
+
 REMOTE_TO_PAN = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 _IDENTITY = np.eye(3)
 # hid-nintendo (x toward the triggers, y left, z up) -> pan: pan x = -y, pan y = z, pan z = -x.
