@@ -44,7 +44,7 @@ class Simulation:
 
     def __init__(self, config: Config | None = None, model: str = "conventional"):
         self.config = config if config is not None else default_config()
-        self._gravity = self.config.sim.gravity  # read every step
+        self._gravity, self._dt = self.config.sim.gravity, self.config.sim.dt  # read every step
         self.engine: Model = make_model(check_model(model), self.config)
         self.grid: RingGrid = self.engine.rice.grid
         self.time = 0.0
@@ -61,7 +61,7 @@ class Simulation:
         self.engine.step(control, control.apparent_gravity(self._gravity))
         self.control = control
         self.step_count += 1
-        self.time = self.step_count * self.config.sim.dt
+        self.time = self.step_count * self._dt
 
     def run(self, controls) -> None:
         """Step once for each Control of an iterable."""
