@@ -96,7 +96,9 @@ FIELDS: tuple[Field, ...] = (
     _f("pan.height_above_counter", 0.15, "m",
        "height of the pan bottom above the stove/counter plane that spilled rice lands on", 0.0, 10.0, low_open=True),
     # --- the grid (SPEC 1) ------------------------------------------------------------
-    _f("grid.rings", 10, "", "n: concentric rings of the disc mesh; 3n(n+1)+1 vertices", 1, None),
+    _f("grid.rings", 10, "", "n: concentric rings of the disc mesh; 3n(n+1)+1 vertices. At most what fits in "
+       "half this machine's memory at 4 KiB a vertex (about 1000 rings with 24 GiB); more is refused with the "
+       "limit", 1, None),
     # --- time and gravity -------------------------------------------------------------
     _f("sim.dt", 1.0 / 60.0, "s", "the model's fixed step; never the render rate", 0.0, 0.1, low_open=True),
     _f("sim.gravity", 9.81, "m/s^2", "g: gravitational acceleration (world -y)", 0.0, 100.0, low_open=True),

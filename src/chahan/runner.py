@@ -3,13 +3,22 @@
 The report (JSON; schema ``chahan.simulate/1``, documented in README.md) holds the effective
 config, a sample every ``sample_interval`` seconds of simulated time, totals and timing.
 Later models add keys to a sample; none is ever renamed or removed within a schema version.
+
+A run of any length holds its memory flat: samples go to a sink (:class:`ReportStream`
+writes each to the report file as it is taken; :class:`LastSample` keeps only the last) and
+the input is resampled in chunks. :class:`StopSignals` turns Ctrl-C and SIGTERM into a
+request that :func:`run` honours between two steps, so what was done is reported as such
+(``"interrupted": true``).
 """
 
 from __future__ import annotations
 
+import json
 import math
+import signal
+import threading
 import time
-from typing import Any, Iterable
+from typing import Any, Iterable, TextIO
 
 import numpy as np
 from tqdm import tqdm
@@ -49,19 +58,197 @@ def sample(sim: Simulation) -> dict[str, Any]:
     return out
 
 
+class StopSignals:
+    """Ctrl-C (SIGINT) and SIGTERM, while in this context, ask the run to stop after its current
+    step instead of ending the process mid-step: :attr:`signal` names the first one received.
+    A second one raises KeyboardInterrupt at once (the user insists). Off the main thread, where
+    Python cannot take signals, it does nothing. ``on_stop``: also called at the first one (a
+    window's loop has its own quit flag)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, on_stop=None) -> None:
+        self.on_stop = on_stop
+        self.signal: str | None = None
+        self._number = 0
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> "StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for number in self.SIGNALS:
+                self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+    def _handle(self, number, frame) -> None:
+        if self.signal is not None:
+            raise KeyboardInterrupt
+        self.signal, self._number = signal.Signals(number).name, number
+        if self.on_stop is not None:
+            self.on_stop()
+
+    @property
+    def requested(self) -> bool:
+        return self.signal is not None
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM), as a shell reports it."""
+        return 128 + self._number
+
+
+class LastSample:
+    """A sample sink that keeps only the last sample (and how many were taken)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.last: dict[str, Any] | None = None
+
+    def append(self, item: dict[str, Any]) -> None:
+        self.count += 1
+        self.last = item
+
+
+class JsonObjectStream:
+    """A JSON object written to an open text file key by key, so that a report of any length is
+    never held whole; :meth:`object` and :meth:`list` open a nested one, ended by the next key
+    or by :meth:`close`, which ends every open one: the file is valid JSON from then on."""
+
+    def __init__(self, file: TextIO, depth: int = 0):
+        self.file, self.depth = file, depth
+        self._first = True
+        self._child: JsonObjectStream | JsonListStream | None = None
+        self.closed = False
+        file.write("{")
+
+    def _key(self, name: str) -> None:
+        if self._child is not None:
+            self._child.close()
+            self._child = None
+        self.file.write(("\n" if self._first else ",\n") + " " * (self.depth + 1) + json.dumps(name) + ": ")
+        self._first = False
+
+    def put(self, name: str, value: Any) -> None:
+        self._key(name)
+        self.file.write(json.dumps(value))
+
+    def object(self, name: str) -> "JsonObjectStream":
+        self._key(name)
+        self._child = JsonObjectStream(self.file, self.depth + 1)
+        return self._child
+
+    def list(self, name: str) -> "JsonListStream":
+        self._key(name)
+        self._child = JsonListStream(self.file, self.depth + 1)
+        return self._child
+
+    def close(self) -> None:
+        if not self.closed:
+            if self._child is not None:
+                self._child.close()
+            self.file.write("\n" + " " * self.depth + "}")
+            self.closed = True
+            self.file.flush()
+
+
+class JsonListStream:
+    """The items of a list key of a :class:`JsonObjectStream`, one a line, flushed as they come."""
+
+    def __init__(self, file: TextIO, depth: int):
+        self.file, self.depth = file, depth
+        self.count = 0
+        self.last: Any = None
+        self.closed = False
+        file.write("[")
+
+    def append(self, item: Any) -> None:
+        self.file.write(("\n" if self.count == 0 else ",\n") + " " * (self.depth + 1) + json.dumps(item))
+        self.file.flush()  # what was simulated is on disk even if the process is killed
+        self.count += 1
+        self.last = item
+
+    def close(self) -> None:
+        if not self.closed:
+            self.file.write("\n" + " " * self.depth + "]")
+            self.closed = True
+
+
+class ReportStream:
+    """A ``chahan.simulate/1`` report written as the run goes: ``head`` (schema, model, input,
+    config...), then every sample as it is taken (:attr:`samples` is :func:`run`'s sink), then
+    :meth:`finish` writes the totals. Left by an exception, the report is closed as interrupted."""
+
+    def __init__(self, target: JsonObjectStream, head: dict[str, Any]):
+        self.out = target
+        for key, value in head.items():
+            target.put(key, value)
+        self.samples = target.list("samples")
+        self._done = False
+
+    @classmethod
+    def to_file(cls, file: TextIO, head: dict[str, Any]) -> "ReportStream":
+        return cls(JsonObjectStream(file), head)
+
+    def finish(self, report: dict[str, Any]) -> None:
+        """Write the keys of ``report`` not written yet (totals, timing, interrupted) and close."""
+        for key, value in report.items():
+            if key != "samples" and key not in _HEAD_KEYS:
+                self.out.put(key, value)
+        self.out.close()
+        self._done = True
+
+    def abandon(self, reason: str) -> None:
+        """Close the report, marked interrupted by ``reason``, without totals."""
+        if not self._done and not self.out.closed:
+            self.out.put("interrupted", True)
+            self.out.put("interrupted_by", reason)
+            self.out.close()
+            self._done = True
+
+    def __enter__(self) -> "ReportStream":
+        return self
+
+    def __exit__(self, kind, err, tb) -> None:
+        if kind is not None:
+            self.abandon(kind.__name__)
+
+
+_HEAD_KEYS = ("schema", "model", "input", "seconds", "dt", "config")
+
+
+def report_head(sim: Simulation, input_desc: dict[str, Any], seconds: float) -> dict[str, Any]:
+    return {"schema": SCHEMA, "model": sim.model, "input": input_desc, "seconds": seconds, "dt": sim.config.sim.dt,
+            "config": sim.config.to_dict()}
+
+
 def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interval: float = 0.1,
-        progress: bool = False, label: str = "simulate") -> dict[str, Any]:
-    """Step ``sim`` once per control and return the samples, totals and timing."""
+        progress: bool = False, label: str = "simulate", samples=None,
+        stop: StopSignals | None = None) -> dict[str, Any]:
+    """Step ``sim`` once per control and return the samples, totals and timing.
+
+    samples: where each sample goes (anything with ``append``; default a new list, returned
+    as the ``samples`` key). stop: checked before every step; when it was requested the run
+    ends there and the totals say ``"interrupted": true``.
+    """
     dt = sim.config.sim.dt
     every = max(1, int(round(sample_interval / dt)))
     initial = sim.config.rice.volume
     warp = WarpMeter(sim)
-    samples = [sample(sim) | {"warp": warp.take_window()}]
+    samples = [] if samples is None else samples
+    samples.append(sample(sim) | {"warp": warp.take_window()})
+    interrupted = False
     worst_error = 0.0
     noise_steps = 0
     stepping = 0.0
     bar = tqdm(total=steps, desc=label, unit="step", disable=not progress, leave=False)
     for k, control in enumerate(controls, start=1):
+        if stop is not None and stop.requested:
+            interrupted = True
+            break
         t0 = time.perf_counter()
         sim.step(control)
         stepping += time.perf_counter() - t0
@@ -75,6 +262,8 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
         if k % 64 == 0:
             bar.update(64)
     bar.close()
+    if interrupted and sim.step_count % every:
+        samples.append(sample(sim) | {"warp": warp.take_window()})  # the state the run stopped in
     taken = sim.step_count
     totals = {
         "steps": taken,
@@ -85,11 +274,15 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
         "warp": warp.totals(),
     }
     totals.update(sim.report_totals())
-    return {
+    out = {
         "samples": samples,
         "totals": totals,
         "timing": {"step_seconds": stepping, "steps_per_s": taken / stepping if stepping > 0 else None},
+        "interrupted": interrupted,
     }
+    if interrupted:
+        out["interrupted_by"] = stop.signal
+    return out
 
 
 # Accelerometer recordings of these controllers replay through the same filter as live.
@@ -108,10 +301,21 @@ def trace_controls(trace: Trace, dt: float, seconds: float | None = None) -> Ite
 
 
 def simulate_report(sim: Simulation, trace: Trace, seconds: float | None, input_desc: dict[str, Any],
-                    progress: bool = False) -> dict[str, Any]:
+                    progress: bool = False, stream: ReportStream | None = None, samples=None,
+                    stop: StopSignals | None = None) -> dict[str, Any]:
+    """The report of ``sim`` run over ``trace`` for ``seconds`` (default its length).
+
+    stream: a :class:`ReportStream` opened with :func:`report_head` that gets every sample as
+    it is taken and the totals at the end (the returned dict's ``samples`` is then its sink).
+    samples: else where the samples go (default: a list in the returned report).
+    """
     dt = sim.config.sim.dt
     seconds = trace.duration if seconds is None else seconds
     steps = max(1, int(round(seconds / dt)))
-    body = run(sim, trace_controls(trace, dt, seconds), steps, progress=progress, label=sim.model)
-    return {"schema": SCHEMA, "model": sim.model, "input": input_desc, "seconds": seconds, "dt": dt,
-            "config": sim.config.to_dict(), **body}
+    sink = stream.samples if stream is not None else samples
+    body = run(sim, trace_controls(trace, dt, seconds), steps, progress=progress, label=sim.model, samples=sink,
+               stop=stop)
+    report = report_head(sim, input_desc, seconds) | body
+    if stream is not None:
+        stream.finish(report)
+    return report

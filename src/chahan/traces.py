@@ -60,11 +60,15 @@ class Trace:
 
         Returns (steps, m) where steps = round(seconds / dt), seconds defaulting to the duration.
         """
-        if seconds is None:
-            seconds = self.duration
-        steps = max(1, int(round(seconds / dt)))
-        t = self.times[0] + dt * np.arange(1, steps + 1)
-        out = np.empty((steps, self.values.shape[1]))
+        return self._sample_steps(dt, 1, self._step_count(dt, seconds) + 1)
+
+    def _step_count(self, dt: float, seconds: float | None) -> int:
+        return max(1, int(round((self.duration if seconds is None else seconds) / dt)))
+
+    def _sample_steps(self, dt: float, first: int, stop: int) -> np.ndarray:
+        """Values at t0 + k dt for k in [first, stop): (stop - first, m)."""
+        t = self.times[0] + dt * np.arange(first, stop)
+        out = np.empty((len(t), self.values.shape[1]))
         for c in range(self.values.shape[1]):
             out[:, c] = np.interp(t, self.times, self.values[:, c])
         # A sample that falls on a recorded time takes that row bit for bit, so a trace
@@ -75,12 +79,19 @@ class Trace:
         return out
 
     def controls(self, dt: float, seconds: float | None = None) -> Iterator[Control]:
-        """One :class:`Control` per model step (SPEC 1: resampled to dt)."""
-        for row in self.sample(dt, seconds):
-            if self.kind == "pose":
-                yield Control.from_roll_pitch(row[0], row[1], row[2:5])
-            else:
-                yield Control.from_accelerometer(row[0], row[1], row[2])
+        """One :class:`Control` per model step (SPEC 1: resampled to dt), resampled a chunk of
+        steps at a time: a run of any length starts at once and holds its memory flat."""
+        steps = self._step_count(dt, seconds)
+        for first in range(1, steps + 1, _CHUNK_STEPS):
+            for row in self._sample_steps(dt, first, min(first + _CHUNK_STEPS, steps + 1)):
+                if self.kind == "pose":
+                    yield Control.from_roll_pitch(row[0], row[1], row[2:5])
+                else:
+                    yield Control.from_accelerometer(row[0], row[1], row[2])
+
+
+# Steps resampled at once by Trace.controls: small beside any run's memory, large beside numpy's overhead.
+_CHUNK_STEPS = 4096
 
 
 def _fail(source: str, line: int | None, message: str) -> TraceError:

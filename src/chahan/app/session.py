@@ -203,14 +203,15 @@ class Session:
             self.say(f"{lost.name} lost ({err}); the keyboard has the pan", 8.0)
             return self.keyboard.poll(dt)
 
-    def update(self, elapsed: float) -> int:
-        """Advance by ``elapsed`` [s] of wall time; returns the steps taken."""
+    def update(self, elapsed: float, drawn: bool = True) -> int:
+        """Advance by ``elapsed`` [s] of wall time; returns the steps taken. ``drawn``: a frame
+        was drawn since the last call (False for the closing call, which only times the last)."""
         now = time.perf_counter()
         if self._last_frame is not None:
             self._frame_times.append(now - self._last_frame)
             self.all_frame_times.append(now - self._last_frame)
         self._last_frame = now
-        self.frame_count += 1
+        self.frame_count += int(drawn)
         self._maybe_hand_over()
         steps = 0 if (self.paused or self.quit) else self.clock.advance(elapsed)
         taken = 0
@@ -267,8 +268,12 @@ class Session:
             lines.append((f"this machine cannot keep up: the simulation runs at "
                           f"{self.clock.real_time_fraction * 100:.0f} % of real time", RED))
         lines.append((hud_volume_lines(sim), WHITE))
-        status = getattr(self.device, "status", "ok")
-        lines.append((f"input: {self.device.name} ({status})" + ("   ● REC" if self.recorder else ""), GREEN))
+        rec = "   ● REC" if self.recorder else ""
+        if getattr(self.device, "using_keyboard", False):
+            # A controller asked for and missing: its name says so; the reasons went to the terminal.
+            lines.append((f"input: {self.device.name}{rec}", YELLOW))
+        else:
+            lines.append((f"input: {self.device.name} ({getattr(self.device, 'status', 'ok')}){rec}", GREEN))
         if self.message:
             lines.append((self.message, YELLOW))
         if self.show_help:

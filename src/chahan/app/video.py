@@ -7,6 +7,7 @@ one frame, each panel labelled (the visual form of the thesis's 4.4 comparison).
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 from typing import Callable
@@ -30,19 +31,23 @@ __all__ = ["check_output", "render_trace", "FrameSink"]
 
 
 def check_output(out: str) -> tuple[str, Path]:
-    """('mp4', path) or ('png', folder) for ``--out``; UserError for anything else."""
+    """('mp4', path) or ('png', folder) for ``--out``, checked as the run will write it
+    (chahan.commands.outputs); UserError for anything else."""
+    from chahan.commands.outputs import output_folder, video_file
+
     p = Path(out)
     if p.suffix.lower() == ".mp4":
-        if not p.parent.exists():
-            raise UserError(f"--out '{p}': folder '{p.parent}' does not exist")
-        return "mp4", p
+        return "mp4", video_file(p, "--out")
     if p.suffix:
         raise UserError(f"--out '{p}': give FILE.mp4 (a video) or a folder for PNG frames, not '{p.suffix}'")
-    if p.exists() and not p.is_dir():
-        raise UserError(f"--out '{p}' is a file; give FILE.mp4 or a folder for PNG frames")
-    if not p.parent.exists():
-        raise UserError(f"--out '{p}': folder '{p.parent}' does not exist")
-    return "png", p
+    return "png", output_folder(p, "--out")
+
+
+def check_frame_size(kind: str, width: int, height: int) -> None:
+    """An .mp4 (yuv420p) holds even sizes only; ffmpeg would pad an odd one and warn."""
+    if kind == "mp4" and (width % 2 or height % 2):
+        raise UserError(f"--size {width}x{height}: an .mp4 needs an even width and height (yuv420p); "
+                        f"try {width + width % 2}x{height + height % 2}")
 
 
 class FrameSink:
@@ -53,8 +58,10 @@ class FrameSink:
         if kind == "mp4":
             import imageio.v2 as imageio
 
+            # macro_block_size 1: the frame goes out at the size asked (even, check_frame_size),
+            # not padded to a multiple of 8 (1920x540 became 1920x544).
             self._writer = imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7,
-                                              macro_block_size=8, ffmpeg_log_level="error",
+                                              macro_block_size=1, ffmpeg_log_level="error",
                                               output_params=["-pix_fmt", "yuv420p"])
         else:
             path.mkdir(parents=True, exist_ok=True)
@@ -84,19 +91,25 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
                  fps: float = 30.0, settings: RenderSettings | None = None, side_by_side: bool = False,
                  overlay: bool = False, progress: bool = False, label: str = "render",
                  snapshots: dict[float, Path] | None = None,
-                 camera: OrbitCamera | None = None, save_state: Path | None = None, setup=None) -> dict:
+                 camera: OrbitCamera | None = None, save_state: Path | None = None, setup=None,
+                 stop=None) -> dict:
     """Render ``trace`` to ``out`` (FILE.mp4 or a folder). Returns a summary dict.
 
     snapshots: {time [s]: PNG path}: also save the frame nearest each time there.
     save_state: write the (first) simulation's final state there, after every step of the
     input (the same file ``chahan simulate --save-state`` writes for the same input).
     setup: called with each new Simulation before the first step (e.g. to add ingredients).
+    stop: a :class:`chahan.runner.StopSignals`; once requested, the video ends with the frame
+    drawn last (closed, playable), the state is saved as it is, and ``interrupted`` is True.
     """
     kind, path = check_output(out)
     settings = settings or RenderSettings()
+    check_frame_size(kind, settings.width, settings.height)
     dt = config.sim.dt
     seconds = trace.duration if seconds is None else seconds
-    controls = list(trace_controls(trace, dt, seconds))
+    step_count = max(1, int(round(seconds / dt)))
+    controls = iter(trace_controls(trace, dt, seconds))  # resampled as it goes: any length, flat memory
+    stopped = (lambda: False) if stop is None else (lambda: stop.requested)
     models = list(MODELS) if side_by_side else [model]
     sims: list[Simulation | None] = []
     missing: dict[str, str] = {}
@@ -110,7 +123,6 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
                 raise
             sims.append(None)
             missing[m] = str(err)
-    frame_count = max(1, int(math.floor(seconds * fps + 1e-9)))
     camera = camera or OrbitCamera()
     sink = FrameSink(kind, path, fps)
     snapshots = dict(snapshots or {})
@@ -126,12 +138,10 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
         steps_done = 0
         try:
             for k in range(frame_count):
-                target = min(len(controls), int(round((k + 1) / fps / dt)))
-                for control in controls[steps_done:target]:
-                    for sim in sims:
-                        if sim is not None:
-                            sim.step(control)
-                steps_done = target
+                target = min(step_count, int(round((k + 1) / fps / dt)))
+                steps_done += _step_all(sims, itertools.islice(controls, target - steps_done), stopped)
+                if stopped():
+                    break
                 off.begin()
                 off.ctx.clear(0.0, 0.0, 0.0, 1.0)
                 for m, sim, viewport in zip(models, sims, panels):
@@ -150,14 +160,24 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
             bar.close()
             sink.close()
     # Steps after the last frame's time still belong to the run.
-    for control in controls[steps_done:]:
-        for sim in sims:
-            if sim is not None:
-                sim.step(control)
+    steps_after = _step_all(sims, controls, stopped)
     if save_state is not None and sims and sims[0] is not None:
         sims[0].save_state(save_state)
     return {"frames": sink.count, "kind": kind, "path": str(path), "seconds": steps_done * dt,
-            "models": models, "missing": missing}
+            "models": models, "missing": missing, "steps": steps_done + steps_after, "interrupted": stopped()}
+
+
+def _step_all(sims, controls, stopped) -> int:
+    """Step every simulation with each control until ``stopped()``; the steps taken."""
+    taken = 0
+    for control in controls:
+        if stopped():
+            break
+        for sim in sims:
+            if sim is not None:
+                sim.step(control)
+        taken += 1
+    return taken
 
 
 def _draw_panel(renderer, hud, camera, sim, model, viewport, overlay, missing, settings, labelled, t) -> None:

@@ -185,7 +185,7 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
                 if pause > 0:
                     time.sleep(pause)
     finally:
-        session.update(time.perf_counter() - last)  # the last frame's time, for the summary
+        session.update(time.perf_counter() - last, drawn=False)  # the last frame's time, for the summary
         window.close()
         if session.recorder is not None:
             session.toggle_recording()

@@ -75,17 +75,14 @@ def parse_repeats(text: str | None) -> int | None:
 
 
 def out_folder(text: str) -> Path:
-    """--out DIR: an existing folder, or a new one whose parent exists (made here)."""
-    p = Path(text)
-    if p.exists() and not p.is_dir():
-        raise UserError(f"--out '{p}' is a file; give a folder")
-    if not p.exists():
-        if not p.parent.exists():
-            raise UserError(f"--out '{p}': folder '{p.parent}' does not exist")
-        try:
-            p.mkdir()
-        except OSError as err:
-            raise UserError(f"--out '{p}': cannot make the folder ({err.strerror})") from None
+    """--out DIR: an existing folder that takes files, or a new one whose parent does (made here)."""
+    from chahan.commands.outputs import output_folder
+
+    p = output_folder(text, "--out")
+    try:
+        p.mkdir(exist_ok=True)
+    except OSError as err:
+        raise UserError(f"--out '{p}': cannot make the folder ({err.strerror})") from None
     return p
 
 

@@ -98,9 +98,23 @@ def calibrate(device, profile: ImuProfile, seconds: float, ask=input, say=print,
 def run(args, ask=input, sleep=time.sleep) -> int:
     from chahan.devices.evdev_imu import open_evdev
 
+    from pathlib import Path
+
+    from chahan.commands.outputs import output_file
+    from chahan.devices.settings import calibration_path
+
     profile = PROFILES[args.kind]
+    # Where it will be saved is checked before the poses are asked for.
+    target = Path(args.file) if args.file else calibration_path()
+    if args.file or target.parent.exists():
+        output_file(target, "--file")
     unit = Calibration((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), source="raw")
-    device = open_evdev(args.kind, calibration=unit)
+    try:
+        device = open_evdev(args.kind, calibration=unit)
+    except DeviceError as err:  # its hint is play's (`--device ...`), an option calibrate does not take
+        reason = str(err).split(": `--device")[0]
+        raise DeviceError(f"chahan calibrate {args.kind}: {reason}; calibration reads the controller through "
+                          "evdev (Linux)") from None
     try:
         print(f"Calibrating {device.name}: three poses, {args.seconds:g} s each.")
         calibration = calibrate(device, profile, args.seconds, ask=ask, sleep=sleep)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from chahan.commands.common import (add_config_options, config_from_args, ingredients_setup, is_terminal,
                                     positive_float, positive_int)
+from chahan.commands.outputs import output_folder, video_file
 from chahan.errors import UserError
 from chahan.simulation import MODELS
 
@@ -24,11 +25,13 @@ def register(sub) -> None:
     p.add_argument("--model", choices=MODELS, default=None,
                    help="which model (default proposed+noise, else conventional while it is not built)")
     p.add_argument("--headless", action="store_true", help="render the video even where there is a display")
-    p.add_argument("--out-dir", default=".", metavar="DIR", help="where the headless video and PNGs go (default .)")
+    p.add_argument("--out-dir", default=".", metavar="DIR",
+                   help="where the headless video and PNGs go (default .; a new folder is made if its parent exists)")
     p.add_argument("--frames", type=positive_int, metavar="N", help="window: run N frames and exit")
     p.add_argument("--seconds", type=positive_float, metavar="S", help="headless: render only the first S seconds")
     p.add_argument("--ingredients", default=DEMO_INGREDIENTS, metavar="KIND:N,...",
-                   help=f"ingredients in the pan (default {DEMO_INGREDIENTS}; 'none' for plain rice)")
+                   help=f"ingredients in the pan (default {DEMO_INGREDIENTS}; 'none' for plain rice; a KIND "
+                   "without :N is one of it)")
     add_config_options(p)
     p.set_defaults(func=run)
 
@@ -51,10 +54,13 @@ def run(args) -> int:
     from chahan.traces import scenario
 
     config = config_from_args(args)
-    model, note = pick_model(config, args.model)
-    if args.ingredients in ("none", ""):
+    folder = output_folder(args.out_dir, "--out-dir")
+    if folder.is_dir():
+        video_file(folder / "chahan-demo.mp4", "--out-dir")  # not a folder of that name; ffmpeg is there
+    if args.ingredients == "none":
         args.ingredients = None
     args.setup = ingredients_setup(args)
+    model, note = pick_model(config, args.model)
     trace = scenario("demo")
     if has_display() and not args.headless:
         try:
@@ -91,17 +97,20 @@ def _headless(args, config, model, trace, note) -> int:
     from chahan.app.video import render_trace
 
     folder = Path(args.out_dir)
-    if not folder.is_dir():
-        raise UserError(f"--out-dir '{folder}' is not a folder")
-    video = folder / "chahan-demo.mp4"
+    folder.mkdir(exist_ok=True)  # checked by run(): its parent exists and takes files
+    video = video_file(folder / "chahan-demo.mp4", "--out-dir")
     snaps = {t: folder / f"chahan-demo-{k + 1}.png" for k, t in enumerate(SNAPSHOT_TIMES)}
     if note:
         print(f"chahan demo: {note}")
     print(f"chahan demo: no display; rendering the {trace.duration:.0f} s demo ({model}) to {video}")
     seconds = trace.duration if args.seconds is None else min(args.seconds, trace.duration)
     snaps = {t: p for t, p in snaps.items() if t <= seconds} or {seconds: folder / "chahan-demo-1.png"}
-    summary = render_trace(config, trace, str(video), model=model, fps=30.0, progress=is_terminal(),
-                           label="demo", snapshots=snaps, seconds=seconds, setup=args.setup)
-    print(f"video: {video.resolve()} ({summary['frames']} frames, {summary['seconds']:.1f} s)")
+    from chahan.runner import StopSignals
+
+    with StopSignals() as stop:
+        summary = render_trace(config, trace, str(video), model=model, fps=30.0, progress=is_terminal(),
+                               label="demo", snapshots=snaps, seconds=seconds, setup=args.setup, stop=stop)
+    print(f"video: {video.resolve()} ({summary['frames']} frames, {summary['seconds']:.1f} s)"
+          + (f"; interrupted ({stop.signal}): the video ends there" if summary["interrupted"] else ""))
     print("frames: " + ", ".join(str(p.resolve()) for p in snaps.values() if p.exists()))
-    return 0
+    return stop.exit_status if summary["interrupted"] else 0

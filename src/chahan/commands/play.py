@@ -9,10 +9,13 @@ F5 records, Esc quits.
 from __future__ import annotations
 
 import json
+import sys
 
 from chahan.commands.common import (add_config_options, add_ingredients_option, add_model_option, ingredients_setup,
                                     model_and_config, positive_int)
+from chahan.commands.outputs import distinct, output_file
 from chahan.errors import UserError
+from chahan.runner import StopSignals
 
 
 def register(sub) -> None:
@@ -88,6 +91,11 @@ def run(args) -> int:
 
     if args.fps is not None and args.fps < 0:
         raise UserError(f"--fps {args.fps:g} must be >= 0")
+    if args.json and not args.frames and not args.exit_at_end:
+        raise UserError("--json writes the frame-time summary of --frames N (or --exit-at-end); add one of them")
+    out_json = output_file(args.json, "--json") if args.json else None
+    out_state = output_file(args.save_state, "--save-state", ".npz") if args.save_state else None
+    distinct(("--json", out_json), ("--save-state", out_state))
     settings = make_settings(args)
     if not has_display():
         raise UserError("`chahan play` needs a display (DISPLAY is not set); try `xvfb-run -a chahan play`, "
@@ -110,15 +118,20 @@ def run(args) -> int:
     session = Session(sim, device, keyboard.state, keyboard)
     for text in messages:
         session.say(text)
+    if getattr(device, "using_keyboard", False):  # asked for a controller that is not there (yet)
+        print(f"chahan play: {device.message}; it is taken when it connects", file=sys.stderr)
+        session.say(f"{device.label} not connected: using the keyboard until it is", 10.0)
     if hasattr(device, "on_change"):
         device.on_change = session.say
     session.overlay = args.overlay
     session.exit_at_end = args.exit_at_end
     session.setup = setup
-    run_window(session, settings, frames=args.frames, fps=args.fps, caption=f"chahan play · {model}")
+    # Ctrl-C or SIGTERM closes the window as Escape would: the summary and the state are kept.
+    with StopSignals(on_stop=lambda: setattr(session, "quit", True)) as stop:
+        run_window(session, settings, frames=args.frames, fps=args.fps, caption=f"chahan play · {model}")
     if args.frames or args.exit_at_end:
-        print_summary(session, args.json)
-    if args.save_state:
-        session.sim.save_state(args.save_state)
-        print(f"state: {args.save_state}")
-    return 0
+        print_summary(session, out_json)
+    if out_state is not None:
+        session.sim.save_state(out_state)
+        print(f"state: {out_state}")
+    return stop.exit_status if stop.requested else 0

@@ -47,7 +47,11 @@ def open_raw(kind: str, backend: str | None, on_sample):
 def run(args, sleep=time.sleep, clock=time.monotonic) -> int:
     from chahan.devices.recording import AccelerometerRecorder
 
+    from chahan.commands.outputs import output_file
+    from chahan.runner import StopSignals
+
     profile = PROFILES[args.kind]
+    output_file(args.out, "--out")  # before the controller is looked for
     holder = {}
 
     def on_sample(t, accel, gyro):
@@ -61,9 +65,10 @@ def run(args, sleep=time.sleep, clock=time.monotonic) -> int:
                                                      "; Ctrl-C stops"))
     start = clock()
     try:
-        while args.seconds is None or clock() - start < args.seconds:
-            device.poll(0.01)
-            sleep(0.01)
+        with StopSignals() as stop:  # Ctrl-C or SIGTERM: stop polling, keep every reading
+            while (args.seconds is None or clock() - start < args.seconds) and not stop.requested:
+                device.poll(0.01)
+                sleep(0.01)
     except KeyboardInterrupt:
         pass
     except DeviceLost as err:

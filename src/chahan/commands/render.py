@@ -6,6 +6,7 @@ import argparse
 
 from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, add_model_option,
                                     ingredients_setup, is_terminal, model_and_config, positive_float, require_input)
+from chahan.commands.outputs import distinct, output_file
 from chahan.errors import UserError
 from chahan.render.settings import RenderSettings, parse_size
 
@@ -49,11 +50,13 @@ def settings_from_args(args, side_by_side: bool = False) -> RenderSettings:
 
 
 def run(args) -> int:
-    from chahan.app.video import check_output, render_trace
+    from chahan.app.video import check_frame_size, check_output, render_trace
     from chahan.traces import load_input
 
     require_input(args)
-    check_output(args.out)
+    kind, out = check_output(args.out)
+    state = output_file(args.save_state, "--save-state", ".npz") if args.save_state else None
+    distinct(("--out", out), ("--save-state", state))
     if args.fps > 240:
         raise UserError(f"--fps {args.fps:g} is more than 240")
     trace = load_input(args.scenario, args.trace)
@@ -61,11 +64,18 @@ def run(args) -> int:
     if args.save_state and args.side_by_side:
         raise UserError("--save-state saves one model's state; leave out --side-by-side")
     settings = settings_from_args(args, args.side_by_side)
-    summary = render_trace(config, trace, args.out, model=model, seconds=args.seconds, fps=args.fps,
-                           settings=settings, side_by_side=args.side_by_side, overlay=args.overlay,
-                           progress=is_terminal(), save_state=args.save_state, setup=ingredients_setup(args))
+    check_frame_size(kind, settings.width, settings.height)
+    from chahan.runner import StopSignals
+
+    with StopSignals() as stop:
+        summary = render_trace(config, trace, args.out, model=model, seconds=args.seconds, fps=args.fps,
+                               settings=settings, side_by_side=args.side_by_side, overlay=args.overlay,
+                               progress=is_terminal(), save_state=state, setup=ingredients_setup(args), stop=stop)
     what = "side by side: " + ", ".join(summary["models"]) if args.side_by_side else model
-    print(f"rendered {summary['frames']} frames ({summary['seconds']:.1f} s, {what}) to {summary['path']}")
+    print(f"rendered {summary['frames']} frames ({summary['seconds']:.1f} s, {what}) to {summary['path']}"
+          + (f"; interrupted ({stop.signal}): the video ends there" if summary["interrupted"] else ""))
     for model, reason in summary["missing"].items():
         print(f"  {model}: {reason}")
-    return 0
+    if state is not None:
+        print(f"state: {state}" + (" (when interrupted)" if summary["interrupted"] else ""))
+    return stop.exit_status if summary["interrupted"] else 0

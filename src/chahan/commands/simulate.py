@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
+import contextlib
 
 from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, add_model_option,
                                     ingredients_setup, is_terminal, model_and_config, require_input)
-from chahan.errors import UserError
-from chahan.runner import simulate_report
+from chahan.commands.outputs import distinct, output_file
+from chahan.runner import LastSample, ReportStream, StopSignals, report_head, simulate_report
 from chahan.simulation import Simulation
 from chahan.traces import load_input
 
@@ -24,40 +23,45 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _writable(path: str, what: str) -> Path:
-    p = Path(path)
-    if p.parent and not p.parent.exists():
-        raise UserError(f"{what} '{p}': folder '{p.parent}' does not exist")
-    return p
-
-
 def run(args) -> int:
     require_input(args)
     trace = load_input(args.scenario, args.trace)
     model, config = model_and_config(args, trace)
-    out_json = _writable(args.json, "--json") if args.json else None
-    out_state = _writable(args.save_state, "--save-state") if args.save_state else None
+    out_json = output_file(args.json, "--json") if args.json else None
+    out_state = output_file(args.save_state, "--save-state", ".npz") if args.save_state else None
+    distinct(("--json", out_json), ("--save-state", out_state))
     setup = ingredients_setup(args)
     sim = Simulation(config, model=model)
     if setup is not None:
         setup(sim)
     desc = {"scenario": args.scenario} if args.scenario else {"trace": args.trace}
     desc["kind"] = trace.kind
-    report = simulate_report(sim, trace, args.seconds, desc, progress=is_terminal())
+    seconds = trace.duration if args.seconds is None else args.seconds
+    # The report is written as the run goes and the state after it, interrupted or not:
+    # Ctrl-C or SIGTERM stops after the step in progress and loses nothing.
+    with StopSignals() as stop, contextlib.ExitStack() as files:
+        stream, samples = None, LastSample()
+        if out_json is not None:
+            stream = files.enter_context(ReportStream.to_file(files.enter_context(out_json.open("w")),
+                                                              report_head(sim, desc, seconds)))
+        report = simulate_report(sim, trace, seconds, desc, progress=is_terminal(), stream=stream,
+                                 samples=samples, stop=stop)
+        if out_state is not None:
+            sim.save_state(out_state)
+    last = report["samples"].last
     totals, timing = report["totals"], report["timing"]
     v = totals["final_volumes"]
-    print(f"{model}: {totals['steps']} steps ({totals['simulated_seconds']:.2f} s simulated) "
-          f"at {timing['steps_per_s']:.0f} steps/s")
+    rate = f"{timing['steps_per_s']:.0f}" if timing["steps_per_s"] else "-"
+    print(f"{model}: {totals['steps']} steps ({totals['simulated_seconds']:.2f} s simulated) at {rate} steps/s"
+          + (f"; interrupted ({report['interrupted_by']})" if report["interrupted"] else ""))
     print(f"  volume in pan {v['base'] * 1e6:.2f} cm^3, spilled {v['spilled'] * 1e6:.2f} cm^3, "
           f"largest volume error {totals['volume_error_max']:.1e} (relative)")
     print(f"  noise condition held on {totals['noise_condition_steps']} steps; "
-          f"final centroid ({report['samples'][-1]['centroid'][0]:+.4f}, {report['samples'][-1]['centroid'][1]:+.4f}) m")
+          f"final centroid ({last['centroid'][0]:+.4f}, {last['centroid'][1]:+.4f}) m")
     for line in sim.summary_lines():
         print("  " + line)
     if out_json is not None:
-        out_json.write_text(json.dumps(report, indent=1))
         print(f"  report: {out_json}")
     if out_state is not None:
-        sim.save_state(out_state)
         print(f"  state: {out_state}")
-    return 0
+    return stop.exit_status if report["interrupted"] else 0

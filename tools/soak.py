@@ -1,0 +1,350 @@
+"""A soak: every model, with ingredients, through random violent input, checked at every step.
+
+    python tools/soak.py --seconds 3600 --json soak.json     # the hour of docs/soak.md
+    python tools/soak.py --seconds 20                        # a quick look
+
+Input comes in episodes drawn from a seeded generator: tilts up to 90 degrees (held, swung,
+snapped), shakes up to 8 g, tosses (an upward shove, then the pan pulled down from under the
+rice), and rest. Between episodes the model is switched live, the state saved and loaded back
+(``Simulation.load_state``: the loaded one must equal the saved one array for array and step on
+identically), and a pan that has lost most of its rice is refilled with a fresh one.
+
+After every step it checks (``check_step``):
+
+- the volume ledger: display and base volume == initial - spilled, within 1e-9 of the portion;
+- every height and every body's position finite; heights >= 0 and at most the whole portion
+  on the smallest vertex;
+- every lump and ingredient in the pan inside it (radius <= R + 2 r, above the bottom - 2 r),
+  or accounted as spilled;
+
+and every few hundred steps the process's resident memory, which after the warm-up (the first
+third of the run) must not grow by more than ``--rss-growth-mib``. The first failure stops
+the soak: its state is saved beside the ``--json`` report, the summary says what failed, and the
+exit status is 1. The budget (``--seconds`` of wall time) starts after each model has been
+stepped once, so compiling the kernels is not counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from chahan import load_config
+from chahan.control import Control
+from chahan.simulation import MODELS, Simulation
+
+G = 9.81
+MAX_ACCELERATION = 8 * G  # [m/s^2] the widest controller range: 8 g
+LEDGER_TOLERANCE = 1e-9  # of the portion
+DEFAULT_INGREDIENTS = "egg:4,shrimp:2,pea:6,carrot:3"
+EPISODE_KINDS = ("tilt", "swing", "snap", "shake", "toss", "rest")
+
+
+class SoakFailure(Exception):
+    """A check that did not hold: ``check`` names it, ``value`` is what was found."""
+
+    def __init__(self, check: str, message: str, value: float | None = None):
+        super().__init__(f"{check}: {message}")
+        self.check, self.value = check, value
+
+
+def rss_mib() -> float:
+    """This process's resident memory [MiB] (Linux /proc; elsewhere the peak, from resource)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except OSError:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+# --- input ------------------------------------------------------------------------------
+def _clamp(a: np.ndarray) -> np.ndarray:
+    norm = float(np.linalg.norm(a))
+    return a if norm <= MAX_ACCELERATION else a * (MAX_ACCELERATION / norm)
+
+
+def episode(rng: np.random.Generator, kind: str, dt: float) -> list[Control]:
+    """One episode's Controls (0.5 to 3 s of simulated time)."""
+    steps = int(rng.integers(int(0.5 / dt), int(3.0 / dt)))
+    t = dt * np.arange(1, steps + 1)
+    zero = np.zeros(3)
+    out = []
+    if kind == "tilt":  # ramp to a pose up to 90 degrees and hold it
+        roll, pitch = rng.uniform(-math.pi / 2, math.pi / 2, 2)
+        ramp = np.minimum(1.0, t / rng.uniform(0.05, 1.0))
+        out = [Control.from_roll_pitch(roll * r, pitch * r, zero) for r in ramp]
+    elif kind == "swing":  # back and forth between two poses, up to 90 degrees
+        amp = rng.uniform(0.2, math.pi / 2)
+        freq = rng.uniform(0.3, 3.0)
+        axis = rng.uniform(0, 2 * math.pi)
+        out = [Control.from_roll_pitch(amp * math.sin(2 * math.pi * freq * s) * math.cos(axis),
+                                       amp * math.sin(2 * math.pi * freq * s) * math.sin(axis), zero) for s in t]
+    elif kind == "snap":  # jump between random poses, a new one every few steps
+        hold = int(rng.integers(1, 10))
+        poses = rng.uniform(-math.pi / 2, math.pi / 2, (steps // hold + 1, 2))
+        out = [Control.from_roll_pitch(*poses[k // hold], zero) for k in range(steps)]
+    elif kind == "shake":  # up to 8 g along a random direction, 2 to 12 Hz, on a random tilt
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        peak = rng.uniform(1.0, 8.0) * G
+        freq = rng.uniform(2.0, 12.0)
+        roll, pitch = rng.uniform(-math.pi / 4, math.pi / 4, 2)
+        out = [Control.from_roll_pitch(roll, pitch, _clamp(direction * peak * math.sin(2 * math.pi * freq * s)))
+               for s in t]
+    elif kind == "toss":  # shove up and forward, then pull the pan down from under the rice
+        forward = rng.normal(size=3) * np.array([1.0, 0.0, 1.0])
+        forward /= max(float(np.linalg.norm(forward)), 1e-9)
+        up, down = rng.uniform(2.0, 6.0) * G, rng.uniform(1.0, 3.0) * G
+        shove = int(rng.integers(3, 12))
+        for k in range(steps):
+            if k < shove:
+                a = np.array([0.0, up, 0.0]) + forward * rng.uniform(0, 3 * G)
+            elif k < 2 * shove:
+                a = np.array([0.0, -down, 0.0])
+            else:
+                a = zero
+            out.append(Control.from_roll_pitch(0.0, rng.uniform(-0.3, 0.3), _clamp(a)))
+    else:
+        out = [Control.rest()] * steps
+    return out
+
+
+# --- checks -----------------------------------------------------------------------------
+def ledger_error(sim: Simulation) -> float:
+    """max(|display - (initial - spilled)|, |base - (initial - spilled)|) / initial."""
+    v = sim.volumes()
+    held = v["initial"] - v["spilled"]
+    return max(abs(v["display"] - held), abs(v["base"] - held)) / v["initial"]
+
+
+def check_step(sim: Simulation) -> dict[str, float]:
+    """Raise SoakFailure if an invariant does not hold; return the step's figures."""
+    error = ledger_error(sim)
+    if not error <= LEDGER_TOLERANCE:
+        raise SoakFailure("ledger", f"volume ledger off by {error:.3e} of the portion (allowed {LEDGER_TOLERANCE:g})",
+                          error)
+    radius = sim.config.pan.radius
+    # No vertex can hold more than the whole portion: the bound a runaway height would cross.
+    ceiling = sim.config.rice.volume / float(sim.grid.areas.min())
+    for name, h in (("display heights", sim.heights), ("base heights", sim.base_heights)):
+        if not np.isfinite(h).all():
+            raise SoakFailure("finite", f"{name}: {int((~np.isfinite(h)).sum())} not finite")
+        low, high = float(h.min()), float(h.max())
+        if low < -1e-12 or high > ceiling:
+            raise SoakFailure("heights", f"{name} in [{low:.3e}, {high:.3e}] m, allowed [0, {ceiling:.3f}] "
+                              "(the portion on one vertex)", max(-low, high))
+    margin = 2.0 * sim.particle_radius
+    for what, bodies in (("lump", sim.lumps()), ("ingredient", sim.ingredients())):
+        for body in bodies:
+            p = np.asarray(body["pan_positions"])
+            if not (np.isfinite(p).all() and np.isfinite(np.asarray(body["positions"])).all()):
+                raise SoakFailure("finite", f"{what} {body['id']}: a position is not finite")
+            if body["state"] == "in_pan":
+                r = float(np.hypot(p[:, 0], p[:, 2]).max())
+                y = float(p[:, 1].min())
+                if r > radius + margin or y < -margin:
+                    raise SoakFailure("bodies", f"{what} {body['id']} is in the pan by its state but at radius "
+                                      f"{r:.4f} m (R = {radius}), height {y:.4f} m", r)
+            elif body["state"] != "spilled":
+                raise SoakFailure("bodies", f"{what} {body['id']}: state {body['state']!r} is neither in_pan nor spilled")
+    return {"ledger_error": error, "max_height": float(sim.heights.max())}
+
+
+def save_and_load(sim: Simulation, folder: Path, rng: np.random.Generator) -> Simulation | None:
+    """Save ``sim``, load it back, check it is the same and steps on the same; the loaded one
+    (None where ``Simulation.load_state`` is not there)."""
+    if not hasattr(Simulation, "load_state"):
+        return None
+    path = folder / "soak-state.npz"
+    sim.save_state(path)
+    loaded = Simulation.load_state(path)
+    _same_state(sim, loaded, "loaded")
+    probe = episode(rng, "shake", sim.config.sim.dt)[:5]
+    for control in probe:  # stepped on together, the two must not part
+        sim.step(control)
+        loaded.step(control)
+    _same_state(sim, loaded, "loaded, then stepped 5 times")
+    return loaded
+
+
+def _same_state(a: Simulation, b: Simulation, when: str) -> None:
+    x, y = a.state_arrays(), b.state_arrays()
+    if set(x) != set(y):
+        raise SoakFailure("save/load", f"{when}: arrays {sorted(set(x) ^ set(y))} differ in presence")
+    for key in x:
+        if not np.array_equal(np.asarray(x[key]), np.asarray(y[key])):
+            raise SoakFailure("save/load", f"{when}: array {key!r} differs from the saved simulation's")
+
+
+# --- the soak ---------------------------------------------------------------------------
+def fresh(config, model: str, ingredients: str) -> Simulation:
+    sim = Simulation(config, model=model)
+    if ingredients:
+        sim.add_ingredients(ingredients)
+    return sim
+
+
+def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFAULT_INGREDIENTS,
+         max_steps: int | None = None, rss_growth_mib: float = 64.0, failure_dir: Path | None = None,
+         say=print) -> dict:
+    """Run the soak for ``seconds`` of wall time (or ``max_steps``); returns the summary."""
+    rng = np.random.default_rng(seed)
+    config = load_config(None, {"grid.rings": rings, "noise.seed": seed})
+    dt = config.sim.dt
+    for model in MODELS:  # compile every kernel before the clock starts
+        warm = fresh(config, model, ingredients)
+        for control in episode(rng, "shake", dt)[:2]:
+            warm.step(control)
+    del warm
+    model = MODELS[int(rng.integers(len(MODELS)))]
+    sim = fresh(config, model, ingredients)
+    figures = {"steps": 0, "simulated_seconds": 0.0, "steps_by_model": {m: 0 for m in MODELS},
+               "episodes": {k: 0 for k in EPISODE_KINDS}, "switches": 0, "save_loads": 0, "refills": 0,
+               "max_ledger_error": 0.0, "max_height": 0.0, "lumps_max": 0, "spilled_bodies_max": 0}
+    save_load = hasattr(Simulation, "load_state")
+    rss_trace: list[tuple[float, float]] = []
+    start = time.perf_counter()
+    warmed_rss = None
+    failure = None
+    next_rss = 0.0
+    folder = Path(tempfile.mkdtemp(prefix="chahan-soak-"))
+
+    def elapsed() -> float:
+        return time.perf_counter() - start
+
+    def over() -> bool:
+        return elapsed() >= seconds or (max_steps is not None and figures["steps"] >= max_steps)
+
+    try:
+        while not over():
+            kind = EPISODE_KINDS[int(rng.integers(len(EPISODE_KINDS)))]
+            figures["episodes"][kind] += 1
+            for control in episode(rng, kind, dt):
+                sim.step(control)
+                figures["steps"] += 1
+                figures["simulated_seconds"] += dt
+                figures["steps_by_model"][sim.model] += 1
+                step = check_step(sim)
+                figures["max_ledger_error"] = max(figures["max_ledger_error"], step["ledger_error"])
+                figures["max_height"] = max(figures["max_height"], step["max_height"])
+                counts = sim.counts()
+                figures["lumps_max"] = max(figures["lumps_max"], counts.get("lumps", 0))
+                if elapsed() >= next_rss:
+                    rss_trace.append((round(elapsed(), 1), round(rss_mib(), 1)))
+                    next_rss = elapsed() + max(1.0, seconds / 200)
+                    if warmed_rss is None and elapsed() >= seconds / 3:
+                        warmed_rss = rss_trace[-1][1]
+                    if warmed_rss is not None and rss_trace[-1][1] - warmed_rss > rss_growth_mib:
+                        raise SoakFailure("memory", f"resident memory grew from {warmed_rss:.0f} MiB after the "
+                                          f"warm-up to {rss_trace[-1][1]:.0f} MiB", rss_trace[-1][1] - warmed_rss)
+                if over():
+                    break
+            spilled = sum(1 for b in sim.ingredients() if b["state"] == "spilled")
+            figures["spilled_bodies_max"] = max(figures["spilled_bodies_max"], spilled)
+            draw = rng.random()
+            if draw < 0.3:
+                others = [m for m in MODELS if m != sim.model]
+                sim.set_model(others[int(rng.integers(len(others)))])
+                figures["switches"] += 1
+                check_step(sim)
+            elif draw < 0.45 and save_load:
+                loaded = save_and_load(sim, folder, rng)
+                figures["steps"] += 5  # the probe steps of save_and_load
+                figures["simulated_seconds"] += 5 * dt
+                figures["steps_by_model"][sim.model] += 5
+                sim = loaded
+                figures["save_loads"] += 1
+                check_step(sim)
+            v = sim.volumes()
+            if v["spilled"] > 0.5 * v["initial"]:  # most of the rice is on the stove: a fresh pan
+                sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
+                figures["refills"] += 1
+    except SoakFailure as err:
+        failure = {"check": err.check, "message": str(err), "value": err.value, "model": sim.model,
+                   "step": figures["steps"], "time": sim.time}
+        if failure_dir is not None:
+            path = failure_dir / f"soak-failure-seed{seed}-step{figures['steps']}.npz"
+            sim.save_state(path)
+            failure["state"] = str(path)
+    finally:
+        for leftover in folder.iterdir():
+            leftover.unlink()
+        folder.rmdir()
+    rss_trace.append((round(elapsed(), 1), round(rss_mib(), 1)))
+    rss_values = [r for _, r in rss_trace]
+    after = [r for t, r in rss_trace if t >= seconds / 3] if warmed_rss is not None else []
+    figures.update({
+        "seed": seed, "rings": rings, "ingredients": ingredients, "wall_seconds": round(elapsed(), 1),
+        "save_load": "Simulation.load_state" if save_load else "skipped: Simulation.load_state is not there",
+        "rss_max_mib": max(rss_values), "rss_after_warmup_mib": warmed_rss,
+        "rss_growth_after_warmup_mib": (max(after) - warmed_rss) if after else None,
+        "rss_mib": rss_trace, "failure": failure, "ok": failure is None,
+    })
+    return figures
+
+
+def summary_lines(f: dict) -> list[str]:
+    by_model = ", ".join(f"{m} {n}" for m, n in f["steps_by_model"].items())
+    growth = f["rss_growth_after_warmup_mib"]
+    lines = [
+        f"soak seed {f['seed']}, n = {f['rings']}, ingredients {f['ingredients'] or 'none'}: "
+        f"{f['steps']} steps ({f['simulated_seconds']:.0f} s simulated) in {f['wall_seconds']:.0f} s",
+        f"  steps by model: {by_model}",
+        "  episodes: " + ", ".join(f"{k} {n}" for k, n in f["episodes"].items()),
+        f"  model switches {f['switches']}, save/loads {f['save_loads']} ({f['save_load']}), refills {f['refills']}",
+        f"  max ledger error {f['max_ledger_error']:.2e} of the portion (allowed {LEDGER_TOLERANCE:g}); "
+        f"max height {f['max_height'] * 1e3:.1f} mm; most lumps {f['lumps_max']}",
+        f"  RSS max {f['rss_max_mib']:.0f} MiB" + (f", after warm-up {f['rss_after_warmup_mib']:.0f} MiB, grew "
+                                                  f"{growth:.1f} MiB" if growth is not None else ""),
+    ]
+    if f["failure"]:
+        lines.append(f"  FAILED at step {f['failure']['step']} ({f['failure']['model']}): {f['failure']['message']}"
+                     + (f"; state in {f['failure']['state']}" if "state" in f["failure"] else ""))
+    else:
+        lines.append("  every check held")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seconds", type=float, default=60.0, help="wall-clock budget (default 60)")
+    p.add_argument("--steps", type=int, default=None, help="stop after this many steps, whichever comes first")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--rings", type=int, default=10, help="grid.rings (default 10)")
+    p.add_argument("--ingredients", default=DEFAULT_INGREDIENTS, help=f"(default {DEFAULT_INGREDIENTS}; '' for none)")
+    p.add_argument("--rss-growth-mib", type=float, default=64.0,
+                   help="resident memory allowed to grow after the warm-up (default 64 MiB)")
+    p.add_argument("--json", metavar="OUT", help="write the figures here (a failure's state goes beside it)")
+    args = p.parse_args(argv)
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        p.error(f"--seconds {args.seconds:g} must be a number > 0")
+    out = None
+    if args.json:
+        from chahan.commands.outputs import output_file
+        from chahan.errors import UserError
+
+        try:
+            out = output_file(args.json, "--json")
+        except UserError as err:
+            p.error(str(err))
+    figures = soak(args.seconds, args.seed, args.rings, args.ingredients, args.steps, args.rss_growth_mib,
+                   failure_dir=out.parent if out else None)
+    print("\n".join(summary_lines(figures)))
+    if out is not None:
+        out.write_text(json.dumps(figures, indent=1))
+        print(f"figures: {out}")
+    return 0 if figures["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
