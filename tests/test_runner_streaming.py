@@ -67,15 +67,20 @@ def test_a_stream_closed_midway_is_valid_json():
     assert report["interrupted_by"] == "KeyboardInterrupt"
 
 
+def _report(run_cli, tmp_path, command, seconds):
+    """``chahan COMMAND`` on slosh at n = 6 for ``seconds``; its --json report, read back."""
+    out = tmp_path / "r.json"
+    code, _, err = run_cli(command, "--scenario", "slosh", "--seconds", seconds, "--set", "grid.rings=6",
+                           "--json", out)
+    assert code == 0, err
+    return json.loads(out.read_text())
+
+
 def test_the_streamed_report_holds_what_the_library_report_holds(run_cli, tmp_path):
     from chahan import Simulation, load_config
     from chahan.runner import simulate_report
 
-    out = tmp_path / "r.json"
-    code, _, err = run_cli("simulate", "--scenario", "slosh", "--seconds", "1", "--set", "grid.rings=6",
-                           "--json", out)
-    assert code == 0, err
-    streamed = json.loads(out.read_text())
+    streamed = _report(run_cli, tmp_path, "simulate", 1)
     sim = Simulation(load_config(None, {"grid.rings": 6}), "conventional")
     library = simulate_report(sim, scenario("slosh"), 1.0, {"scenario": "slosh", "kind": "pose"})
     assert streamed["interrupted"] is False and library["interrupted"] is False
@@ -85,11 +90,7 @@ def test_the_streamed_report_holds_what_the_library_report_holds(run_cli, tmp_pa
 
 
 def test_compare_streams_its_three_reports(run_cli, tmp_path):
-    out = tmp_path / "c.json"
-    code, text, err = run_cli("compare", "--scenario", "slosh", "--seconds", "0.3", "--set", "grid.rings=6",
-                              "--json", out)
-    assert code == 0, err
-    data = json.loads(out.read_text())
+    data = _report(run_cli, tmp_path, "compare", 0.3)
     assert [r["model"] for r in data["rows"]] == list(data["reports"]) == ["conventional", "proposed",
                                                                             "proposed+noise"]
     assert all(len(r["samples"]) == 4 and r["interrupted"] is False for r in data["reports"].values())

@@ -17,10 +17,10 @@ After every step it checks (``check_step``):
 - every lump and ingredient in the pan inside it (radius <= R + 2 r, above the bottom - 2 r),
   or accounted as spilled;
 
-and every few hundred steps the process's resident memory, which after the warm-up (the first
-third of the run) must not grow by more than ``--rss-growth-mib``. The first failure stops
-the soak: its state is saved beside the ``--json`` report, the summary says what failed, and the
-exit status is 1. The budget (``--seconds`` of wall time) starts after each model has been
+and every second or so the process's resident memory, which after the warm-up (the first
+third of the run) must not grow by more than ``--rss-growth-mib``. A failed check is recorded,
+its state saved beside the ``--json`` figures, and the soak goes on with a fresh pan (up to
+``--max-failures``); the summary says what failed and the exit status is 1. The budget (``--seconds`` of wall time) starts after each model has been
 stepped once, so compiling the kernels is not counted.
 """
 
@@ -196,8 +196,12 @@ def fresh(config, model: str, ingredients: str) -> Simulation:
 
 def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFAULT_INGREDIENTS,
          max_steps: int | None = None, rss_growth_mib: float = 64.0, failure_dir: Path | None = None,
-         say=print) -> dict:
-    """Run the soak for ``seconds`` of wall time (or ``max_steps``); returns the summary."""
+         max_failures: int = 20) -> dict:
+    """Run the soak for ``seconds`` of wall time (or ``max_steps``); returns the figures.
+
+    A failed check is recorded (with the state, in ``failure_dir``) and the soak goes on with
+    a fresh pan, up to ``max_failures``: an hour's run reports every kind of failure it met.
+    """
     rng = np.random.default_rng(seed)
     config = load_config(None, {"grid.rings": rings, "noise.seed": seed})
     dt = config.sim.dt
@@ -206,76 +210,84 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
         for control in episode(rng, "shake", dt)[:2]:
             warm.step(control)
     del warm
-    model = MODELS[int(rng.integers(len(MODELS)))]
-    sim = fresh(config, model, ingredients)
+    sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
     figures = {"steps": 0, "simulated_seconds": 0.0, "steps_by_model": {m: 0 for m in MODELS},
                "episodes": {k: 0 for k in EPISODE_KINDS}, "switches": 0, "save_loads": 0, "refills": 0,
                "max_ledger_error": 0.0, "max_height": 0.0, "lumps_max": 0, "spilled_bodies_max": 0}
     save_load = hasattr(Simulation, "load_state")
+    failures: list[dict] = []
     rss_trace: list[tuple[float, float]] = []
-    start = time.perf_counter()
     warmed_rss = None
-    failure = None
+    memory_failed = False
     next_rss = 0.0
     folder = Path(tempfile.mkdtemp(prefix="chahan-soak-"))
+    start = time.perf_counter()
 
     def elapsed() -> float:
         return time.perf_counter() - start
 
     def over() -> bool:
-        return elapsed() >= seconds or (max_steps is not None and figures["steps"] >= max_steps)
+        return (elapsed() >= seconds or (max_steps is not None and figures["steps"] >= max_steps)
+                or len(failures) >= max_failures)
+
+    def took(model: str, count: int = 1) -> None:
+        figures["steps"] += count
+        figures["simulated_seconds"] += count * dt
+        figures["steps_by_model"][model] += count
 
     try:
         while not over():
-            kind = EPISODE_KINDS[int(rng.integers(len(EPISODE_KINDS)))]
-            figures["episodes"][kind] += 1
-            for control in episode(rng, kind, dt):
-                sim.step(control)
-                figures["steps"] += 1
-                figures["simulated_seconds"] += dt
-                figures["steps_by_model"][sim.model] += 1
-                step = check_step(sim)
-                figures["max_ledger_error"] = max(figures["max_ledger_error"], step["ledger_error"])
-                figures["max_height"] = max(figures["max_height"], step["max_height"])
-                counts = sim.counts()
-                figures["lumps_max"] = max(figures["lumps_max"], counts.get("lumps", 0))
-                if elapsed() >= next_rss:
-                    rss_trace.append((round(elapsed(), 1), round(rss_mib(), 1)))
-                    next_rss = elapsed() + max(1.0, seconds / 200)
-                    if warmed_rss is None and elapsed() >= seconds / 3:
-                        warmed_rss = rss_trace[-1][1]
-                    if warmed_rss is not None and rss_trace[-1][1] - warmed_rss > rss_growth_mib:
-                        raise SoakFailure("memory", f"resident memory grew from {warmed_rss:.0f} MiB after the "
-                                          f"warm-up to {rss_trace[-1][1]:.0f} MiB", rss_trace[-1][1] - warmed_rss)
-                if over():
-                    break
-            spilled = sum(1 for b in sim.ingredients() if b["state"] == "spilled")
-            figures["spilled_bodies_max"] = max(figures["spilled_bodies_max"], spilled)
-            draw = rng.random()
-            if draw < 0.3:
-                others = [m for m in MODELS if m != sim.model]
-                sim.set_model(others[int(rng.integers(len(others)))])
-                figures["switches"] += 1
-                check_step(sim)
-            elif draw < 0.45 and save_load:
-                loaded = save_and_load(sim, folder, rng)
-                figures["steps"] += 5  # the probe steps of save_and_load
-                figures["simulated_seconds"] += 5 * dt
-                figures["steps_by_model"][sim.model] += 5
-                sim = loaded
-                figures["save_loads"] += 1
-                check_step(sim)
-            v = sim.volumes()
-            if v["spilled"] > 0.5 * v["initial"]:  # most of the rice is on the stove: a fresh pan
-                sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
-                figures["refills"] += 1
-    except SoakFailure as err:
-        failure = {"check": err.check, "message": str(err), "value": err.value, "model": sim.model,
-                   "step": figures["steps"], "time": sim.time}
-        if failure_dir is not None:
-            path = failure_dir / f"soak-failure-seed{seed}-step{figures['steps']}.npz"
-            sim.save_state(path)
-            failure["state"] = str(path)
+            try:
+                kind = EPISODE_KINDS[int(rng.integers(len(EPISODE_KINDS)))]
+                figures["episodes"][kind] += 1
+                for control in episode(rng, kind, dt):
+                    sim.step(control)
+                    took(sim.model)
+                    step = check_step(sim)
+                    figures["max_ledger_error"] = max(figures["max_ledger_error"], step["ledger_error"])
+                    figures["max_height"] = max(figures["max_height"], step["max_height"])
+                    figures["lumps_max"] = max(figures["lumps_max"], sim.counts().get("lumps", 0))
+                    if elapsed() >= next_rss:
+                        rss_trace.append((round(elapsed(), 1), round(rss_mib(), 1)))
+                        next_rss = elapsed() + max(1.0, seconds / 200)
+                        if warmed_rss is None and elapsed() >= seconds / 3:
+                            warmed_rss = rss_trace[-1][1]
+                        if (not memory_failed and warmed_rss is not None
+                                and rss_trace[-1][1] - warmed_rss > rss_growth_mib):
+                            memory_failed = True
+                            raise SoakFailure("memory", f"resident memory grew from {warmed_rss:.0f} MiB after the "
+                                              f"warm-up to {rss_trace[-1][1]:.0f} MiB", rss_trace[-1][1] - warmed_rss)
+                    if over():
+                        break
+                spilled = sum(1 for b in sim.ingredients() if b["state"] == "spilled")
+                figures["spilled_bodies_max"] = max(figures["spilled_bodies_max"], spilled)
+                draw = rng.random()
+                if draw < 0.3:
+                    others = [m for m in MODELS if m != sim.model]
+                    sim.set_model(others[int(rng.integers(len(others)))])
+                    figures["switches"] += 1
+                    check_step(sim)
+                elif draw < 0.45 and save_load:
+                    loaded = save_and_load(sim, folder, rng)
+                    took(sim.model, 5)  # the probe steps of save_and_load
+                    sim = loaded
+                    figures["save_loads"] += 1
+                    check_step(sim)
+                v = sim.volumes()
+                if v["spilled"] > 0.5 * v["initial"]:  # most of the rice is on the stove: a fresh pan
+                    sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
+                    figures["refills"] += 1
+            except SoakFailure as err:
+                failure = {"check": err.check, "message": str(err), "value": err.value, "model": sim.model,
+                           "step": figures["steps"], "time": round(sim.time, 6), "episode": kind}
+                if failure_dir is not None and err.check != "memory":
+                    path = failure_dir / f"soak-failure-seed{seed}-step{figures['steps']}.npz"
+                    sim.save_state(path)
+                    failure["state"] = str(path)
+                failures.append(failure)
+                if err.check != "memory":  # the state is suspect: go on with a fresh pan
+                    sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
+                    figures["refills"] += 1
     finally:
         for leftover in folder.iterdir():
             leftover.unlink()
@@ -283,12 +295,15 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
     rss_trace.append((round(elapsed(), 1), round(rss_mib(), 1)))
     rss_values = [r for _, r in rss_trace]
     after = [r for t, r in rss_trace if t >= seconds / 3] if warmed_rss is not None else []
+    counts: dict[str, int] = {}
+    for f in failures:
+        counts[f["check"]] = counts.get(f["check"], 0) + 1
     figures.update({
         "seed": seed, "rings": rings, "ingredients": ingredients, "wall_seconds": round(elapsed(), 1),
         "save_load": "Simulation.load_state" if save_load else "skipped: Simulation.load_state is not there",
         "rss_max_mib": max(rss_values), "rss_after_warmup_mib": warmed_rss,
         "rss_growth_after_warmup_mib": (max(after) - warmed_rss) if after else None,
-        "rss_mib": rss_trace, "failure": failure, "ok": failure is None,
+        "rss_mib": rss_trace, "failure_counts": counts, "failures": failures, "ok": not failures,
     })
     return figures
 
@@ -307,9 +322,11 @@ def summary_lines(f: dict) -> list[str]:
         f"  RSS max {f['rss_max_mib']:.0f} MiB" + (f", after warm-up {f['rss_after_warmup_mib']:.0f} MiB, grew "
                                                   f"{growth:.1f} MiB" if growth is not None else ""),
     ]
-    if f["failure"]:
-        lines.append(f"  FAILED at step {f['failure']['step']} ({f['failure']['model']}): {f['failure']['message']}"
-                     + (f"; state in {f['failure']['state']}" if "state" in f["failure"] else ""))
+    for failure in f["failures"][:5]:
+        lines.append(f"  FAILED at step {failure['step']} ({failure['model']}, {failure['episode']}): "
+                     f"{failure['message']}" + (f"; state in {failure['state']}" if "state" in failure else ""))
+    if f["failures"]:
+        lines.append("  failures by check: " + ", ".join(f"{k} {n}" for k, n in f["failure_counts"].items()))
     else:
         lines.append("  every check held")
     return lines
@@ -324,6 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ingredients", default=DEFAULT_INGREDIENTS, help=f"(default {DEFAULT_INGREDIENTS}; '' for none)")
     p.add_argument("--rss-growth-mib", type=float, default=64.0,
                    help="resident memory allowed to grow after the warm-up (default 64 MiB)")
+    p.add_argument("--max-failures", type=int, default=20, help="stop after this many failed checks (default 20)")
     p.add_argument("--json", metavar="OUT", help="write the figures here (a failure's state goes beside it)")
     args = p.parse_args(argv)
     if not (math.isfinite(args.seconds) and args.seconds > 0):
@@ -338,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         except UserError as err:
             p.error(str(err))
     figures = soak(args.seconds, args.seed, args.rings, args.ingredients, args.steps, args.rss_growth_mib,
-                   failure_dir=out.parent if out else None)
+                   failure_dir=out.parent if out else None, max_failures=args.max_failures)
     print("\n".join(summary_lines(figures)))
     if out is not None:
         out.write_text(json.dumps(figures, indent=1))

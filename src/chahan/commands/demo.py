@@ -87,10 +87,13 @@ def _window(args, config, model, trace, note) -> int:
     session = Session(sim, ScriptedDevice(trace, config.sim.dt), keyboard.state, keyboard, handover=True)
     session.setup = args.setup
     session.say(f"demo: press any key or drag to take the pan {note}", 10.0)
-    run_window(session, RenderSettings(samples=0), frames=args.frames, caption="chahan demo")
+    from chahan.runner import StopSignals
+
+    with StopSignals(on_stop=lambda: setattr(session, "quit", True)) as stop:  # as Escape would
+        run_window(session, RenderSettings(samples=0), frames=args.frames, caption="chahan demo")
     if args.frames:
         print_summary(session)
-    return 0
+    return stop.exit_status if stop.requested else 0
 
 
 def _headless(args, config, model, trace, note) -> int:
