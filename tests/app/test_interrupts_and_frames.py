@@ -25,18 +25,22 @@ class StopAfter:
         return self.checks < 0
 
 
-def test_an_interrupted_render_is_a_playable_video_and_a_state_of_the_steps_done(tmp_path):
-    from chahan import load_config
-    from chahan.app.video import render_trace
+@pytest.fixture
+def gl():
     from chahan.errors import UserError
     from chahan.render.offscreen import create_headless_context
-    from chahan.render.settings import RenderSettings
-    from chahan.traces import scenario
 
     try:
         create_headless_context().release()
     except UserError as err:
         pytest.skip(f"no headless OpenGL here: {err}")
+
+
+def test_an_interrupted_render_is_a_playable_video_and_a_state_of_the_steps_done(tmp_path, gl):
+    from chahan import load_config
+    from chahan.app.video import render_trace
+    from chahan.render.settings import RenderSettings
+    from chahan.traces import scenario
     import imageio.v2 as imageio
     import numpy as np
 
@@ -63,3 +67,13 @@ def test_play_frames_n_draws_n_and_a_missing_controller_is_said(tmp_path):
     assert json.loads((tmp_path / "p.json").read_text())["frames"] == 5
     said = [line for line in done.stderr.splitlines() if line.startswith("chahan play:")]
     assert len(said) == 1 and "Wii Remote" in said[0] and "keyboard" in said[0], done.stderr
+
+
+def test_the_side_by_side_video_is_the_size_it_asks_for(tmp_path, gl, run_cli):
+    import imageio.v2 as imageio
+
+    out = tmp_path / "sbs.mp4"
+    code, _, err = run_cli("render", "--scenario", "rest", "--side-by-side", "--seconds", "0.1", "--fps", "10",
+                           "--samples", "0", "--set", "grid.rings=4", "--out", out)
+    assert code == 0 and err == "", err  # no padding warning from ffmpeg
+    assert imageio.mimread(str(out))[0].shape == (540, 1920, 3)
