@@ -97,3 +97,21 @@ def test_the_command_line_writes_its_figures(tmp_path, capsys):
     figures = json.loads(out.read_text())
     assert figures["ok"] and figures["steps"] >= 30
     assert "every check held" in capsys.readouterr().out
+
+
+def test_the_soak_saves_loads_and_goes_on_with_the_loaded_one(monkeypatch):
+    """The wiring only, with a stand-in for Simulation.load_state that hands back the simulation
+    that was saved (test_save_and_load_gives_the_same_simulation checks the real one)."""
+    saved = {}
+    real_save = Simulation.save_state
+
+    def save_state(self, path):
+        real_save(self, path)
+        saved[str(path)] = self
+
+    monkeypatch.setattr(Simulation, "save_state", save_state)
+    monkeypatch.setattr(Simulation, "load_state", classmethod(lambda cls, path: saved[str(path)]), raising=False)
+    figures = soak.soak(seconds=30.0, seed=5, rings=4, ingredients="pea:1", max_steps=1500)
+    assert figures["ok"], figures["failures"]
+    assert figures["save_loads"] >= 1 and figures["save_load"] == "Simulation.load_state"
+    assert len(saved) == 1, "one file, reused"
