@@ -14,7 +14,8 @@ After every step it checks (``check_step``):
 - the volume ledger: display and base volume == initial - spilled, within 1e-9 of the portion;
 - every height and every body's position finite; heights >= 0 and at most the whole portion
   on the smallest vertex;
-- every lump and ingredient in the pan inside it (radius <= R + 2 r, above the bottom - 2 r),
+- every lump and ingredient in the pan inside its metal (every sphere above the bottom, y >= r, and
+  below the wall's top inside the wall, radius <= R - r; above the top it may hang over the rim),
   or accounted as spilled;
 
 and every second or so the process's resident memory, which after the warm-up (the first
@@ -143,18 +144,23 @@ def check_step(sim: Simulation) -> dict[str, float]:
         if low < -1e-12 or high > ceiling:
             raise SoakFailure("heights", f"{name} in [{low:.3e}, {high:.3e}] m, allowed [0, {ceiling:.3f}] "
                               "(the portion on one vertex)", max(-low, high))
-    margin = 2.0 * sim.particle_radius
+    r, wall = sim.particle_radius, sim.config.pan.wall_height
     for what, bodies in (("lump", sim.lumps()), ("ingredient", sim.ingredients())):
         for body in bodies:
             p = np.asarray(body["pan_positions"])
             if not (np.isfinite(p).all() and np.isfinite(np.asarray(body["positions"])).all()):
                 raise SoakFailure("finite", f"{what} {body['id']}: a position is not finite")
             if body["state"] == "in_pan":
-                r = float(np.hypot(p[:, 0], p[:, 2]).max())
+                # The pan's metal: no sphere below the bottom, none below the wall's top outside
+                # it; above the top a body may hang over the rim (it spills when its centre does).
+                low = p[:, 1] < wall
+                reach = float(np.hypot(p[low, 0], p[low, 2]).max()) if low.any() else 0.0
                 y = float(p[:, 1].min())
-                if r > radius + margin or y < -margin:
-                    raise SoakFailure("bodies", f"{what} {body['id']} is in the pan by its state but at radius "
-                                      f"{r:.4f} m (R = {radius}), height {y:.4f} m", r)
+                if reach > radius - r + 1e-9 or y < r - 1e-9:
+                    raise SoakFailure("bodies", f"{what} {body['id']} is in the pan by its state but a sphere below "
+                                      f"the wall's top is at radius {reach:.4f} m (inside is <= R - r = "
+                                      f"{radius - r:.4f}) or the lowest at {y:.4f} m (>= r = {r:.4f})",
+                                      max(reach, -y))
             elif body["state"] != "spilled":
                 raise SoakFailure("bodies", f"{what} {body['id']}: state {body['state']!r} is neither in_pan nor spilled")
     return {"ledger_error": error, "max_height": float(sim.heights.max())}
