@@ -14,6 +14,7 @@ request that :func:`run` honours between two steps, so what was done is reported
 from __future__ import annotations
 
 import json
+import itertools
 import math
 import signal
 import threading
@@ -244,8 +245,9 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
     worst_error = 0.0
     noise_steps = 0
     stepping = 0.0
+    first = sim.step_count  # > 0 for a run resumed from a state file
     bar = tqdm(total=steps, desc=label, unit="step", disable=not progress, leave=False)
-    for k, control in enumerate(controls, start=1):
+    for k, control in enumerate(controls, start=first + 1):
         if stop is not None and stop.requested:
             interrupted = True
             break
@@ -265,6 +267,7 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
     if interrupted and sim.step_count % every:
         samples.append(sample(sim) | {"warp": warp.take_window()})  # the state the run stopped in
     taken = sim.step_count
+    ran = taken - first
     totals = {
         "steps": taken,
         "simulated_seconds": sim.time,
@@ -277,7 +280,7 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
     out = {
         "samples": samples,
         "totals": totals,
-        "timing": {"step_seconds": stepping, "steps_per_s": taken / stepping if stepping > 0 else None},
+        "timing": {"step_seconds": stepping, "steps_per_s": ran / stepping if stepping > 0 else None},
         "interrupted": interrupted,
     }
     if interrupted:
@@ -313,7 +316,10 @@ def simulate_report(sim: Simulation, trace: Trace, seconds: float | None, input_
     seconds = trace.duration if seconds is None else seconds
     steps = max(1, int(round(seconds / dt)))
     sink = stream.samples if stream is not None else samples
-    body = run(sim, trace_controls(trace, dt, seconds), steps, progress=progress, label=sim.model, samples=sink,
+    # A resumed simulation goes on from the step it was saved at: the input's first steps are
+    # skipped (through the filter, whose state they build), ``seconds`` is where the run ends.
+    controls = itertools.islice(trace_controls(trace, dt, seconds), sim.step_count, None)
+    body = run(sim, controls, max(steps - sim.step_count, 0), progress=progress, label=sim.model, samples=sink,
                stop=stop)
     report = report_head(sim, input_desc, seconds) | body
     if stream is not None:

@@ -67,3 +67,29 @@ def test_docs_report_md_names_every_key_of_a_report():
     doc = (Path(__file__).resolve().parents[2] / "docs" / "report.md").read_text()
     missing = sorted({k for k in [*keys(report), *keys(report["samples"][-1])] if f"`{k}`" not in doc})
     assert not missing, f"docs/report.md does not name {missing}"
+
+
+def test_simulate_resumed_from_a_state_file_ends_as_the_straight_run(run_cli, tmp_path):
+    common = ["--scenario", "spill"]
+    first = ["simulate", "--model", "proposed", "--ingredients", "egg:2,pea:2", *common]
+    assert run_cli(*first, "--seconds", "2", "--save-state", tmp_path / "half.npz")[0] == 0
+    assert run_cli(*first, "--seconds", "4", "--save-state", tmp_path / "straight.npz")[0] == 0
+    code, out, _ = run_cli("simulate", *common, "--seconds", "4", "--load-state", tmp_path / "half.npz",
+                           "--save-state", tmp_path / "resumed.npz", "--json", tmp_path / "r.json")
+    assert code == 0 and out.startswith("proposed: 240 steps")
+    straight, resumed = np.load(tmp_path / "straight.npz"), np.load(tmp_path / "resumed.npz")
+    assert sorted(straight.files) == sorted(resumed.files)
+    for key in straight.files:
+        np.testing.assert_array_equal(resumed[key], straight[key], err_msg=key)
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["samples"][0]["t"] == 2.0 and report["samples"][-1]["t"] == 4.0
+
+
+def test_simulate_load_state_refuses_what_the_file_carries_and_bad_files(run_cli, tmp_path):
+    (tmp_path / "bad.npz").write_bytes(b"PK\x03\x04 truncated")
+    for args, words in ((["--load-state", tmp_path / "missing.npz"], "no such state file"),
+                        (["--load-state", tmp_path / "bad.npz"], "not a readable"),
+                        (["--load-state", tmp_path / "bad.npz", "--model", "proposed"], "drop --model"),
+                        (["--load-state", tmp_path / "bad.npz", "--set", "grid.rings=12"], "drop --set")):
+        code, out, err = run_cli("simulate", "--scenario", "spill", *args)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and words in err and "Traceback" not in err

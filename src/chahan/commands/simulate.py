@@ -7,6 +7,7 @@ import contextlib
 from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, add_model_option,
                                     ingredients_setup, is_terminal, model_and_config, require_input)
 from chahan.commands.outputs import distinct, output_file
+from chahan.errors import UserError
 from chahan.runner import LastSample, ReportStream, StopSignals, report_head, simulate_report
 from chahan.simulation import Simulation
 from chahan.traces import load_input
@@ -17,23 +18,42 @@ def register(sub) -> None:
     add_model_option(p, default="conventional", from_trace=True)
     add_input_options(p)
     p.add_argument("--json", metavar="OUT", help="write the report (schema chahan.simulate/1) to this file")
-    p.add_argument("--save-state", metavar="FILE.npz", help="write the final state (heights, lumps, config)")
+    p.add_argument("--save-state", metavar="FILE.npz", help="write the final state (every array: --load-state resumes it)")
+    p.add_argument("--load-state", metavar="FILE.npz",
+                   help="resume the run saved in FILE (its model, config and state) on the same input, to --seconds")
     add_ingredients_option(p)
     add_config_options(p)
     p.set_defaults(func=run)
 
 
+def refuse_with_state(args) -> None:
+    """A state file carries its model, config and bodies: options that would set them again are
+    refused, not silently ignored."""
+    given = [name for name, value in (("--model", args.model), ("--config", args.config), ("--set", args.overrides),
+                                      ("--ingredients", getattr(args, "ingredients", None))) if value]
+    if given:
+        raise UserError(f"--load-state {args.load_state}: the state file carries the model, config and ingredients; "
+                        f"drop {', '.join(given)}")
+
+
 def run(args) -> int:
     require_input(args)
     trace = load_input(args.scenario, args.trace)
-    model, config = model_and_config(args, trace)
+    if args.load_state:
+        refuse_with_state(args)
+    else:
+        model, config = model_and_config(args, trace)
     out_json = output_file(args.json, "--json") if args.json else None
     out_state = output_file(args.save_state, "--save-state", ".npz") if args.save_state else None
     distinct(("--json", out_json), ("--save-state", out_state))
-    setup = ingredients_setup(args)
-    sim = Simulation(config, model=model)
-    if setup is not None:
-        setup(sim)
+    if args.load_state:
+        sim = Simulation.load_state(args.load_state)
+        model = sim.model
+    else:
+        setup = ingredients_setup(args)
+        sim = Simulation(config, model=model)
+        if setup is not None:
+            setup(sim)
     desc = {"scenario": args.scenario} if args.scenario else {"trace": args.trace}
     desc["kind"] = trace.kind
     seconds = trace.duration if args.seconds is None else args.seconds
