@@ -60,7 +60,7 @@ def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float,
     sim.run(controls[:UNTIMED])
     if warmed is not None:
         warmed()
-    world = sim._hybrid.world  # the proposed model's particle engine
+    world = sim.engine.bodies.state.world  # the proposed model's particle engine
     engine = [0.0]
     step = world.step
 
@@ -86,7 +86,7 @@ def profile(rings: int, count: int, seconds: float) -> None:
     for k in range(count):
         sim.add_ingredient(KINDS[k % len(KINDS)])
     sim.run(scenario(SCENARIO).controls(sim.config.sim.dt, seconds))
-    w = sim._hybrid.world
+    w = sim.engine.bodies.state.world
     st, p = w.state, w.params
     P = st.particle_count
     coarse = st.body_grid_size[0] > 1.5 * 2.0 * p.radius  # the grid the last sub-step searched
@@ -97,7 +97,7 @@ def profile(rings: int, count: int, seconds: float) -> None:
     print(f"profile n = {rings}, {count} ingredients, after {seconds:g} s: {P} body particles in {st.body_count} "
           f"bodies ({boxed} of {kernels.BOX_MIN_SPHERES} spheres or more), {w.grid_particle_count() - P} statics "
           f"in contact tests, {body_body // 2} body-body and {body_static} body-static contacts; "
-          f"{sim._hybrid.substeps} sub-steps a step; us per sub-step:")
+          f"{sim.engine.bodies.params.substeps} sub-steps a step; us per sub-step:")
     reach = 2.0 * p.radius
     boxes = (st.body_count, st.body_particle_start, st.particle_position, st.body_sorted_position,
              st.body_sorted_body, st.body_cell_start, st.body_grid_shape, st.body_grid_origin,
