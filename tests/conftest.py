@@ -27,3 +27,15 @@ def run_cli(capsys):
         return code, out.out, out.err
 
     return run
+
+
+@pytest.fixture
+def needs_gl():
+    """Skip where this machine has no headless OpenGL (Mesa's EGL)."""
+    from chahan.errors import UserError
+    from chahan.render.offscreen import create_headless_context
+
+    try:
+        create_headless_context().release()
+    except UserError as err:
+        pytest.skip(f"no headless OpenGL here: {err}")

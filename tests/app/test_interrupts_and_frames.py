@@ -25,18 +25,7 @@ class StopAfter:
         return self.checks < 0
 
 
-@pytest.fixture
-def gl():
-    from chahan.errors import UserError
-    from chahan.render.offscreen import create_headless_context
-
-    try:
-        create_headless_context().release()
-    except UserError as err:
-        pytest.skip(f"no headless OpenGL here: {err}")
-
-
-def test_an_interrupted_render_is_a_playable_video_and_a_state_of_the_steps_done(tmp_path, gl):
+def test_an_interrupted_render_is_a_playable_video_and_a_state_of_the_steps_done(tmp_path, needs_gl):
     from chahan import load_config
     from chahan.app.video import render_trace
     from chahan.render.settings import RenderSettings
@@ -69,7 +58,7 @@ def test_play_frames_n_draws_n_and_a_missing_controller_is_said(tmp_path):
     assert len(said) == 1 and "Wii Remote" in said[0] and "keyboard" in said[0], done.stderr
 
 
-def test_the_side_by_side_video_is_the_size_it_asks_for(tmp_path, gl, run_cli):
+def test_the_side_by_side_video_is_the_size_it_asks_for(tmp_path, needs_gl, run_cli):
     import imageio.v2 as imageio
 
     out = tmp_path / "sbs.mp4"

@@ -13,14 +13,8 @@ from chahan.cli import main
 
 
 @pytest.fixture(autouse=True)
-def _needs_gl():
-    from chahan.errors import UserError
-    from chahan.render.offscreen import create_headless_context
-
-    try:
-        create_headless_context().release()
-    except UserError as err:
-        pytest.skip(f"no headless OpenGL here: {err}")
+def _gl(needs_gl):
+    """Every test here draws."""
 
 
 def test_render_png_frames(tmp_path, capsys):
