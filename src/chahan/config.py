@@ -390,6 +390,16 @@ def load_config(path: str | os.PathLike | None = None, overrides: Mapping[str, A
     return _build(default_config().flat(), sources)
 
 
+def config_from_toml(text: str, where: str) -> Config:
+    """The config written by :meth:`Config.to_toml` (a state file's), checked as a file is;
+    ``where`` names it in the one-line error."""
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{where}: its config is not valid TOML: {err}") from None
+    return _build(default_config().flat(), [(where, _flatten(table, where))])
+
+
 def field(key: str) -> Field:
     """The definition of one dotted key."""
     return _BY_KEY[key]

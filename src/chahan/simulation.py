@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from chahan.config import Config, default_config, load_config
+from chahan.config import Config, config_from_toml, default_config
 from chahan.control import Control
 from chahan.errors import UserError
 from chahan.geometry import RingGrid
@@ -187,11 +187,7 @@ class Simulation:
         to step N it is the same, bit for bit, as the run that was saved, stepped to N."""
         arrays = _read_state(path)
         try:
-            import tomllib
-
-            from chahan.config import _flatten
-
-            config = load_config(overrides=_flatten(tomllib.loads(str(arrays["config_toml"])), str(path)))
+            config = config_from_toml(str(arrays["config_toml"]), str(path))
             sim = cls(config, model=str(arrays["model"]))
             sim.engine.load_state_arrays(arrays)
             sim.step_count = int(arrays["step_count"])
