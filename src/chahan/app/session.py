@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from typing import Iterator
 
 import numpy as np
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import itertools
 import math
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from tqdm import tqdm

@@ -19,7 +19,6 @@ and key. Settings are frozen dataclasses: units in brackets.
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import tomllib
