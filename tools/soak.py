@@ -40,6 +40,7 @@ import numpy as np
 
 from chahan import load_config
 from chahan.control import Control
+from chahan.runner import ledger_error
 from chahan.simulation import MODELS, Simulation
 
 G = 9.81
@@ -121,16 +122,9 @@ def episode(rng: np.random.Generator, kind: str, dt: float) -> list[Control]:
 
 
 # --- checks -----------------------------------------------------------------------------
-def ledger_error(sim: Simulation) -> float:
-    """max(|display - (initial - spilled)|, |base - (initial - spilled)|) / initial."""
-    v = sim.volumes()
-    held = v["initial"] - v["spilled"]
-    return max(abs(v["display"] - held), abs(v["base"] - held)) / v["initial"]
-
-
 def check_step(sim: Simulation) -> dict[str, float]:
     """Raise SoakFailure if an invariant does not hold; return the step's figures."""
-    error = ledger_error(sim)
+    error = ledger_error(sim.volumes())
     if not error <= LEDGER_TOLERANCE:
         raise SoakFailure("ledger", f"volume ledger off by {error:.3e} of the portion (allowed {LEDGER_TOLERANCE:g})",
                           error)

@@ -221,6 +221,13 @@ class ReportStream:
 _HEAD_KEYS = ("schema", "model", "input", "seconds", "dt", "config")
 
 
+def ledger_error(volumes: dict[str, float]) -> float:
+    """How far the rice in the pan is from the portion less what spilled, as a fraction of the
+    portion: max(|display - (initial - spilled)|, |base - (initial - spilled)|) / initial."""
+    held = volumes["initial"] - volumes["spilled"]
+    return max(abs(volumes["display"] - held), abs(volumes["base"] - held)) / volumes["initial"]
+
+
 def report_head(sim: Simulation, input_desc: dict[str, Any], seconds: float) -> dict[str, Any]:
     return {"schema": SCHEMA, "model": sim.model, "input": input_desc, "seconds": seconds, "dt": sim.config.sim.dt,
             "config": sim.config.to_dict()}
@@ -237,7 +244,6 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
     """
     dt = sim.config.sim.dt
     every = max(1, int(round(sample_interval / dt)))
-    initial = sim.config.rice.volume
     warp = WarpMeter(sim)
     samples = [] if samples is None else samples
     samples.append(sample(sim) | {"warp": warp.take_window()})
@@ -254,9 +260,7 @@ def run(sim: Simulation, controls: Iterable[Control], steps: int, sample_interva
         t0 = time.perf_counter()
         sim.step(control)
         stepping += time.perf_counter() - t0
-        v = sim.volumes()
-        worst_error = max(worst_error, abs(v["display"] - (initial - v["spilled"])) / initial,
-                          abs(v["base"] - (initial - v["spilled"])) / initial)
+        worst_error = max(worst_error, ledger_error(sim.volumes()))
         noise_steps += int(sim.diagnostics().noise_condition)
         warp.update(sim)
         if k % every == 0:

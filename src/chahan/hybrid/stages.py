@@ -144,8 +144,9 @@ def grid_to_lumps(p: HybridParams, s: HybridState, d) -> None:
     points = a[None, :] + fractions[:, None] * (b - a)[None, :]
     s.generation_points = points
     direction = (b - a) / length
+    room = pp.max_lumps - _flying_lumps(s)  # nothing leaves the pan while lumps are cut
     for point in points:
-        if s.lumps.count + _flying_lumps(s) >= pp.max_lumps:
+        if s.lumps.count >= room:
             break
         cut_lump(p, s, point, direction, s.spawn_tag)
 
@@ -170,8 +171,9 @@ def overflow_to_lumps(p: HybridParams, s: HybridState, d) -> None:
     order = over[np.argsort(-heights[over])][:pp.overflow_lumps_per_step]
     sd = np.array(d.downhill)
     velocity = np.array([sd[0], 0.0, sd[1]]) * pp.overflow_speed
+    room = pp.max_lumps - _flying_lumps(s)
     for k in order:
-        if s.lumps.count + _flying_lumps(s) >= pp.max_lumps:
+        if s.lumps.count >= room:
             break
         vertex = band[k]
         if s.composite[vertex] <= p.wall_height:

@@ -227,6 +227,13 @@ _STATIC_FIELDS = {
 }
 
 
+_SCRATCH = ("box_buffer",)  # written before it is read in every sub-step: not state
+
+
+def _plain(value) -> bool:
+    return isinstance(value, (np.ndarray, bool, int, float, np.integer, np.floating, np.bool_))
+
+
 class ParticleState:
     """The arrays of a :class:`World` (what changes in time), with capacity rows.
 
@@ -1115,6 +1122,32 @@ class World:
         return st.body_id[st.particle_body[: st.particle_count]]
 
 
+    # ------------------------------------------------------------------ state files
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Every array and number of the World's state and bookkeeping, by name (copies): what a
+        state file needs to resume the World bit for bit. Parameters and caches are left out."""
+        out = {f"state.{k}": np.array(v, copy=True) for k, v in vars(self.state).items()
+               if _plain(v) and k not in _SCRATCH}
+        out.update({f"own.{k}": np.array(v, copy=True) for k, v in vars(self).items()
+                    if _plain(v) and not k.startswith("_kargs")})
+        return out
+
+    def load_state_arrays(self, arrays) -> None:
+        """Restore what :meth:`state_arrays` wrote (into a World made with the same parameters)."""
+        for prefix, target in (("state.", self.state), ("own.", self)):
+            for key, value in arrays.items():
+                if not key.startswith(prefix):
+                    continue
+                name = key[len(prefix):]
+                old = getattr(target, name, None)
+                setattr(target, name, np.array(value) if isinstance(old, np.ndarray) or old is None
+                        else type(old)(value.item() if hasattr(value, "item") else value))
+        dirty, valid = self._static_dirty, self._lists_valid
+        self._kargs = None
+        self._kernel_args()  # the kernels' argument tuples point at the loaded arrays
+        self._static_dirty, self._lists_valid = dirty, valid
+
 def _rotation(q) -> np.ndarray:
     """R (3, 3) of the unit quaternion q = (s, x, y, z) (eq. 25)."""
     return np.array(kernels.rotation_from_quaternion(q[0], q[1], q[2], q[3])).reshape(3, 3)
@@ -1128,42 +1161,3 @@ def _rotations(q: np.ndarray) -> np.ndarray:
         2 * (x * y + s * z), 1 - 2 * (x * x + z * z), 2 * (y * z - s * x),
         2 * (x * z - s * y), 2 * (y * z + s * x), 1 - 2 * (x * x + y * y),
     ], axis=1).reshape(-1, 3, 3)
-
-
-# ---------------------------------------------------------------------- state files
-
-_SCRATCH = ("box_buffer",)  # written before it is read in every sub-step: not state
-
-
-def _plain(value) -> bool:
-    return isinstance(value, (np.ndarray, bool, int, float, np.integer, np.floating, np.bool_))
-
-
-def _world_state_arrays(self) -> dict[str, np.ndarray]:
-    """Every array and number of the World's state and bookkeeping, by name (copies): what a
-    state file needs to resume the World bit for bit. Parameters and caches are left out."""
-    out = {f"state.{k}": np.array(v, copy=True) for k, v in vars(self.state).items()
-           if _plain(v) and k not in _SCRATCH}
-    out.update({f"own.{k}": np.array(v, copy=True) for k, v in vars(self).items()
-                if _plain(v) and not k.startswith("_kargs")})
-    return out
-
-
-def _world_load_state_arrays(self, arrays) -> None:
-    """Restore what :meth:`state_arrays` wrote (into a World made with the same parameters)."""
-    for prefix, target in (("state.", self.state), ("own.", self)):
-        for key, value in arrays.items():
-            if not key.startswith(prefix):
-                continue
-            name = key[len(prefix):]
-            old = getattr(target, name, None)
-            setattr(target, name, np.array(value) if isinstance(old, np.ndarray) or old is None
-                    else type(old)(value.item() if hasattr(value, "item") else value))
-    dirty, valid = self._static_dirty, self._lists_valid
-    self._kargs = None
-    self._kernel_args()  # the kernels' argument tuples point at the loaded arrays
-    self._static_dirty, self._lists_valid = dirty, valid
-
-
-World.state_arrays = _world_state_arrays
-World.load_state_arrays = _world_load_state_arrays

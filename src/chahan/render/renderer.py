@@ -338,35 +338,28 @@ class Renderer:
         return count * self.sphere_triangles
 
     # --- the model overlay (thesis Figs. 1-2, 13, 14) ----------------------------------
-    def surface_height_at(self, frame: FrameView, xz: np.ndarray) -> np.ndarray:
-        """Display height [m] at pan-frame points (K, 2): the nearest grid vertex's."""
-        return np.asarray(frame.heights)[self.grid.nearest_vertices(xz)]
+    @staticmethod
+    def _draw_points(program, vbo, vao, mode, rows: np.ndarray, most: int, vp_t) -> None:
+        """Upload ``rows`` (at most ``most``) and draw them as ``mode`` primitives."""
+        if not len(rows):
+            return
+        data = rows[:most].astype("f4")
+        vbo.write(data.tobytes())
+        program["view_projection"].value = vp_t
+        vao.render(mode, vertices=len(data))
 
     def _draw_overlay(self, frame: FrameView, camera: OrbitCamera, vp_t, viewport_h: int) -> None:
         focal = viewport_h / (2 * math.tan(math.radians(camera.settings.fov_deg) / 2))
         px_per_m = focal / max(camera.distance, 1e-3)
         particles, lines, sprites = overlay_geometry(frame, self.grid, self.pan_radius,
                                                      self.settings.overlay_bump_scale, px_per_m)
-        particles, lines, sprites = ([particles] if len(particles) else [], [lines] if len(lines) else [],
-                                     [sprites] if len(sprites) else [])
         ctx = self.ctx
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        self.sprite["view_projection"].value = vp_t
-        if particles:  # the surface particles are hidden by the pan where it is in front of them
-            data = np.concatenate(particles)[:_MAX_SPRITES].astype("f4")
-            self.sprite_vbo.write(data.tobytes())
-            self.sprite_vao.render(moderngl.POINTS, vertices=len(data))
+        # the surface particles first, depth-tested: the pan hides them where it is in front
+        self._draw_points(self.sprite, self.sprite_vbo, self.sprite_vao, moderngl.POINTS, particles, _MAX_SPRITES, vp_t)
         ctx.disable(moderngl.DEPTH_TEST)
-        if lines:
-            data = np.concatenate(lines)[:_MAX_LINE_VERTICES].astype("f4")
-            self.line_vbo.write(data.tobytes())
-            self.line["view_projection"].value = vp_t
-            self.line_vao.render(moderngl.LINES, vertices=len(data))
-        if sprites:
-            data = np.concatenate(sprites)[:_MAX_SPRITES].astype("f4")
-            self.sprite_vbo.write(data.tobytes())
-            self.sprite["view_projection"].value = vp_t
-            self.sprite_vao.render(moderngl.POINTS, vertices=len(data))
+        self._draw_points(self.line, self.line_vbo, self.line_vao, moderngl.LINES, lines, _MAX_LINE_VERTICES, vp_t)
+        self._draw_points(self.sprite, self.sprite_vbo, self.sprite_vao, moderngl.POINTS, sprites, _MAX_SPRITES, vp_t)
         ctx.disable(moderngl.BLEND)
         ctx.enable(moderngl.DEPTH_TEST)
