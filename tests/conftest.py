@@ -1,4 +1,5 @@
 import os
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -27,6 +28,16 @@ def run_cli(capsys):
         return code, out.out, out.err
 
     return run
+
+
+@pytest.fixture
+def process_env():
+    """The environment for ``python -m chahan`` in a child process: the same chahan this process
+    imported (CI installs the package, not editable; a child reading src/ would compile numba's
+    kernels again into another cache, minutes on a cold machine)."""
+    import chahan
+
+    return dict(os.environ, SDL_AUDIODRIVER="dummy", PYTHONPATH=str(Path(chahan.__file__).resolve().parents[1]))
 
 
 @pytest.fixture

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import io
 import json
-import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,9 +18,6 @@ import pytest
 
 from chahan.runner import JsonObjectStream, ReportStream
 from chahan.traces import parse_trace, scenario
-
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def test_chunked_controls_equal_the_whole_resampling():
     """Across chunk boundaries the Controls are the rows of np.interp over all the steps at once."""
@@ -97,27 +94,29 @@ def test_compare_streams_its_three_reports(run_cli, tmp_path):
     assert data["interrupted"] is False
 
 
-def _wait_for_samples(path: Path, count: int, process, limit: float = 600.0) -> None:
-    """Until the report being written holds ``count`` samples (the first run may compile)."""
+def _wait_for_time(path: Path, t: float, process, limit: float = 900.0) -> None:
+    """Until the report being written holds a sample at time ``t`` or later. The proposed model
+    cuts its first lumps near 1 s, where a cold numba cache compiles for minutes; a signal sent
+    before then would be waiting on the compiler, not on a step."""
     end = time.monotonic() + limit
     while time.monotonic() < end:
-        if path.exists() and path.read_text().count('"t":') >= count:
+        times = re.findall(r'\{"t": ([0-9.e+-]+)', path.read_text()) if path.exists() else []
+        if times and float(times[-1]) >= t:
             return
         if process.poll() is not None:
             raise AssertionError(f"the run ended early: {process.communicate()}")
         time.sleep(0.2)
     process.kill()
-    raise AssertionError("no samples came")
+    raise AssertionError(f"no sample at {t} s came")
 
 
 @pytest.mark.parametrize("which, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_signal_ends_a_1e7_second_run_with_a_valid_interrupted_report(tmp_path, which, status):
+def test_a_signal_ends_a_1e7_second_run_with_a_valid_interrupted_report(tmp_path, which, status, process_env):
     report, state = tmp_path / "r.json", tmp_path / "s.npz"
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     process = subprocess.Popen([sys.executable, "-m", "chahan", "simulate", "--model", "proposed", "--scenario",
                                 "bench", "--seconds", "1e7", "--json", str(report), "--save-state", str(state)],
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for_samples(report, 3, process)
+                               env=process_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_time(report, 3, process)
     process.send_signal(which)
     out, err = process.communicate(timeout=120)  # a step takes milliseconds; generous for a loaded machine
     assert process.returncode == status, (out, err)

@@ -2,15 +2,11 @@
 stopped; ``play --frames N`` draws N; a missing controller is said on the terminal."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 class StopAfter:
@@ -45,12 +41,11 @@ def test_an_interrupted_render_is_a_playable_video_and_a_state_of_the_steps_done
 
 
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run is not installed (apt-get install xvfb xauth)")
-def test_play_frames_n_draws_n_and_a_missing_controller_is_said(tmp_path):
-    env = dict(os.environ, SDL_AUDIODRIVER="dummy", PYTHONPATH=str(ROOT / "src"))
+def test_play_frames_n_draws_n_and_a_missing_controller_is_said(tmp_path, process_env):
     cmd = ["xvfb-run", "-a", "-s", "-screen 0 640x360x24", sys.executable, "-m", "chahan", "play", "--model",
            "conventional", "--set", "grid.rings=6", "--size", "320x180", "--device", "wiimote", "--frames", "5",
            "--json", str(tmp_path / "p.json")]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=process_env)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "5 frames" in done.stdout, done.stdout
     assert json.loads((tmp_path / "p.json").read_text())["frames"] == 5

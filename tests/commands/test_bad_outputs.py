@@ -157,10 +157,9 @@ def test_the_table_covers_every_output_option():
     assert found <= tried, f"output options without a bad-path case: {sorted(found - tried)}"
 
 
-def test_through_a_real_process_there_is_no_traceback(tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2] / "src"))
+def test_through_a_real_process_there_is_no_traceback(tmp_path, process_env):
     done = subprocess.run([sys.executable, "-m", "chahan", "simulate", "--scenario", "bench", "--seconds", "1e9",
-                           "--json", str(tmp_path / "missing" / "r.json")], capture_output=True, text=True, env=env)
+                           "--json", str(tmp_path / "missing" / "r.json")], capture_output=True, text=True, env=process_env)
     _one_line_exit_2(done.returncode, done.stdout, done.stderr, "--json", "does not exist")
 
 
