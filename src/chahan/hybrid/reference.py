@@ -51,16 +51,6 @@ def add_lump_display(display, areas, positions, lump_xz, lump_volume, radius, sp
     return out
 
 
-def warped_volume(previous, current, areas, positions, occupied_height, distance):
-    total = 0.0
-    held = np.nonzero(previous > occupied_height)[0]
-    for i in np.nonzero((current - previous > 0) & (current > occupied_height))[0]:
-        d = np.hypot(*(positions[held] - positions[i]).T) if len(held) else np.array([np.inf])
-        if not np.any(d <= distance):
-            total += (current[i] - previous[i]) * areas[i]
-    return total
-
-
 def activate_near(targets, paths, reach, wall_points, vertex_xz, active):
     """Every vertex particle within ``reach`` [m] in plan, and every wall particle within
     ``reach`` in space, of the path of any target (Q, 3): the segment from it to it +
@@ -82,20 +72,30 @@ def activate_near(targets, paths, reach, wall_points, vertex_xz, active):
     return active
 
 
-def fly_spilled(particles, velocity, landed, g, dt, radius, half_size, lifetime):
-    """The spilled lumps' step as whole-array numpy, in place; returns ``gone`` (S,)."""
-    flying = landed < 0
-    velocity[flying, 1] -= g * dt
-    particles[flying] += velocity[flying, None, :] * dt
-    lowest = particles[:, :, 1].min(axis=1)
-    centre = particles.mean(axis=1)
-    on_counter = (np.abs(centre[:, 0]) <= half_size) & (np.abs(centre[:, 2]) <= half_size)
-    landing = flying & on_counter & (lowest < radius)
-    particles[landing, :, 1] += (radius - lowest[landing])[:, None]
-    velocity[landing] = 0.0
-    landed[landing] = 0.0
-    landed[~flying] += dt
-    return (landed >= lifetime) | (lowest < -1.0) | (np.abs(centre[:, 0]) > 3.0) | (np.abs(centre[:, 2]) > 3.0)
+def fly(particles, start, velocity, landed, keeps, g, dt, radius, half_size, lifetime, floor):
+    """The flight step as numpy, one body at a time, in place; returns ``gone`` (F,)."""
+    gone = np.zeros(len(start) - 1, dtype=bool)
+    for f in range(len(start) - 1):
+        body = particles[start[f]:start[f + 1]]
+        flying = landed[f] < 0
+        if keeps[f] and not flying:
+            continue
+        if flying:
+            velocity[f, 1] -= g * dt
+            body += velocity[f] * dt
+        lowest, centre = body[:, 1].min(), body.mean(axis=0)
+        if flying:
+            on_counter = abs(centre[0]) <= half_size and abs(centre[2]) <= half_size
+            base = 0.0 if on_counter else (floor if keeps[f] else -np.inf)
+            if lowest < base + radius:
+                body[:, 1] += base + radius - lowest
+                velocity[f] = 0.0
+                landed[f] = 0.0
+        elif not keeps[f]:
+            landed[f] += dt
+        if not keeps[f]:
+            gone[f] = landed[f] >= lifetime or lowest < -1.0 or abs(centre[0]) > 3.0 or abs(centre[2]) > 3.0
+    return gone
 
 
 def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
@@ -104,3 +104,54 @@ def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
     carried[rows] &= on_rice
     now = np.where(carried[:, None], moved[None, :], 0.0)
     return (velocities - drift) + now, now
+
+
+def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
+                   dt):
+    """:func:`chahan.hybrid.kernels.confine_bodies` as whole-array numpy, one pass at a time
+    (at most 8). Returns new (particles, positions, velocities, fixed)."""
+    particles, positions, velocities = particles.copy(), positions.copy(), velocities.copy()
+    bodies = len(positions)
+    fixed = np.zeros(bodies, dtype=bool)
+    for sweep in range(8):
+        lift = np.zeros(bodies)
+        np.maximum.at(lift, particle_slot, radius - particles[:, 1])
+        push = np.zeros(bodies)
+        low = particles[:, 1] < wall_height
+        np.maximum.at(push, particle_slot[low],
+                      np.sqrt(particles[low, 0] ** 2 + particles[low, 2] ** 2) - (pan_radius - radius))
+        moving = (lift > 0.0) | (push > 0.0)
+        if not moving.any():
+            break
+        fixed |= moving
+        shift = np.zeros((bodies, 3))
+        up = lift > 0.0
+        shift[up, 1] = lift[up]
+        velocities[up & (velocities[:, 1] < 0.0), 1] = 0.0
+        if sweep == 0:
+            speed = np.sqrt(velocities[:, 0] ** 2 + velocities[:, 2] ** 2)
+            sliding = up & (speed > 0.0)
+            keep = np.maximum(0.0, 1.0 - mu * g_normal * dt / speed[sliding])
+            velocities[sliding, 0] *= keep
+            velocities[sliding, 2] *= keep
+        rho = np.sqrt(positions[:, 0] ** 2 + positions[:, 2] ** 2)
+        inward = (push > 0.0) & (rho > 0.0)
+        ux, uz = positions[inward, 0] / rho[inward], positions[inward, 2] / rho[inward]
+        shift[inward, 0] = -ux * (push[inward] + 1e-12)
+        shift[inward, 2] = -uz * (push[inward] + 1e-12)
+        outward = velocities[inward, 0] * ux + velocities[inward, 2] * uz
+        v = velocities[inward]
+        v[outward > 0.0, 0] -= (ux * outward)[outward > 0.0]
+        v[outward > 0.0, 2] -= (uz * outward)[outward > 0.0]
+        velocities[inward] = v
+        positions += shift
+        particles += shift[particle_slot]
+    return particles, positions, velocities, fixed
+
+
+def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius):
+    """:func:`chahan.hybrid.kernels.ingredients_on_rice` as numpy: returns ``out`` (I,) bool."""
+    lowest = np.array([(particles[body_start[b]:body_start[b + 1], 1] - radius).min(initial=np.inf)
+                       for b in bodies])
+    surface = composite[nearest]
+    return (surface > 0.5 * radius) & (lowest < surface + 2.0 * radius)
