@@ -200,18 +200,24 @@ def stage_timing():
         raise NoCycleCounter("llvm.readcyclecounter reads 0 on this CPU")
     timing = StageTiming(per_us)
 
-    def step_kernel(*args):
+    @numba.njit
+    def timed_entry(substeps, rebuild_static, statics_move, keep_lists, cur, state, counters,
+                    totals):
+        return timed(substeps, rebuild_static, statics_move, keep_lists, cur,
+                     *structs.named(state), counters, totals)
+
+    def step_entry(*args):
         c = _read_cycles()
-        out = timed(*args, timing.totals)
+        out = timed_entry(*args, timing.totals)
         timing.inside[0] += _read_cycles() - c
         return out
 
-    shipped = world_module.step_kernel
-    world_module.step_kernel = step_kernel  # World.step looks it up on its module at each call
+    shipped = world_module.step_entry
+    world_module.step_entry = step_entry  # World.step looks it up on its module at each call
     try:
         yield timing
     finally:
-        world_module.step_kernel = shipped
+        world_module.step_entry = shipped
 
 
 def grid_calls(world, cell_size: float):

@@ -158,6 +158,14 @@ def step_kernel(substeps, rebuild_static, statics_move, keep_lists, cur, params,
 
 
 @njit(cache=True)
+def step_entry(substeps, rebuild_static, statics_move, keep_lists, cur, state, counters):
+    """:func:`step_kernel` on ``state``, the World's :func:`structs.plain` tuples (World.step's
+    call: a plain tuple crosses into numba cheaper than a namedtuple)."""
+    return step_kernel(substeps, rebuild_static, statics_move, keep_lists, cur,
+                       *S.named(state), counters)
+
+
+@njit(cache=True)
 def renumber_partners(hist_count, hist_partner, new_of_old):
     """Body-particle partners p >= 0 of one history buffer (rows (P,), (P, C)) become
     ``new_of_old[p]``; statics (< 0) and unused slots are left as they are."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+from numba import njit
+
 # What does not change within a step call: dt [s], radius [m], k_n, k_s [N/m], eta [N s/m],
 # mu_s, mu_k, mu_r, k_r [N m/rad] (rolling stiffness), skin [m] (Verlet lists; 0: none),
 # gravity (3,) [m/s^2].
@@ -48,6 +50,24 @@ History = namedtuple("History", "count row partner shear sliding roll")
 # the contact stage's scratch for the candidates of a body's box.
 Buffers = namedtuple("Buffers", "body_list body_list_count static_list static_list_count "
                                 "list_position box")
+
+KINDS = (Params, Bodies, Particles, Statics, Grid, Grid, History, Buffers)
+
+
+def plain(state) -> tuple:
+    """The state's eight namedtuples (in the order of :data:`KINDS`) as plain tuples: numba's
+    dispatcher types a plain tuple of arrays in C and a namedtuple in Python, 15 us more each
+    call of the step; :func:`named` makes them namedtuples again inside the kernel."""
+    return tuple(tuple(t) for t in state)
+
+
+@njit(cache=True)
+def named(state):
+    """The eight namedtuples of a :func:`plain` state (nothing is copied)."""
+    p, b, pa, s, bg, sg, h, bu = state
+    return (Params(*p), Bodies(*b), Particles(*pa), Statics(*s), Grid(*bg), Grid(*sg),
+            History(*h), Buffers(*bu))
+
 
 # Counters (World._counters), int64; what each slot holds after a step call.
 GRID_ITEMS, CONTACTS, HISTORY_OVERFLOW, NON_FINITE, STATIC_ITEMS, LIST_BUILDS, \

@@ -20,7 +20,7 @@ from . import structs
 from .contacts import BOX_CAPACITY
 from .integrate import refresh_bodies
 from .rotation import rotation_from_quaternion
-from .step import any_static_moving, renumber_partners, set_statics, step_kernel
+from .step import any_static_moving, renumber_partners, set_statics, step_entry
 
 __all__ = ["ParticleParams", "ParticleState", "World", "safe_dt", "check_dt"]
 
@@ -428,7 +428,8 @@ class World:
         self._slot_of_id = np.full(16, -1, dtype=np.int64)
         # the step's figures, slots named in structs (GRID_ITEMS, CONTACTS, ...)
         self._counters = np.zeros(structs.COUNTER_COUNT, dtype=np.int64)
-        self._kargs = None
+        self._kargs = None          # the state as the kernels' tuples, and as plain ones
+        self._kplain = None
         self._static_dirty = True   # the statics' grid must be rebuilt
         self._lists_valid = False   # the Verlet lists hold for the bodies as they are
         self._static_moving = False  # some static has a non-zero velocity
@@ -836,6 +837,7 @@ class World:
                                       st.static_list_count, st.list_position, st.box_buffer)
             self._kargs = (params, bodies, particles, statics, body_grid, static_grid, history,
                            buffers)
+            self._kplain = structs.plain(self._kargs)
             self._static_dirty = True
         return self._kargs
 
@@ -860,7 +862,8 @@ class World:
             self.sort_bodies()
             self._steps_since_sort = 0
         self._steps_since_sort += substeps
-        args = self._kargs if self._kargs is not None else self._kernel_args()
+        if self._kargs is None:
+            self._kernel_args()
         par = self.parallel
         if par is None:
             par = st.particle_count >= self.parallel_threshold
@@ -874,8 +877,8 @@ class World:
                 numba.set_num_threads(1)
         keep = self._lists_valid and not rebuild
         try:
-            st.current = step_kernel(substeps, rebuild, self._static_moving, keep, st.current,
-                                     *args, self._counters)
+            st.current = step_entry(substeps, rebuild, self._static_moving, keep, st.current,
+                                    self._kplain, self._counters)
             self._lists_valid = self.skin > 0.0
         finally:
             if threads > 1:
