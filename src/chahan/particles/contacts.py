@@ -2,14 +2,26 @@
 over a sphere's partner candidates (SPEC §3; thesis §2.2.5, eqs. 29-39; Cundall & Strack 1979).
 
 :func:`contact_stage` is a ``prange`` over chunks of bodies in which each body particle
-gathers its own force from all its partners, in the same order whatever the thread count:
-results are bitwise identical for any thread count. A contact partner is encoded as
-``p >= 0`` for body particle ``p`` and ``-(s + 1)`` for static particle ``s``.
+gathers its own force from all its partners (a body-body pair is evaluated once from each
+side), so threads never write to the same particle, and in the same order whatever the
+thread count: results are bitwise identical for any thread count. A contact partner is
+encoded as ``p >= 0`` for body particle ``p`` and ``-(s + 1)`` for static particle ``s``.
+
+A sphere's candidates: its Verlet lists when the step keeps them
+(:func:`~chahan.particles.grids.build_neighbour_lists`, row ``body_grid.rank[p]``, the
+particle's grid position); else, for a body of ``BOX_MIN_SPHERES`` spheres or more, the
+items of each grid inside the box around all its spheres grown by 2r, gathered once for the
+body into its chunk's scratch rows; else the 27 cells around it in each grid (cells >= 2r
+plus whatever the items moved since the grid was built; 8 cells of a coarse grid, cells of
+twice that). Friction per pair: body-body contacts take the smaller mu_s and the smaller mu_k
+of the two bodies, body-static contacts the smaller of the body's and the world's; min is
+symmetric, so both sides of a pair agree.
 
 The per-candidate work is inlined (``inline="always"``), not called: a call that passes
-numba arrays pays for their reference counts. Inlined functions take flat tuples of scalars
-and the state's namedtuples (:mod:`~chahan.particles.structs`), never tuples of tuples
-(numba's parfor array analysis trips on those).
+numba arrays pays for their reference counts, and so does each read of an array out of a
+tuple inside a ``prange``. So the inlined helpers take the arrays one by one (up to 23 of
+them: the price of not paying a reference count per candidate) and flat tuples of scalars,
+never tuples of tuples (numba's parfor array analysis trips on those).
 """
 
 from __future__ import annotations
@@ -20,8 +32,6 @@ import numpy as np
 from numba import njit, prange
 
 from .grids import _box_items, _candidates, _near_items, _search_start
-from .structs import HISTORY_COUNT, HISTORY_PARTNER, HISTORY_ROLL, HISTORY_ROW, HISTORY_SHEAR, \
-    HISTORY_SLIDING, PARTICLE_FORCE, PARTICLE_TORQUE
 
 # A rigid body of this many spheres or more gathers its partner candidates once, from the
 # box around all its spheres, and each sphere tests only those; fewer, and each sphere
@@ -54,6 +64,42 @@ def _rolling_moment(mx, my, mz, nrx, nry, nrz, ox, oy, oz, m_cap, k_r, dt):
         my *= scale
         mz *= scale
     return mx, my, mz
+
+
+@njit(cache=True, inline="always")
+def _shear_force(spring, normal, wt, fn, was_sliding, mu_s, mu_k, k_s, eta, dt):
+    """The tangential force of a contact (32)-(37): its shear spring from the history
+    (``spring`` [m], zeros for a new contact) projected on the tangent plane (``normal``)
+    and advanced by the tangential contact-point velocity ``wt`` [m/s] over dt, its restoring
+    force plus damping, capped by Coulomb against the normal spring force ``fn`` [N].
+    Returns (F_t (3), the new spring (3), sliding)."""
+    sx, sy, sz = spring
+    nrx, nry, nrz = normal
+    wtx, wty, wtz = wt
+    # [c_ij]_s: projected on the current tangent plane, then advanced by w_t dt
+    sn = sx * nrx + sy * nry + sz * nrz
+    sx = sx - sn * nrx + wtx * dt
+    sy = sy - sn * nry + wty * dt
+    sz = sz - sn * nrz + wtz * dt
+    # trial shear force: restoring spring (33) plus the tangential damping (38)
+    ftx = -k_s * sx - eta * wtx
+    fty = -k_s * sy - eta * wty
+    ftz = -k_s * sz - eta * wtz
+    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
+    # Coulomb (35)-(37): a sticking contact slips above mu_s |F_n|, a slipping one
+    # keeps slipping while above mu_k |F_n| (else a steady slide would stick-slip)
+    sliding = ft > (mu_k * fn if was_sliding else mu_s * fn)
+    if sliding:
+        scale = mu_k * fn / ft
+        ftx *= scale
+        fty *= scale
+        ftz *= scale
+        if k_s > 0.0:
+            # cut the spring back so that spring + damping is exactly the cap
+            sx = -(ftx + eta * wtx) / k_s
+            sy = -(fty + eta * wty) / k_s
+            sz = -(ftz + eta * wtz) / k_s
+    return ftx, fty, ftz, sx, sy, sz, sliding
 
 
 @njit(cache=True, fastmath=_CONTRACT)
@@ -113,30 +159,9 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     Fx = -(fn + eta * wn) * nrx
     Fy = -(fn + eta * wn) * nry
     Fz = -(fn + eta * wn) * nrz
-    # (sx, sy, sz): the shear spring from the contact history (32), 0 for a new contact
-    # [c_ij]_s: projected on the current tangent plane, then advanced by w_t dt
-    sn = sx * nrx + sy * nry + sz * nrz
-    sx = sx - sn * nrx + wtx * dt
-    sy = sy - sn * nry + wty * dt
-    sz = sz - sn * nrz + wtz * dt
-    # trial shear force: restoring spring (33) plus the tangential damping (38)
-    ftx = -k_s * sx - eta * wtx
-    fty = -k_s * sy - eta * wty
-    ftz = -k_s * sz - eta * wtz
-    ft = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
-    # Coulomb (35)-(37): a sticking contact slips above mu_s |F_n|, a slipping one
-    # keeps slipping while above mu_k |F_n| (else a steady slide would stick-slip)
-    sliding = ft > (mu_k * fn if was_sliding else mu_s * fn)
-    if sliding:
-        scale = mu_k * fn / ft
-        ftx *= scale
-        fty *= scale
-        ftz *= scale
-        if k_s > 0.0:
-            # cut the spring back so that spring + damping is exactly the cap
-            sx = -(ftx + eta * wtx) / k_s
-            sy = -(fty + eta * wty) / k_s
-            sz = -(ftz + eta * wtz) / k_s
+    ftx, fty, ftz, sx, sy, sz, sliding = _shear_force((sx, sy, sz), (nrx, nry, nrz),
+                                                      (wtx, wty, wtz), fn, was_sliding, mu_s,
+                                                      mu_k, k_s, eta, dt)
     Fx += ftx
     Fy += fty
     Fz += ftz
@@ -349,89 +374,56 @@ def _sphere_store(p, a, nxt, n, f0, f1, f2, f3, f4, f5, hist_count, hist_row, fo
 def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, body_grid,
                   static_grid, buffers, history):
     """Contact force and torque on every body particle (into ``particles.force`` and
-    ``.torque``), ``prange`` over chunks of bodies.
-
-    Each body particle gathers its own force from all its partners (a body-body pair is
-    evaluated once from each side), so threads never write to the same particle: first its
-    body partners, then the statics. The candidates are the particle's Verlet lists
-    (``use_lists``, see :func:`~chahan.particles.grids.build_neighbour_lists`; row
-    ``body_grid.rank[p]``, the particle's grid position); else, for a body of ``box_min``
-    spheres or more (the step: ``BOX_MIN_SPHERES``), the items of each grid inside the box
-    around all its spheres grown by 2r, gathered once for the body into its chunk's rows 0
-    and 1 of ``buffers.box`` (C, 4, K) (rows 2 and 3: a sphere's partners among them); else
-    the 27 cells around it in each grid (cells >= 2r plus whatever the items moved since the
-    grid was built); with ``coarse``, the body particles' grid has cells of at least twice
-    that, and 8 of them hold every candidate; without lists the statics' grid always has
-    (see :func:`~chahan.particles.step.step_kernel`). Reads each particle's contact history
-    from buffer ``cur`` and writes the new one to row ``body_grid.rank[p]`` of ``1 - cur``.
-    Friction per pair: body-body contacts take the smaller mu_s and the smaller mu_k of the
-    two bodies, body-static contacts the smaller of the body's and the world's; min is
-    symmetric, so both sides of a pair agree. Returns (body-body contacts, body-static
-    contacts, contacts that found no free history slot, bodies whose box overflowed).
-
-    Chunk c of C (C at most the box buffer's rows) takes the bodies whose first sphere is
-    in its share of the grid order; a particle's sum does not depend on which chunk or
-    thread computes it.
+    ``.torque``), ``prange`` over chunks of bodies: its body partners, then the statics, each
+    sphere's candidates from its Verlet lists (``use_lists``), else from its body's box (bodies
+    of ``box_min`` spheres or more; the step's ``BOX_MIN_SPHERES``), else from the cells
+    around it (8 of a ``coarse`` grid, else 27; the statics' grid is coarse whenever there
+    are no lists). History is read from buffer ``cur`` and written to ``1 - cur``. Returns
+    (body-body contacts, body-static contacts, contacts that found no free history slot,
+    bodies whose box overflowed). The module's docstring says why it is built this way.
     """
     radius = params.radius
-    diam2 = 4.0 * radius * radius
     reach = 2.0 * radius
     constants = (radius, params.k_n, params.k_s, params.eta, params.mu_r, params.k_r,
-                 params.dt, diam2)
+                 params.dt, reach * reach)
     # how far past a box the statics' cells are visited: they moved since their (coarse)
     # grid was built by at most its cell's half less the reach (see step_kernel)
     static_margin = max(0.0, 0.5 * static_grid.size[0] - reach)
     body_inv_cell = 1.0 / body_grid.size[0]
     static_inv_cell = 1.0 / static_grid.size[0]
-    # Every array the loop uses is taken out of its tuple here, those it writes by index
-    # (see structs): inside the prange each read of a tuple's array pays a reference count.
-    particle_start, particle_body = bodies.particle_start, particles.body
-    body_mu_s, body_mu_k, body_spin = bodies.mu_s, bodies.mu_k, bodies.angular_velocity
-    particle_position, particle_velocity = particles.position, particles.velocity
-    force, torque = particles[PARTICLE_FORCE], particles[PARTICLE_TORQUE]
-    rank, source, sorted_body = body_grid.rank, body_grid.source, body_grid.sorted_body
-    b_position, b_velocity = body_grid.sorted_position, body_grid.sorted_velocity
-    b_spin, b_cells = body_grid.sorted_angular_velocity, body_grid.cell_start
-    b_shape, b_origin = body_grid.shape, body_grid.origin
-    s_position, s_velocity = static_grid.sorted_position, static_grid.sorted_velocity
-    s_source, s_cells = static_grid.source, static_grid.cell_start
-    s_shape, s_origin = static_grid.shape, static_grid.origin
-    body_list, body_list_count = buffers.body_list, buffers.body_list_count
-    static_list, static_list_count = buffers.static_list, buffers.static_list_count
-    box_buffer = buffers.box
-    hist_count, hist_row = history[HISTORY_COUNT], history[HISTORY_ROW]
-    hist_partner, hist_shear = history[HISTORY_PARTNER], history[HISTORY_SHEAR]
-    hist_sliding, hist_roll = history[HISTORY_SLIDING], history[HISTORY_ROLL]
+    # Every array the loop uses is unpacked from its tuple here: inside the prange each read
+    # of a tuple's array pays a reference count (and a namedtuple's getattr of an array the
+    # loop writes loses the writes to parfor's alias analysis; see structs).
+    _, particle_start, _, _, body_mu_s, body_mu_k, _, _, _, _, _, body_spin = bodies
+    _, particle_body, _, particle_position, particle_velocity, force, torque = particles
+    _, _, b_cells, b_shape, b_origin, _, source, b_position, b_velocity, rank, sorted_body, \
+        b_spin = body_grid
+    _, _, s_cells, s_shape, s_origin, _, s_source, s_position, s_velocity, _, _, _ = static_grid
+    body_list, body_list_count, static_list, static_list_count, _, box_buffer = buffers
+    hist_count, hist_row, hist_partner, hist_shear, hist_sliding, hist_roll = history
     world_mu_s, world_mu_k = params.mu_s, params.mu_k
     kb = body_list.shape[1]
     ks = static_list.shape[1]
     nxt = 1 - cur
-    body_count = bodies.count
-    particle_count = particle_start[body_count]
-    chunks = max(1, min(box_buffer.shape[0], body_count))
-    bb = 0
-    bs = 0
-    ov = 0
-    box_over = 0
+    particle_count = particle_start[bodies.count]
+    chunks = max(1, min(box_buffer.shape[0], bodies.count))
+    bb = bs = ov = box_over = 0
     for c in prange(chunks):
-        buf = box_buffer[c, 0]
-        sbuf = box_buffer[c, 1]
-        near = box_buffer[c, 2]   # a sphere's partners among them
-        snear = box_buffer[c, 3]
+        # rows 0 and 1: a body's candidates in each grid; 2 and 3: a sphere's among them
+        buf, sbuf, near, snear = box_buffer[c, 0], box_buffer[c, 1], box_buffer[c, 2], \
+            box_buffer[c, 3]
         # the bodies whose first sphere lies in this chunk's share of the grid, in grid
-        # order: neighbours in turn, whose candidates are in cache
+        # order: neighbours in turn, whose candidates are in cache (and a particle's sum does
+        # not depend on which chunk or thread computes it)
         for first in range((c * particle_count) // chunks, ((c + 1) * particle_count) // chunks):
             b = particle_body[source[first]]
-            p0 = particle_start[b]
+            p0, p1 = particle_start[b], particle_start[b + 1]
             if source[first] != p0:
                 continue  # not its first sphere
-            p1 = particle_start[b + 1]
-            nbox = -1   # the body's candidates in each grid (-1: its spheres search cells)
-            nsbox = -1
+            nbox = nsbox = -1  # the body's candidates in each grid (-1: its spheres search cells)
             if not use_lists and p1 - p0 >= box_min:
                 lo0, lo1, lo2, hi0, hi1, hi2 = _box_span(p0, p1, particle_position, reach)
-                lo = (lo0, lo1, lo2)
-                hi = (hi0, hi1, hi2)
+                lo, hi = (lo0, lo1, lo2), (hi0, hi1, hi2)
                 nbox = _box_items(lo, hi, 0.0, b_position, sorted_body, b_cells, b_shape,
                                   b_origin, body_inv_cell, True, b, buf)
                 nsbox = _box_items(lo, hi, static_margin, s_position, sorted_body, s_cells,
@@ -439,35 +431,28 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
                 if nbox >= buf.shape[0] or nsbox >= sbuf.shape[0]:
                     nbox = nsbox = -1
                     box_over += 1
-            mu_s = body_mu_s[b]
-            mu_k = body_mu_k[b]
+            mu_s, mu_k = body_mu_s[b], body_mu_k[b]
             for p in range(p0, p1):
-                # body partners, then the statics with the smaller of the body's and the
-                # world's friction (their grid is coarse whenever there are no lists)
                 me = _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position,
                                    particle_velocity, body_spin, mu_s, mu_k)
                 a = me[0]
-                listed = -1
-                if use_lists and body_list_count[a] <= kb:
-                    listed = body_list_count[a]
+                listed = body_list_count[a] if use_lists and body_list_count[a] <= kb else -1
                 f0, f1, f2, f3, f4, f5, n, hb, miss_b = _sphere_partners(
                     False, me, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0, sorted_body, b_position,
                     b_velocity, b_spin, source, b_cells, b_shape, b_origin,
                     (body_inv_cell, coarse, listed, nbox), body_list, buf, near, body_mu_s,
                     body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants)
-                bb += hb
-                me = _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position,
-                                   particle_velocity, body_spin, min(mu_s, world_mu_s),
-                                   min(mu_k, world_mu_k))
-                listed = -1
-                if use_lists and static_list_count[a] <= ks:
-                    listed = static_list_count[a]
+                # the statics with the smaller of the body's and the world's friction
+                me = me[:14] + (min(mu_s, world_mu_s), min(mu_k, world_mu_k))
+                listed = static_list_count[a] if use_lists and static_list_count[a] <= ks \
+                    else -1
                 f0, f1, f2, f3, f4, f5, n, hs, miss_s = _sphere_partners(
                     True, me, (f0, f1, f2, f3, f4, f5), n, sorted_body, s_position,
                     s_velocity, b_spin, s_source, s_cells, s_shape, s_origin,
                     (static_inv_cell, not use_lists, listed, nsbox), static_list, sbuf, snear,
                     body_mu_s, body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll,
                     constants)
+                bb += hb
                 bs += hs
                 ov += miss_b + miss_s
                 _sphere_store(p, a, nxt, n, f0, f1, f2, f3, f4, f5, hist_count, hist_row,

@@ -1,7 +1,7 @@
-"""Brute-force O(N^2) contact step in plain numpy: the test oracle of ``kernels``.
+"""Brute-force O(N^2) contact step in plain numpy: the test oracle of the contact stage.
 
 Every body particle is tested against every other particle and every active
-static, with the same contact model as the kernels (eqs. 29-39, Cundall & Strack
+static, with the same contact model as the engine (eqs. 29-39, Cundall & Strack
 1979) but none of their machinery: no grid, no per-particle history lists. The
 contact history is a dense matrix over all (body particle, partner) pairs.
 Meant for a few hundred particles.
@@ -30,7 +30,7 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     the world's ``mu_s``, ``mu_k`` everywhere). A body-body pair takes the smaller
     mu_s and the smaller mu_k of its two bodies, a body-static pair the smaller of
     the body's and the world's. mu_r: rolling resistance (Ai et al. 2011 model C,
-    as in the kernels); roll (P, P+S, 3) [N m]: the pairs' rolling moments before
+    as in the engine); roll (P, P+S, 3) [N m]: the pairs' rolling moments before
     this step (None: zero).
 
     Returns force (P, 3) [N], torque (P, 3) [N m] about each particle's centre,

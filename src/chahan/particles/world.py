@@ -506,22 +506,9 @@ class World:
             raise ValueError("orientation must be a non-zero quaternion (s, x, y, z)")
         q = q / qn
         p = self.params
-        rho = p.density if density is None else _finite_float("density", density)
-        if rho <= 0.0:
-            raise ValueError(f"density must be > 0, got {rho}")
-        m = p.sphere_mass(rho)
-        if density is not None:
-            check_dt(p.dt, m, p.k_n, p.k_s, p.eta, p.mu_r)
+        m = self._sphere_mass(density)
         own = friction is not None
-        if own:
-            try:
-                mu_s, mu_k = friction
-            except (TypeError, ValueError):
-                raise ValueError(f"friction must be None or (mu_s, mu_k), got {friction!r}") \
-                    from None
-            mu_s, mu_k = _friction(mu_s, mu_k)
-        else:
-            mu_s, mu_k = p.mu_s, p.mu_k
+        mu_s, mu_k = self._body_friction(friction) if own else (p.mu_s, p.mu_k)
 
         n = off.shape[0]
         centre = off.mean(axis=0)
@@ -565,6 +552,26 @@ class World:
         self._kargs = None
         self._refresh(np.array([b], dtype=np.int64))
         return bid
+
+    def _sphere_mass(self, density) -> float:
+        """The mass [kg] of a sphere of ``density`` (None: the world's), checked against the
+        dt rule when it is the body's own."""
+        p = self.params
+        rho = p.density if density is None else _finite_float("density", density)
+        if rho <= 0.0:
+            raise ValueError(f"density must be > 0, got {rho}")
+        m = p.sphere_mass(rho)
+        if density is not None:
+            check_dt(p.dt, m, p.k_n, p.k_s, p.eta, p.mu_r)
+        return m
+
+    @staticmethod
+    def _body_friction(friction) -> tuple[float, float]:
+        try:
+            mu_s, mu_k = friction
+        except (TypeError, ValueError):
+            raise ValueError(f"friction must be None or (mu_s, mu_k), got {friction!r}") from None
+        return _friction(mu_s, mu_k)
 
     def remove_body(self, body: int) -> None:
         """Remove body ``body``; other ids stay valid. Contacts with it are forgotten."""
