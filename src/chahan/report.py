@@ -45,7 +45,7 @@ def model_totals(model: Model) -> dict[str, Any]:
     return {"lumps_created": s.totals["grid_to_lump"], "lumps_returned": s.totals["lump_to_grid"],
             "lumps_spilled": s.totals["spilled"], "tag_resets": s.totals["tag_resets"],
             "spilled_volume": s.spilled_volume, "substeps": p.substeps, "particle_radius": p.particle_radius,
-            "ingredients": ingredient_counts(s)}
+            "ingredients": ingredient_counts(s), "engine_overflows": dict(s.totals["engine_overflows"])}
 
 
 def summary_lines(model: Model) -> list[str]:

@@ -266,3 +266,26 @@ def test_noise_after_quiet_steps_resets_every_tag_and_makes_no_lumps(model):
     assert list(h.lumps.lump_tag) == [0, 0, 0] and len(h.lumps.lump_id) == count
     assert not spawn_step(model, True) and len(h.lumps.lump_id) > count, "the next noise step converts again"
     assert set(h.lumps.lump_tag[count:]) == {1}
+
+
+def test_the_engines_fallbacks_are_summed_into_the_reports_totals(monkeypatch):
+    """Each step's World.overflow_counts() adds into totals["engine_overflows"]; a healthy run
+    reports every one 0, and one the engine says it took each step is counted each step."""
+    from chahan.particles import World
+    from chahan.runner import simulate_report
+
+    sim = sim_for()
+    report = simulate_report(sim, scenario("bench"), 1.0, {"scenario": "bench"})
+    assert report["totals"]["engine_overflows"] == dict.fromkeys(
+        ("history", "body_list", "static_list", "box", "grid"), 0)
+    healthy, step, calls = World.overflow_counts, World.step, [0]
+
+    def counted_step(w, substeps=1):
+        calls[0] += 1
+        step(w, substeps)
+
+    monkeypatch.setattr(World, "step", counted_step)
+    monkeypatch.setattr(World, "overflow_counts", lambda w: healthy(w) | {"box": 2})
+    sim = sim_for()
+    report = simulate_report(sim, scenario("bench"), 1.5, {"scenario": "bench"})  # lumps from ~1 s
+    assert calls[0] > 0 and report["totals"]["engine_overflows"]["box"] == 2 * calls[0]

@@ -14,6 +14,7 @@ import numpy as np
 
 from chahan.control import Control
 from chahan.hybrid.state import HybridState
+from chahan.particles.structs import OVERFLOWS
 
 __all__ = ["hybrid_state_arrays", "load_hybrid_state"]
 
@@ -58,6 +59,7 @@ def load_hybrid_state(s: HybridState, arrays) -> None:
     s.scan = (scan[0].copy(), scan[1].copy()) if len(scan) else None
     counters = json.loads(str(arrays["hybrid.counters"]))
     s.step_counts, s.totals = counters["step_counts"], counters["totals"]
+    s.totals.setdefault("engine_overflows", dict.fromkeys(OVERFLOWS, 0))  # a file from before they were kept
     s.placement.bit_generator.state = json.loads(str(arrays["hybrid.placement"]))
     for name in _TABLES:
         table = getattr(s, name)

@@ -235,6 +235,9 @@ def lump_motion(p: HybridParams, s: HybridState, gravity, d) -> None:
                 on_rice(p, s) if len(rows) else _NO_FLAGS)
     s.world.set_body_velocities(None, velocities)  # every body, in slot order
     s.world.step(p.substeps)
+    overflows = s.totals["engine_overflows"]
+    for name, count in s.world.overflow_counts().items():
+        overflows[name] += count  # the engine's fallbacks, reported with the run's totals
     spill(p, s, confine(p, s, abs(float(gravity[1]))))
 
 

@@ -29,6 +29,7 @@ from chahan.geometry import RingGrid
 from chahan import heightfield
 from chahan.hybrid.ingredients import catalogue as ingredient_catalogue
 from chahan.particles import World
+from chahan.particles.structs import OVERFLOWS
 from chahan.particles.world import safe_dt
 from chahan.tables import Table
 
@@ -218,7 +219,8 @@ class HybridState:
         self.scan: tuple[np.ndarray, np.ndarray] | None = None
         self.generation_points = np.zeros((0, 2))
         self.step_counts = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0}
-        self.totals = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0, "tag_resets": 0}
+        self.totals = {"grid_to_lump": 0, "lump_to_grid": 0, "spilled": 0, "tag_resets": 0,
+                       "engine_overflows": dict.fromkeys(OVERFLOWS, 0)}
         self.control = None  # this step's Control (world placement of what is in the pan)
         self._layout_cache: tuple[int, tuple[np.ndarray, ...]] | None = None
 

@@ -286,7 +286,7 @@ def _counting_sort(n, cells, item_key, item_source, cell_start, sorted_source):
         sorted_source[cell_start[key]] = item_source[k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gather_body_items(particles, bodies, grid):
     """Copy the body particles' state into the order of their ``grid``, so neighbour loops
     read memory in sequence; its ``rank`` (P,): each particle's grid position."""
@@ -301,7 +301,7 @@ def gather_body_items(particles, bodies, grid):
             grid.sorted_angular_velocity[j, d] = bodies.angular_velocity[b, d]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gather_static_items(n, statics, grid):
     """Copy the ``n`` active statics' state into the order of their ``grid``."""
     for j in range(n):

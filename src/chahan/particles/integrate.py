@@ -338,7 +338,7 @@ def integrate_stage(dt, gravity, bodies, particles):
     return bad
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance_statics(static_items, dt, statics, static_grid):
     """Kinematic statics: x += v dt, the same arithmetic on the grid's copy of the first
     ``static_items``."""

@@ -19,7 +19,7 @@ from .grids import build_grid, build_neighbour_lists, gather_body_items, gather_
 from .integrate import advance_statics, integrate_stage
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _static_rebuilds(substeps, rebuild_static, dt, radius, statics):
     """How often to rebuild the statics' grid: (sub-steps between rebuilds, 0: reuse it;
     the farthest an active static moves in a sub-step [m]). Its cells are 2r plus the
@@ -41,7 +41,7 @@ def _static_rebuilds(substeps, rebuild_static, dt, radius, statics):
     return every, travel
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rebuild_static_grid(reach, margin, radius, use_lists, statics, static_grid):
     """The statics' grid, cells of ``reach`` plus ``margin`` [m] (their travel until it is
     rebuilt), so it stays exact while they move. Returns (its items, 1 if its cells were
@@ -58,7 +58,7 @@ def _rebuild_static_grid(reach, margin, radius, use_lists, statics, static_grid)
     return items, capped
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rebuild_body_grid(reach, use_lists, particles, statics, body_grid):
     """The body particles' grid: in grid order from here until it is rebuilt. Searched
     every sub-step, a sparse one (under one particle in 8 cells of the reach, by the last
