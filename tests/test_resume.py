@@ -78,3 +78,30 @@ def test_a_truncated_or_foreign_file_is_one_line(tmp_path):
             Simulation.load_state(path)
         message = str(err.value)
         assert "\n" not in message and str(path) in message and words in message
+
+
+def test_a_state_file_from_before_the_engines_overflow_counters_resumes_bit_for_bit(tmp_path):
+    """Files saved before issue 18's engine split hold six engine counters, not ten, and no
+    engine_overflows in the totals: they load (the four new slots start at 0) and run on as the
+    straight run does; the engine's kernels never see a short counter array."""
+    import json
+
+    inputs = controls()
+    straight, first = started("proposed"), started("proposed")
+    straight.run(inputs)
+    first.run(inputs[:SAVE_AT])
+    first.save_state(tmp_path / "new.npz")
+    arrays = dict(np.load(tmp_path / "new.npz"))
+    arrays["world.own._counters"] = arrays["world.own._counters"][:6]
+    counters = json.loads(str(arrays["hybrid.counters"]))
+    del counters["totals"]["engine_overflows"]
+    arrays["hybrid.counters"] = np.array(json.dumps(counters))
+    np.savez(tmp_path / "old.npz", **arrays)
+    resumed = Simulation.load_state(tmp_path / "old.npz")
+    assert resumed.engine.bodies.state.world._counters.shape == (10,)
+    resumed.run(inputs[SAVE_AT:])
+    want, got = straight.state_arrays(), resumed.state_arrays()
+    for key in want:
+        if key == "hybrid.counters":  # the overflows counted from the load on, not from step 0
+            continue
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key)

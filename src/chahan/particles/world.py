@@ -1178,6 +1178,10 @@ class World:
                 if not key.startswith(prefix):
                     continue
                 name = key[len(prefix):]
+                if target is self and name == "_counters":
+                    # a file saved before the overflow slots existed holds the first six
+                    value = np.concatenate([value, np.zeros(max(0, structs.COUNTER_COUNT - len(value)),
+                                                            dtype=np.int64)])[:structs.COUNTER_COUNT]
                 old = getattr(target, name, None)
                 setattr(target, name, np.array(value) if isinstance(old, np.ndarray) or old is None
                         else type(old)(value.item() if hasattr(value, "item") else value))
