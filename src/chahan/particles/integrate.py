@@ -15,7 +15,8 @@ from numba import njit, prange
 from .rotation import apply_inertia_inv, rotate, rotate_back, rotation_from_quaternion, \
     world_angular_velocity
 from .structs import BODY_ANGULAR_MOMENTUM, BODY_ANGULAR_VELOCITY, BODY_MOMENTUM, \
-    BODY_ORIENTATION, BODY_POSITION, BODY_VELOCITY, PARTICLE_POSITION, PARTICLE_VELOCITY
+    BODY_ORIENTATION, BODY_POSITION, BODY_VELOCITY, PARTICLE_POSITION, PARTICLE_VELOCITY, Bodies, \
+    Particles
 
 
 @njit(cache=True, inline='always')
@@ -48,8 +49,11 @@ def refresh_body(b, particle_start, mass, inertia_inv, body_position, momentum,
 
 
 @njit(cache=True)
-def refresh_bodies(slots, bodies, particles):
-    """Recompute the derived state of the body slots ``slots`` (K,) after the caller set state."""
+def refresh_bodies(slots, plain_bodies, plain_particles):
+    """Recompute the derived state of the body slots ``slots`` (K,) after the caller set state;
+    the bodies and particles as plain tuples (:func:`~chahan.particles.structs.plain`: the
+    World's call, cheaper across into numba than namedtuples)."""
+    bodies, particles = Bodies(*plain_bodies), Particles(*plain_particles)
     for i in range(slots.shape[0]):
         refresh_body(slots[i], bodies.particle_start, bodies.mass, bodies.inertia_inv,
                      bodies.position, bodies.momentum, bodies.angular_momentum,

@@ -989,9 +989,9 @@ class World:
 
     def _refresh(self, slots: np.ndarray) -> None:
         self._lists_valid = False
-        st = self.state
-        _, bodies, particles = self._kernel_args()[:3]
-        refresh_bodies(slots, bodies, particles)
+        if self._kargs is None:
+            self._kernel_args()
+        refresh_bodies(slots, self._kplain[1], self._kplain[2])
 
     def set_body_positions(self, bodies, positions) -> None:
         """Move the centres of mass of ``bodies`` (K,) ids to ``positions`` (K, 3) [m]."""
