@@ -189,3 +189,21 @@ def test_noise_off_is_deterministic_and_noise_on_reproducible_per_seed():
     assert np.array_equal(c, d), "noise on: same seed, same rice"
     assert not np.array_equal(c, final(True, 2)[0]), "noise on: another seed, other rice"
     assert not np.array_equal(a, c), "and the noise did something"
+
+
+@pytest.mark.parametrize("beta_deg, acceleration", [(0, (0.5, -20.0, 0.0)), (0, (-0.5, -20.0, 0.0)),
+                                                    (0, (0.0, -20.0, 0.0)), (5, (0.0, -15.0, 0.0))])
+def test_rice_pushed_off_the_bottom_holds_still(beta_deg, acceleration):
+    """Issue 21.4: with the apparent gravity pointing off the pan's bottom (the pan accelerated
+    down faster than g; the gamepad's full left trigger is 15 m/s^2) the rice is not pressed
+    on the pan. Before, the tilt clamped to 80 deg slid it under the full |g_app|: 77 mm in
+    0.25 s at a = (0.5, -20, 0) and none at (0, -20, 0); uphill at 5 deg with the trigger."""
+    sim = sim_for(**{"noise.enabled": False})
+    control = Control.from_tilt(math.radians(beta_deg), 0.0, acceleration)
+    assert control.apparent_gravity(G)[1] > 0.0
+    start = sim.centroid()
+    for _ in range(15):
+        sim.step(control)
+    moved = np.hypot(*(np.asarray(sim.centroid()) - np.asarray(start)))
+    assert moved < 1e-4, f"the rice moved {moved * 1e3:.1f} mm"
+

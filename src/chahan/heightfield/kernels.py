@@ -394,6 +394,11 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edge_i
                            params[P_TRAVEL], params[P_TRAVEL_GAIN], params[P_DOWNHILL_COS])  # (6)
     b = bump_height(volume, params[P_DENSITY], gmag, beta, params[P_MU_S], params[P_MU_K],
                     params[P_BUMP_RATE], params[P_DT])                                # (7)
+    if gy >= 0.0:
+        # the apparent gravity points off the bottom: the rice is not pressed on the pan and a
+        # heightfield cannot fly, so it holds still (the clamp to max_tilt would slide it at
+        # 80 deg under the full |g_app|, uphill for a pan dropped faster than g; issue 21)
+        b = 0.0
     dx = gxc + a * sx                                                                # (5)
     dz = gzc + a * sz
     added = add_deformation_surface(heights, positions, areas, dx, dz, sx, sz, a, b)  # (8)-(10)
