@@ -207,3 +207,20 @@ def test_rice_pushed_off_the_bottom_holds_still(beta_deg, acceleration):
     moved = np.hypot(*(np.asarray(sim.centroid()) - np.asarray(start)))
     assert moved < 1e-4, f"the rice moved {moved * 1e3:.1f} mm"
 
+
+@pytest.mark.parametrize("model", ["conventional", "proposed"])
+@pytest.mark.parametrize("rings, beta_deg", [(20, 60), (10, 75), (10, 89)])
+def test_steep_tilts_grow_no_needles(model, rings, beta_deg):
+    """Issue 21.1: past 90 deg - theta_r the collapse measured a column's rise over the run
+    between the tops, which a tall column's lean along the pan normal stretches, and let any
+    height pass (60 deg for 2 s at n = 20 grew a vertex to 762 mm, 89 deg at n = 10 to 635 mm). Held 2 s at the tilt, no vertex rises above the wall
+    plus the heap a 35 deg slope makes across the pan's diameter, and the volume is exact."""
+    sim = Simulation(load_config(overrides={"grid.rings": rings, "noise.enabled": False}), model=model)
+    control = Control.from_tilt(math.radians(beta_deg), 0.3)
+    for _ in range(120):
+        sim.step(control)
+    c = sim.config
+    bound = c.pan.wall_height + 2 * c.pan.radius * math.tan(math.radians(c.conventional.repose_angle_deg))
+    assert sim.heights.max() <= bound, f"a column {sim.heights.max() * 1e3:.0f} mm high"
+    v = sim.volumes()
+    assert abs(v["display"] - (v["initial"] - v["spilled"])) <= 1e-9 * v["initial"]

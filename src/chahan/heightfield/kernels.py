@@ -280,20 +280,48 @@ def apply_minimum_size(heights, areas, neighbour_start, neighbour_index, min_hei
 _CONTRACT = {"contract"}
 
 
+# Tilted past 90 deg - theta_r, a tall column's top leans along the pan normal less steeply than
+# theta_r, so measured between the tops any height passes the collapse (issue 21: 60 deg for
+# 2 s at n = 20 grew a 762 mm needle). Over this many radians below that tilt the run an edge's
+# rise is measured over blends from the run between the tops to the run between the vertices'
+# feet; below it the collapse is the one measured between the tops.
+_FEET_BLEND = math.radians(10.0)
+
+
 @njit(cache=True, fastmath=_CONTRACT, inline="always")
-def _is_steep(heights, i, j, ddx, ddz, ux, uy, uz, t2):
+def _feet_weight(uy, tan_repose):
+    """0 up to the blend, 1 from the tilt 90 deg - theta_r on (see _FEET_BLEND)."""
+    beta = math.acos(min(max(uy, -1.0), 1.0))
+    w = (beta - (0.5 * math.pi - math.atan(tan_repose) - _FEET_BLEND)) / _FEET_BLEND
+    return min(max(w, 0.0), 1.0)
+
+
+@njit(cache=True, fastmath=_CONTRACT, inline="always")
+def _run(ddx, ddz, dh, rise, ux, uz, w):
+    """The horizontal run of an edge: between the tops, blended by ``w`` toward the feet's."""
+    tops = math.sqrt(max(ddx * ddx + dh * dh + ddz * ddz - rise * rise, 0.0))
+    along = ux * ddx + uz * ddz
+    feet = math.sqrt(max(ddx * ddx + ddz * ddz - along * along, 0.0))
+    return tops + w * (feet - tops)
+
+
+@njit(cache=True, fastmath=_CONTRACT, inline="always")
+def _is_steep(heights, i, j, ddx, ddz, ux, uy, uz, t2, w):
     """Whether the edge (i, j), P_j - P_i = (ddx, ddz), is steeper than the angle of repose
     and has rice at either end (the test of :func:`collapse_slopes`, branch-free)."""
     hi = heights[i]
     hj = heights[j]
     dh = hj - hi
     rise = -(ux * ddx + uy * dh + uz * ddz)
+    if w > 0.0:
+        run = _run(ddx, ddz, dh, rise, ux, uz, w)
+        return (rise * rise > t2 * run * run) & (hi + hj > 0.0)
     length2 = ddx * ddx + dh * dh + ddz * ddz
     return (rise * rise * (1.0 + t2) > t2 * length2) & (hi + hj > 0.0)
 
 
 @njit(cache=True, fastmath=_CONTRACT)
-def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out):
+def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, w, out):
     """Indices of the edges steeper than the angle of repose, ascending, into ``out``; returns
     how many. The cheap half of the collapse, and still most of its time: the edges are tested
     64 at a time into a bit mask, a loop with no stores that LLVM vectorises (gathering the
@@ -306,7 +334,7 @@ def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out)
             k = 64 * c + b
             # Unsigned indices: numba's wraparound of negative ones costs a quarter more here.
             steep = _is_steep(heights, np.uint32(edge_i[k]), np.uint32(edge_j[k]), edge_dx[k], edge_dz[k],
-                              ux, uy, uz, t2)
+                              ux, uy, uz, t2, w)
             mask |= np.uint64(steep) << np.uint64(b)
         while mask:
             out[n] = 64 * c + trailing_zeros(mask)
@@ -315,7 +343,7 @@ def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out)
     for k in range(count - count % 64, count):
         out[n] = k
         n += np.int64(_is_steep(heights, np.uint32(edge_i[k]), np.uint32(edge_j[k]), edge_dx[k], edge_dz[k],
-                                ux, uy, uz, t2))
+                                ux, uy, uz, t2, w))
     return n
 
 
@@ -343,9 +371,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
     if uy < 0.05:
         return  # pan near vertical or upside down: no heightfield answer
     t2 = tan_repose * tan_repose
+    w = _feet_weight(uy, tan_repose)
     for p in range(passes):
         backward = (p % 2 == 1) != reverse
-        count = _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, scratch)
+        count = _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, w, scratch)
         for m0 in range(count):
             # Unsigned indices skip numba's negative-index wraparound (fewer instructions here).
             k = np.uint64(scratch[count - 1 - m0] if backward else scratch[m0])
@@ -359,6 +388,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
             rise = -(ux * ddx + uy * dh + uz * ddz)  # elevation of i above j
             length2 = ddx * ddx + dh * dh + ddz * ddz
             horizontal = math.sqrt(max(length2 - rise * rise, 0.0))
+            steep = rise * rise * (1.0 + t2) > t2 * length2
+            if w > 0.0:
+                horizontal = _run(ddx, ddz, dh, rise, ux, uz, w)
+                steep = rise * rise > t2 * horizontal * horizontal
             excess = abs(rise) - tan_repose * horizontal
             down = rise > 0.0
             src = i if down else j
@@ -372,7 +405,7 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
             # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2; if not,
             # an earlier edge of this pass relaxed it and nothing moves (a select: a branch here
             # would be mispredicted about one time in ten)
-            if rise * rise * (1.0 + t2) <= t2 * length2:
+            if not steep:
                 moved = 0.0
             heights[src] = h_src - moved
             heights[dst] = h_dst + moved * ratio
@@ -413,7 +446,14 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edge_i
         noise_applied = True
     apply_minimum_size(heights, areas, neighbour_start, neighbour_index, params[P_MIN_HEIGHT])  # 2.1.4
     if params[P_COLLAPSE] > 0.0:
-        collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, params[P_TAN_REPOSE],
+        # tilted past max_tilt the rice heaps as at max_tilt, as the bump takes it (else, near
+        # vertical, the collapse would stop and columns grow; issue 21)
+        cgx, cgy, cgz = gx, gy, gz
+        if gy < 0.0 and -gy < gmag * math.cos(params[P_MAX_TILT]):
+            cgx = gmag * math.sin(beta) * sx
+            cgy = -gmag * math.cos(beta)
+            cgz = gmag * math.sin(beta) * sz
+        collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, cgx, cgy, cgz, params[P_TAN_REPOSE],
                         int(params[P_COLLAPSE_PASSES]), step_index % 2 == 1, scratch)  # SPEC 2.8
     diag[D_VOLUME] = volume
     diag[D_GX] = gxc

@@ -105,12 +105,18 @@ def collapse_slopes(heights, positions, areas, edges, g, tan_repose, passes, rev
     if u[1] < 0.05:
         return h
 
+    beta = np.arccos(np.clip(u[1], -1.0, 1.0))
+    blend = np.radians(10.0)  # the run blends from the tops' to the feet's below 90 deg - theta_r
+    w = np.clip((beta - (np.pi / 2 - np.arctan(tan_repose) - blend)) / blend, 0.0, 1.0)
+
     def measure(i, j):
         pi = np.array([positions[i, 0], h[i], positions[i, 1]])
         pj = np.array([positions[j, 0], h[j], positions[j, 1]])
         rise = u @ (pi - pj)
         delta = pj - pi
-        return rise, np.linalg.norm(delta - (u @ delta) * u)
+        feet = np.array([delta[0], 0.0, delta[2]])
+        tops_run = np.linalg.norm(delta - (u @ delta) * u)
+        return rise, tops_run + w * (np.linalg.norm(feet - (u @ feet) * u) - tops_run)
 
     for p in range(passes):
         backward = (p % 2 == 1) != reverse
