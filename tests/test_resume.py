@@ -7,7 +7,7 @@ import pytest
 from chahan import Simulation, UserError, load_config
 from chahan.traces import scenario
 
-SAVE_AT, END = 930, 990  # the demo: lumps in the pan, spilled ones in flight and at rest
+SAVE_AT, END = 960, 1020  # the demo: lumps in the pan, spilled ones in flight and at rest
 
 
 def controls():
