@@ -142,6 +142,11 @@ class Control:
         horizontal = math.hypot(ga[0], ga[2])
         return math.atan2(horizontal, -ga[1]), math.atan2(ga[2], ga[0])
 
+    def pan_tilt(self) -> float:
+        """The pan's own tilt [rad]: the angle between its normal and the world's up (the HUD
+        shows it beside :meth:`tilt`, the apparent gravity's, which a shake moves)."""
+        return math.acos(min(1.0, max(-1.0, float(self.orientation[1, 1]))))
+
     def roll_pitch(self) -> tuple[float, float]:
         """(roll, pitch) [rad] with ``R = Rx(pitch) Rz(roll)``: the inverse of :meth:`from_roll_pitch`.
 

@@ -105,3 +105,17 @@ def test_switching_the_model_live_keeps_the_volume_and_the_rice_where_it_was():
         assert np.allclose(s.sim.centroid(), centroid, atol=0.01)
         for _ in range(30):
             s.sim.step(tilt)
+
+
+def test_the_hud_names_the_pans_tilt_apart_from_the_apparent_gravitys():
+    """Issue 21.9: held at 35 deg and shaken, the HUD's one "tilt" read the apparent gravity's
+    (8.4 deg) under a name that reads as the pan's. It says both, each by its name."""
+    import math
+
+    s = session()
+    shaken = Control.from_tilt(math.radians(35), 0.0, acceleration=(8.0, 4.0, 0.0))
+    s.sim.step(shaken)
+    beta, _ = shaken.tilt(9.81)
+    assert abs(math.degrees(beta) - 35) > 10, "the shake moves the apparent gravity off the pan's tilt"
+    text = " ".join(t for t, _ in s.hud_lines())
+    assert "pan tilt 35.0°" in text and f"g_app {math.degrees(beta):4.1f}°" in text

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from chahan.app.session import GREY, WHITE, YELLOW, hud_volume_lines
+from chahan.app.session import GREY, WHITE, YELLOW, hud_volume_lines, tilt_text
 from chahan.app.threads import on_one_thread
 from chahan.errors import UserError
 from chahan.runner import trace_controls
@@ -192,8 +192,7 @@ def _draw_panel(renderer, hud, camera, sim, model, viewport, overlay, missing, s
     if sim is None:
         lines.append(("not built yet in this version", YELLOW))
     else:
-        beta, _ = sim.control.tilt(sim.config.sim.gravity)
-        lines.append((f"tilt {math.degrees(beta):4.1f}°", GREY))
+        lines.append((tilt_text(sim, sim.config), GREY))
         lines.append((hud_volume_lines(sim) if not labelled else _short_volumes(sim), GREY))
     key = f"panel-{x}"
     hud.set(key, lines)

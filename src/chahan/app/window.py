@@ -163,7 +163,7 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
             if settings.hud:
                 hud.draw("hud", viewport, "top-left")
                 if session.overlay:
-                    hud.draw("legend", viewport, "top-right")
+                    hud.draw("legend", viewport, "bottom-right")  # the HUD's lines reach the top right
             # llvmpipe rasterises on its own threads from the flush on; meanwhile this thread
             # lays out the HUD text (a few times a second, ~5 ms each), shown from the next frame.
             pyglet.gl.glFlush()
