@@ -357,8 +357,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
     Each pass finds the steep edges (i, j), with their vectors P_j - P_i = (dx, dz) [m], then
     relaxes them Gauss-Seidel, in alternating direction from pass to pass (``reverse`` picks
     the first) so that no side of the pan is favoured; an edge made steep by this pass waits
-    for the next. Elevations are measured along u = -g_app/|g_app|; moving a height d off
-    vertex i lowers its elevation by u_y d. The edge arrays are RingGrid.edge_i, edge_j,
+    for the next. Elevations are measured along u = -g_app/|g_app|, over the horizontal run
+    between the tops, blended toward the run between the vertices' feet from 10 deg below
+    90 deg - theta_r (see _FEET_BLEND); moving a height d off vertex i lowers its elevation by
+    u_y d. The edge arrays are RingGrid.edge_i, edge_j,
     edge_dx, edge_dz (E,); scratch: (E,) int64. (numpy's error model: the areas are positive,
     so the divisions need no zero checks in the loop.)
     """
@@ -402,9 +404,9 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
             # at least 0: an edge on the threshold can pass the test below while its excess
             # rounds below zero, and a negative amount would take rice off a dry vertex (h < 0)
             moved = max(min(excess / (uy * (1.0 + ratio)), h_src), 0.0)
-            # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2; if not,
-            # an earlier edge of this pass relaxed it and nothing moves (a select: a branch here
-            # would be mispredicted about one time in ten)
+            # steeper when rise > tan(theta_r) * horizontal (``steep``); if not, an earlier edge of
+            # this pass relaxed it and nothing moves (a select: a branch here would be
+            # mispredicted about one time in ten)
             if not steep:
                 moved = 0.0
             heights[src] = h_src - moved
