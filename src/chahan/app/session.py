@@ -53,10 +53,10 @@ class ScriptedDevice(Device):
         return c
 
 
-def tilt_text(sim: Simulation, config) -> str:
+def tilt_text(sim: Simulation) -> str:
     """The pan's tilt and the apparent gravity's against its normal: they part when the pan is
     shaken (held at 35 deg and shaken, the apparent gravity's can read 8 deg)."""
-    beta, _ = sim.control.tilt(config.sim.gravity)
+    beta, _ = sim.control.tilt(sim.config.sim.gravity)
     return f"pan tilt {math.degrees(sim.control.pan_tilt()):4.1f}° (g_app {math.degrees(beta):4.1f}°)"
 
 
@@ -266,7 +266,7 @@ class Session:
         frame_ms = 1000.0 / self.fps if self.fps > 0 else 0.0
         lines = [(f"chahan · model {sim.model} · n = {sim.grid.rings} ({sim.grid.vertex_count} vertices)", WHITE),
                  (f"FPS {self.fps:5.1f} ({frame_ms:4.1f} ms)   simulation {self.steps_per_second:5.1f} steps/s "
-                  f"(dt {self.config.sim.dt * 1000:.1f} ms)   t {sim.time:6.1f} s   {tilt_text(sim, self.config)}", WHITE)]
+                  f"(dt {self.config.sim.dt * 1000:.1f} ms)   t {sim.time:6.1f} s   {tilt_text(sim)}", WHITE)]
         if self.paused:
             lines.append(("PAUSED", YELLOW))
         elif self.clock.behind:

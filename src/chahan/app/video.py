@@ -192,7 +192,7 @@ def _draw_panel(renderer, hud, camera, sim, model, viewport, overlay, missing, s
     if sim is None:
         lines.append(("not built yet in this version", YELLOW))
     else:
-        lines.append((tilt_text(sim, sim.config), GREY))
+        lines.append((tilt_text(sim), GREY))
         lines.append((hud_volume_lines(sim) if not labelled else _short_volumes(sim), GREY))
     key = f"panel-{x}"
     hud.set(key, lines)

@@ -232,6 +232,7 @@ _STATIC_FIELDS = {
 
 
 _SCRATCH = ("box_buffer",)  # written before it is read in every sub-step: not state
+_NO_ITEMS, _NO_VECTORS = np.zeros(0, np.int64), np.zeros((0, 3))  # never written: shared
 
 
 def _plain(value) -> bool:
@@ -836,8 +837,7 @@ class World:
                                        st.static_grid_shape, st.static_grid_origin,
                                        st.static_grid_size, st.static_source,
                                        st.static_sorted_position, st.static_sorted_velocity,
-                                       np.zeros(0, np.int64), np.zeros(0, np.int64),
-                                       np.zeros((0, 3)))
+                                       _NO_ITEMS, _NO_ITEMS, _NO_VECTORS)
             history = structs.History(st.hist_count, st.hist_row, st.hist_partner, st.hist_shear,
                                       st.hist_sliding, st.hist_roll)
             buffers = structs.Buffers(st.body_list, st.body_list_count, st.static_list,
@@ -847,6 +847,12 @@ class World:
             self._kplain = structs.plain(self._kargs)
             self._static_dirty = True
         return self._kargs
+
+    def _kernel_state(self) -> tuple:
+        """:meth:`_kernel_args` as plain tuples (:func:`structs.plain`), the kernels' calls."""
+        if self._kargs is None:
+            self._kernel_args()
+        return self._kplain
 
     def step(self, substeps: int = 1) -> None:
         """Advance ``substeps`` integration steps of dt (k dt in all) in one kernel call.
@@ -869,8 +875,7 @@ class World:
             self.sort_bodies()
             self._steps_since_sort = 0
         self._steps_since_sort += substeps
-        if self._kargs is None:
-            self._kernel_args()
+        state = self._kernel_state()
         par = self.parallel
         if par is None:
             par = st.particle_count >= self.parallel_threshold
@@ -885,7 +890,7 @@ class World:
         keep = self._lists_valid and not rebuild
         try:
             st.current = step_entry(substeps, rebuild, self._static_moving, keep, st.current,
-                                    self._kplain, self._counters)
+                                    state, self._counters)
             self._lists_valid = self.skin > 0.0
         finally:
             if threads > 1:
@@ -989,9 +994,8 @@ class World:
 
     def _refresh(self, slots: np.ndarray) -> None:
         self._lists_valid = False
-        if self._kargs is None:
-            self._kernel_args()
-        refresh_bodies(slots, self._kplain[1], self._kplain[2])
+        state = self._kernel_state()
+        refresh_bodies(slots, state[1], state[2])
 
     def set_body_positions(self, bodies, positions) -> None:
         """Move the centres of mass of ``bodies`` (K,) ids to ``positions`` (K, 3) [m]."""
@@ -1167,8 +1171,7 @@ class World:
         state file needs to resume the World bit for bit. Parameters and caches are left out."""
         out = {f"state.{k}": np.array(v, copy=True) for k, v in vars(self.state).items()
                if _plain(v) and k not in _SCRATCH}
-        out.update({f"own.{k}": np.array(v, copy=True) for k, v in vars(self).items()
-                    if _plain(v) and not k.startswith("_kargs")})
+        out.update({f"own.{k}": np.array(v, copy=True) for k, v in vars(self).items() if _plain(v)})
         return out
 
     def load_state_arrays(self, arrays) -> None:
