@@ -35,18 +35,22 @@ OUTPUTS = [
     (("record", "wiimote", "--seconds", "0.1"), "--out", "file", ".csv"),
     (("calibrate", "wiimote", "--seconds", "0.1"), "--file", "file", ".toml"),
     (("bench", "table1", "--quick", "--no-draw"), "--out", "folder", ""),
+    (("bench", "scale", "--quick"), "--out", "folder", ""),
 ]
 
 UNWRITABLE = Path("/sys")  # root cannot create files in sysfs either
+NO_NEW_FILES = Path("/proc")  # nor in procfs, which answers "No such file or directory"
 
 
-def _unwritable() -> bool:
+def _unwritable(folder: Path = UNWRITABLE) -> bool:
+    if not folder.is_dir():
+        return False
     try:
-        fd = os.open(UNWRITABLE / "chahan-probe", os.O_CREAT | os.O_WRONLY)
+        fd = os.open(folder / "chahan-probe", os.O_CREAT | os.O_WRONLY)
     except OSError:
         return True
     os.close(fd)
-    os.unlink(UNWRITABLE / "chahan-probe")
+    os.unlink(folder / "chahan-probe")
     return False
 
 
@@ -64,13 +68,20 @@ def bad_paths(kind: str, suffix: str, tmp: Path) -> dict[str, Path]:
         paths["is a file"] = tmp / "a-file"
     if _unwritable():
         paths["unwritable folder"] = UNWRITABLE / f"chahan-out{suffix}"
+    if _unwritable(NO_NEW_FILES):
+        paths["folder taking no files"] = NO_NEW_FILES / f"chahan-out{suffix}"
     return paths
 
 
-CASES = [pytest.param(prefix, option, kind, suffix, name, id=f"{prefix[0]} {option} {kind}{suffix}: {name}")
+def _command(prefix) -> str:
+    """The command's name, and its subcommand's or argument's (bench scale, record wiimote)."""
+    return " ".join(prefix[:1] + tuple(a for a in prefix[1:2] if not a.startswith("-")))
+
+
+CASES = [pytest.param(prefix, option, kind, suffix, name, id=f"{_command(prefix)} {option} {kind}{suffix}: {name}")
          for prefix, option, kind, suffix in OUTPUTS
          for name in ("missing folder", "parent is a file", "is a folder" if kind == "file" else "is a file",
-                      "unwritable folder")]
+                      "unwritable folder", "folder taking no files")]
 
 # Bad values: (arguments, a word the one line must name).
 VALUES = [
@@ -122,13 +133,17 @@ def test_a_bad_output_path_is_one_line_before_any_step(run_cli, tmp_path, no_ste
                                                         suffix, name):
     paths = bad_paths(kind, suffix, tmp_path)
     if name not in paths:
-        pytest.skip(f"{UNWRITABLE} takes files here")
+        pytest.skip(f"{UNWRITABLE} or {NO_NEW_FILES} takes files here")
     good = tmp_path / "good"
     good.mkdir()
     args = [a.replace("{good}", str(good)) for a in prefix] + [option, str(paths[name])]
     before = _listing(tmp_path)
     code, out, err = run_cli(*args)
-    _one_line_exit_2(code, out, err, option)
+    _one_line_exit_2(code, out, err, option, str(paths[name]))
+    line = err.strip()
+    assert "No such file" not in line or not paths[name].parent.is_dir(), f"a folder that is there: {line}"
+    if name == "is a folder" and suffix:
+        assert f"out{suffix}'" in line, f"the example file name ends in {suffix}: {line}"
     assert _listing(tmp_path) == before, "nothing is written by a refused run"
 
 
@@ -150,10 +165,11 @@ def test_the_table_covers_every_output_option():
                 for name, sub in action.choices.items():
                     walk(sub, path + (name,))
             elif any(o in written for o in action.option_strings) and action.nargs != 0:
-                found.add((path[0], next(o for o in action.option_strings if o in written)))
+                found.add((path, next(o for o in action.option_strings if o in written)))
 
     walk(build_parser(), ())
-    tried = {(prefix[0], option) for prefix, option, _, _ in OUTPUTS}
+    # A command's path is its name and, for bench, its subcommand's.
+    tried = {(prefix[:k], option) for prefix, option, _, _ in OUTPUTS for k in (1, 2)}
     assert found <= tried, f"output options without a bad-path case: {sorted(found - tried)}"
 
 

@@ -9,6 +9,7 @@ file systems, /sys, /proc).
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from pathlib import Path
@@ -23,7 +24,9 @@ def _probe(folder: Path, option: str, shown: Path) -> None:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".chahan-probe-"):
             pass
     except OSError as err:
-        raise UserError(f"{option} '{shown}': cannot write in folder '{folder}' ({err.strerror})") from None
+        # /proc answers "No such file or directory" for a folder that is there: say what it means.
+        reason = "it takes no new files" if err.errno == errno.ENOENT and folder.is_dir() else err.strerror
+        raise UserError(f"{option} '{shown}': cannot write in folder '{folder}' ({reason})") from None
 
 
 def _parent_folder(p: Path, option: str) -> Path:
@@ -42,7 +45,8 @@ def output_file(path: str | os.PathLike, option: str, suffix: str | None = None)
     if suffix is not None and p.suffix.lower() != suffix:
         raise UserError(f"{option} '{p}': give a file name ending in {suffix}")
     if p.is_dir():
-        raise UserError(f"{option} '{p}' is a folder; give a file name (e.g. '{p / ('out' + (suffix or '.json'))}')")
+        example = p / ("out" + (suffix or p.suffix or ".json"))  # record's .csv, calibrate's .toml
+        raise UserError(f"{option} '{p}' is a folder; give a file name (e.g. '{example}')")
     parent = _parent_folder(p, option)
     if p.exists() and not os.access(p, os.W_OK):
         raise UserError(f"{option} '{p}': the file exists and is read-only")
