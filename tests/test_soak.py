@@ -99,6 +99,33 @@ def test_the_command_line_writes_its_figures(tmp_path, capsys):
     assert "every check held" in capsys.readouterr().out
 
 
+# Bad values and outputs: (arguments, a word the one line must name).
+BAD = [
+    (["--seconds", "-1"], "--seconds"),
+    (["--seconds", "abc"], "--seconds"),
+    (["--steps", "0"], "--steps"),
+    (["--max-failures", "0"], "--max-failures"),
+    (["--rss-growth-mib", "nan"], "--rss-growth-mib"),
+    (["--rings", "0"], "--rings"),
+    (["--ingredients", "bogus:3"], "--ingredients"),
+    (["--json", "{tmp}/missing/f.json"], "does not exist"),
+    (["--json", "{tmp}"], "is a folder"),
+]
+
+
+@pytest.mark.parametrize("args, word", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_a_bad_value_is_one_line_and_status_2_before_the_soak(tmp_path, capsys, monkeypatch, args, word):
+    def never(*a, **k):
+        raise AssertionError("the soak started before the bad input was refused")
+
+    monkeypatch.setattr(soak, "soak", never)
+    with pytest.raises(SystemExit) as done:
+        soak.main([a.replace("{tmp}", str(tmp_path)) for a in args])
+    err = capsys.readouterr().err
+    assert done.value.code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "error:" in err and word in err and "Traceback" not in err
+
+
 def test_the_soak_saves_loads_and_goes_on_with_the_loaded_one(monkeypatch):
     """The wiring only, with a stand-in for Simulation.load_state that hands back the simulation
     that was saved (test_save_and_load_gives_the_same_simulation checks the real one)."""

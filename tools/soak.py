@@ -332,8 +332,13 @@ def summary_lines(f: dict) -> list[str]:
     return lines
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line and status 2, as chahan's commands say bad input
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = _Parser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seconds", type=float, default=60.0, help="wall-clock budget (default 60)")
     p.add_argument("--steps", type=int, default=None, help="stop after this many steps, whichever comes first")
     p.add_argument("--seed", type=int, default=1)
@@ -346,15 +351,23 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         p.error(f"--seconds {args.seconds:g} must be a number > 0")
-    out = None
-    if args.json:
-        from chahan.commands.outputs import output_file
-        from chahan.errors import UserError
+    for name, value in (("--steps", args.steps), ("--max-failures", args.max_failures)):
+        if value is not None and value < 1:
+            p.error(f"{name} {value} must be an integer >= 1")
+    if not (math.isfinite(args.rss_growth_mib) and args.rss_growth_mib >= 0):
+        p.error(f"--rss-growth-mib {args.rss_growth_mib:g} must be a number >= 0")
+    from chahan.commands.outputs import output_file
+    from chahan.errors import UserError
+    from chahan.hybrid.ingredients import parse_spec
 
-        try:
-            out = output_file(args.json, "--json")
-        except UserError as err:
-            p.error(str(err))
+    # Every bad value is one line before the first step, as in chahan's commands.
+    try:
+        load_config(None, {"grid.rings": args.rings})
+        if args.ingredients:
+            parse_spec(args.ingredients)
+        out = output_file(args.json, "--json") if args.json else None
+    except UserError as err:
+        p.error(str(err).replace("--set: config key 'grid.rings'", "--rings"))
     figures = soak(args.seconds, args.seed, args.rings, args.ingredients, args.steps, args.rss_growth_mib,
                    failure_dir=out.parent if out else None, max_failures=args.max_failures)
     print("\n".join(summary_lines(figures)))
