@@ -64,6 +64,24 @@ def test_a_lost_device_falls_back_to_the_keyboard():
     assert "flaky pad lost" in s.message
 
 
+def test_a_missing_controller_is_a_short_yellow_input_line():
+    """Not the 'ok' colour, and short: its reasons went to the terminal (issue 22)."""
+    from chahan.app.session import GREEN, YELLOW
+    from chahan.devices.fallback import FallbackDevice
+
+    kb = KeyboardDevice()
+
+    def missing():
+        raise DeviceLost("Nintendo Wii Remote: /dev/input does not exist (not Linux, or a container without "
+                         "input devices): `--device wiimote` tries SDL next, or use --device keyboard")
+
+    s = Session(Simulation(), FallbackDevice(missing, kb, "wiimote", "Wii Remote"), kb.state, kb)
+    s.update(DT + 1e-6)
+    (line, colour), = [(t, c) for t, c in s.hud_lines() if t.startswith("input:")]
+    assert colour == YELLOW and colour != GREEN
+    assert "Wii Remote" in line and "keyboard" in line and len(line) <= 60, line
+
+
 def test_the_demo_hands_over_at_the_first_input():
     kb = KeyboardDevice()
     s = Session(Simulation(), ScriptedDevice(scenario("demo"), DT), kb.state, kb, handover=True)

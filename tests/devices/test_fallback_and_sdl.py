@@ -231,5 +231,6 @@ def test_chahan_devices_lists_every_kind_with_a_reason(run_cli):
 def test_calibrate_and_record_without_a_remote_are_one_line_errors(run_cli, tmp_path):
     code, _, err = run_cli("calibrate", "wiimote")
     assert code == 2 and err.startswith("chahan: error:") and err.count("\n") == 1
+    assert "--device" not in err, "calibrate takes no --device (play's hint)"
     code, _, err = run_cli("record", "wiimote", "--out", tmp_path / "r.csv", "--seconds", "0.1")
     assert code == 2 and err.startswith("chahan: error:")
