@@ -127,3 +127,19 @@ def test_a_signal_ends_a_1e7_second_run_with_a_valid_interrupted_report(tmp_path
     assert data["samples"][-1]["t"] == pytest.approx(data["totals"]["simulated_seconds"])
     arrays = np.load(state)
     assert int(arrays["step_count"]) == data["totals"]["steps"], "the state is the one reported"
+
+
+def test_a_signal_ends_compare_with_the_models_done_and_the_one_interrupted(tmp_path, process_env):
+    report = tmp_path / "c.json"
+    process = subprocess.Popen([sys.executable, "-m", "chahan", "compare", "--scenario", "bench", "--seconds", "1e7",
+                                "--set", "grid.rings=6", "--json", str(report)],
+                               env=process_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_time(report, 3, process)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and "Traceback" not in err, (out, err)
+    data = json.loads(report.read_text())
+    assert data["interrupted"] is True
+    models = [r["model"] for r in data["rows"]]
+    assert models == list(data["reports"]) == ["conventional"], "the models not started are left out"
+    assert data["rows"][0]["interrupted"] is True and data["reports"]["conventional"]["interrupted_by"] == "SIGINT"
