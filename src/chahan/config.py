@@ -95,6 +95,11 @@ FIELDS: tuple[Field, ...] = (
     _f("pan.wall_height", 0.05, "m", "Y_S: height of the pan wall above the bottom", 0.0, 1.0, low_open=True),
     _f("pan.height_above_counter", 0.15, "m",
        "height of the pan bottom above the stove/counter plane that spilled rice lands on", 0.0, 10.0, low_open=True),
+    _f("pan.shape", "frying", "",
+       "the grains model's pan: a frying pan (flat bottom, flared wall, 25 cm across, 4.5 cm deep) or a wok "
+       "(a partial sphere 34 cm across, 10 cm deep); the thesis models keep their cylinder of pan.radius",
+       choices=("frying", "wok")),
+    _f("pan.thickness", 0.003, "m", "thickness of the grains model's pan metal", 0.0005, 0.02),
     # --- the grid (SPEC 1) ------------------------------------------------------------
     _f("grid.rings", 10, "", "n: concentric rings of the disc mesh; 3n(n+1)+1 vertices. At most what fits in "
        "half this machine's memory at 4 KiB a vertex (about 1000 rings with 24 GiB); more is refused with the "
@@ -183,6 +188,21 @@ FIELDS: tuple[Field, ...] = (
        0.0, 100.0, low_open=True),
     _f("proposed.landed_lifetime", 2.0, "s",
        "a spilled lump resting on the counter this long leaves the simulation (its rice stays drawn)", 0.0, 1.0e4),
+    # --- the grains model (issue 19; docs/grains.md) ---------------------------------
+    _f("grains.length", 0.005, "m", "length of a cooked short grain (two spheres of the width, end to end)",
+       0.001, 0.05),
+    _f("grains.width", 0.0025, "m", "width of a grain: the diameter of its spheres; must be <= grains.length",
+       0.0005, 0.05),
+    _f("grains.packing", 0.6, "", "packing fraction of the portion: grains = volume * packing / grain volume",
+       0.1, 0.74),
+    _f("grains.volume", 0.0, "m^3", "the portion's bulk volume; 0 takes rice.volume", 0.0, 0.01),
+    _f("grains.mu_static", 0.5, "", "static friction of rice on rice (grain on grain)", 0.0, 5.0),
+    _f("grains.mu_kinetic", 0.4, "", "kinetic friction of rice on rice; must be <= grains.mu_static "
+       "(grain on pan: rice.mu_static, rice.mu_kinetic)", 0.0, 5.0),
+    _f("grains.substeps", 4, "", "solver sub-steps a model step (position-based dynamics)", 1, 64),
+    _f("grains.iterations", 4, "", "Jacobi iterations a sub-step", 1, 64),
+    _f("grains.relaxation", 1.5, "", "over-relaxation of the averaged Jacobi contact corrections", 0.1, 2.0),
+    _f("grains.seed", 0, "", "seed of the grains' initial placement (reproducible runs)", 0, 2**63 - 1),
     # --- metrics ---------------------------------------------------------------------------
     _f("metrics.warp_distance", 0.025, "m",
        "warp metric: rice appearing farther than this from all rice of the step before is 'warped'",
@@ -339,6 +359,16 @@ def _check_together(values: Mapping[str, Any]) -> None:
         raise ConfigError(
             f"config key 'particles.mu_kinetic': {values['particles.mu_kinetic']!r} is not allowed; "
             f"kinetic friction must be <= particles.mu_static ({values['particles.mu_static']!r})"
+        )
+    if values["grains.mu_kinetic"] > values["grains.mu_static"]:
+        raise ConfigError(
+            f"config key 'grains.mu_kinetic': {values['grains.mu_kinetic']!r} is not allowed; "
+            f"kinetic friction must be <= grains.mu_static ({values['grains.mu_static']!r})"
+        )
+    if values["grains.width"] > values["grains.length"]:
+        raise ConfigError(
+            f"config key 'grains.width': {values['grains.width']!r} is not allowed; "
+            f"it must be <= grains.length ({values['grains.length']!r})"
         )
     if values["proposed.residual_tag"] >= values["proposed.max_tag"]:
         raise ConfigError(
