@@ -1,0 +1,630 @@
+"""Numba kernels of the grains solver: position-based granular dynamics.
+
+Macklin, Müller, Chentanez & Kim 2014, "Unified particle physics for real-time applications"
+(SIGGRAPH; NVIDIA FleX), sections 4-6: predict positions, then a few Jacobi iterations that
+move them out of each other and out of the colliders, friction at position level (their eq.
+24: the relative tangential displacement is removed while under mu_s times the penetration,
+else cut by mu_k times it), then velocities from the change of position. We sub-step it
+(Macklin et al. 2019, "Small steps in physics simulation": several short sub-steps of one or
+two iterations converge better than many iterations of one long step).
+
+A grain is two spheres of radius r (particles 2g and 2g + 1) held at their rest distance by
+a distance constraint. The pan is analytic (:mod:`chahan.grains.pan`): each sub-step sweeps
+every particle's motion relative to the pan (:func:`_sweep`) so no speed tunnels through the
+metal, and its contacts are solved in the pan's frame, where the pan is at rest.
+
+Flat arrays in, outputs last; no kernel allocates. Every stage is a ``prange`` over particles
+(or grains) in which each item is written by one thread only, so results are the same for any
+thread count. A pose is a (12,) array: the pan -> world rotation R row-major, then the pan
+frame's origin in the world [m]; a world point x is R q + t for the pan-frame point q.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from chahan.grains.pan import distance
+from chahan.particles.kernels import _home_cell, _row_items, build_grid
+
+# grain_state: in play; landed (a sphere reached the counter: it stays there, out of the
+# solve); held out of play by the caller (GrainSolver.hold)
+MOVING = np.uint8(0)
+LANDED = np.uint8(1)
+HELD = np.uint8(2)
+# the list of partners each particle keeps (12 equal spheres can touch one; a skin adds a few)
+NEIGHBOUR_CAPACITY = 20
+
+
+@njit(cache=True, inline="always")
+def _to_pan(pose, x, y, z):
+    """World point -> pan frame: R^T (x - t)."""
+    dx = x - pose[9]
+    dy = y - pose[10]
+    dz = z - pose[11]
+    return (pose[0] * dx + pose[3] * dy + pose[6] * dz,
+            pose[1] * dx + pose[4] * dy + pose[7] * dz,
+            pose[2] * dx + pose[5] * dy + pose[8] * dz)
+
+
+@njit(cache=True, inline="always")
+def _to_world(pose, x, y, z):
+    """Pan-frame point -> world: R q + t."""
+    return (pose[0] * x + pose[1] * y + pose[2] * z + pose[9],
+            pose[3] * x + pose[4] * y + pose[5] * z + pose[10],
+            pose[6] * x + pose[7] * y + pose[8] * z + pose[11])
+
+
+@njit(cache=True, inline="always")
+def _sweep(pan, radius, px, py, pz, qx, qy, qz):
+    """Move a sphere of ``radius`` from pan-frame p (outside the metal, or in it by less than
+    half the way to its mid-surface) toward q without passing through the metal; returns
+    where it stops (pan frame).
+
+    Conservative advancement: a step as long as the clearance, at least ``step`` (a quarter
+    of the way from the metal's surface to its mid-surface, grown by r), stopping once the
+    sphere is in by more than ``step``: then it is in by at most two steps, half the way to
+    the mid-surface, so the normal there still points back to the side it came from. It is
+    put back on the surface and goes on along the surface with what is left of its motion
+    (a grain sliding along the curved wall is not stopped dead), up to 4 times.
+    """
+    step = 0.25 * (pan[4] + radius)
+    for _ in range(4):
+        ex = qx - px
+        ey = qy - py
+        ez = qz - pz
+        length = math.sqrt(ex * ex + ey * ey + ez * ez)
+        if length <= 0.0:
+            return px, py, pz
+        ux = ex / length
+        uy = ey / length
+        uz = ez / length
+        s = 0.0
+        cx, cy, cz = px, py, pz
+        hit = False
+        d = 0.0
+        nx = ny = nz = 0.0
+        for _k in range(64):
+            d, nx, ny, nz = distance(pan, cx, cy, cz)
+            d -= radius
+            if d < -step:
+                hit = True
+                break
+            if s >= length:
+                break
+            s = min(length, s + max(d, step))
+            cx = px + s * ux
+            cy = py + s * uy
+            cz = pz + s * uz
+        if not hit:
+            if s >= length:
+                return qx, qy, qz
+            return cx, cy, cz  # out of march steps: stay where it is known to be safe
+        # back onto the surface, and the rest of the motion along it
+        cx -= d * nx
+        cy -= d * ny
+        cz -= d * nz
+        rx = qx - cx
+        ry = qy - cy
+        rz = qz - cz
+        rn = rx * nx + ry * ny + rz * nz
+        if rn > 0.0:
+            rn = 0.0  # moving away from the metal: keep all of it
+        px, py, pz = cx, cy, cz
+        qx = cx + rx - rn * nx
+        qy = cy + ry - rn * ny
+        qz = cz + rz - rn * nz
+    return px, py, pz
+
+
+@njit(cache=True, parallel=True)
+def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
+                   sorted_position, cell_start, grid_shape, grid_origin, inv_cell,
+                   neighbour, neighbour_count, list_position):
+    cut2 = cutoff * cutoff
+    width = neighbour.shape[1]
+    overflow = 0
+    for i in prange(particle_count):
+        xi = particle_predicted[i, 0]
+        yi = particle_predicted[i, 1]
+        zi = particle_predicted[i, 2]
+        list_position[i, 0] = xi
+        list_position[i, 1] = yi
+        list_position[i, 2] = zi
+        n = 0
+        if particle_active[i]:
+            mate = i ^ 1
+            cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
+            for ddz in range(-1, 2):
+                for ddy in range(-1, 2):
+                    for seg in range(nseg):
+                        lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
+                        for k in range(lo, hi):
+                            j = grid_sorted[k]
+                            if j == i or j == mate:
+                                continue
+                            dx = sorted_position[k, 0] - xi
+                            dy = sorted_position[k, 1] - yi
+                            dz = sorted_position[k, 2] - zi
+                            if dx * dx + dy * dy + dz * dz <= cut2:
+                                if n < width:
+                                    neighbour[i, n] = j
+                                    n += 1
+                                else:
+                                    overflow += 1
+        neighbour_count[i] = n
+    return overflow
+
+
+@njit(cache=True)
+def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state, particle_active,
+                    particle_position, particle_velocity, particle_predicted, particle_pan_start,
+                    particle_contact, grain_order, particle_buffer, grain_buffer):
+    """Renumber the grains in the grid's cell order (each at its first sphere's cell; landed
+    grains, not in the grid, last): neighbours then lie near each other in memory, which
+    made the contact pass 2x faster at 10 000 grains (docs/grains.md). ``grain_id`` (N,)
+    follows, so a grain keeps its id."""
+    seen = grain_buffer  # (N,) int64: 1 once a grain has its place
+    for g in range(grain_count):
+        seen[g] = 0
+    n = 0
+    for k in range(grid_count):
+        g = grid_sorted[k] // 2
+        if seen[g] == 0:
+            seen[g] = 1
+            grain_order[n] = g
+            n += 1
+    for g in range(grain_count):
+        if seen[g] == 0:
+            grain_order[n] = g
+            n += 1
+    for g in range(grain_count):
+        seen[g] = grain_id[grain_order[g]]
+    for g in range(grain_count):
+        grain_id[g] = seen[g]
+    for g in range(grain_count):
+        seen[g] = grain_state[grain_order[g]]
+    for g in range(grain_count):
+        grain_state[g] = seen[g]
+    for g in range(grain_count):
+        seen[g] = particle_active[2 * grain_order[g]]
+    for g in range(grain_count):
+        particle_active[2 * g] = seen[g]
+        particle_active[2 * g + 1] = seen[g]
+    for g in range(grain_count):
+        seen[g] = particle_contact[2 * grain_order[g]] + 2 * particle_contact[2 * grain_order[g] + 1]
+    for g in range(grain_count):
+        particle_contact[2 * g] = seen[g] & 1
+        particle_contact[2 * g + 1] = seen[g] >> 1
+    for array in (particle_position, particle_velocity, particle_predicted, particle_pan_start):
+        for g in range(grain_count):
+            old = grain_order[g]
+            for e in range(2):
+                for d in range(3):
+                    particle_buffer[2 * g + e, d] = array[2 * old + e, d]
+        for i in range(2 * grain_count):
+            for d in range(3):
+                array[i, d] = particle_buffer[i, d]
+
+
+@njit(cache=True)
+def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle_active,
+                particle_position, particle_velocity, particle_predicted, particle_pan_start,
+                particle_contact, grid_key, grid_item, cell_start, grid_shape, grid_origin,
+                grid_sorted, sorted_position, grain_order, particle_buffer, grain_buffer,
+                neighbour, neighbour_count, list_position):
+    """Partner lists of every active particle: the other grains' particles within
+    ``cutoff`` [m] of it (2r plus a skin), found in a uniform grid of cells ``cutoff`` by
+    counting sort (the particle engine's :func:`build_grid`); with ``reorder``, the grains
+    are first renumbered in cell order (:func:`_reorder_grains`). Returns partners that did
+    not fit in a list (0 in any pile: at most 12 equal spheres touch one)."""
+    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid_key,
+                   grid_item, cell_start, grid_shape, grid_origin, grid_sorted)
+    if reorder:
+        _reorder_grains(particle_count // 2, n, grid_sorted, grain_id, grain_state,
+                        particle_active, particle_position, particle_velocity,
+                        particle_predicted, particle_pan_start, particle_contact, grain_order,
+                        particle_buffer, grain_buffer)
+        n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff,
+                       grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted)
+    for k in range(n):
+        p = grid_sorted[k]
+        for d in range(3):
+            sorted_position[k, d] = particle_predicted[p, d]
+    return _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
+                          sorted_position, cell_start, grid_shape, grid_origin, 1.0 / cutoff,
+                          neighbour, neighbour_count, list_position)
+
+
+@njit(cache=True, parallel=True)
+def grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move, stack_scale,
+                   up_x, up_y, up_z, particle_active,
+                   particle_position, particle_predicted, neighbour, neighbour_count,
+                   contact_load, contact_push, particle_delta):
+    """One Jacobi pass of the sphere-sphere contacts between grains (Macklin et al. 2014,
+    eqs. 10 and 24): each particle's corrections from its touching partners (half the
+    overlap along the normal, equal masses; friction on the pair's relative tangential
+    displacement over the sub-step), averaged over its contacts (their section 4.2.2), times
+    ``relaxation``, at most ``max_move`` [m]. Written to ``particle_delta`` (P, 3); the grain
+    pass (:func:`grain_pass`) moves them, so no thread reads a position another writes.
+
+    Static friction holds while the tangential displacement is under mu_s times the overlap
+    this contact has pushed out so far this sub-step (``contact_push`` (P, K) [m], summed
+    here) or in the last one (``contact_load``): the pair's normal load as a length. The
+    overlap of one pass alone, as printed in Macklin et al., is near zero in every pass but
+    one under Jacobi iterations (both grains fall together in the prediction), so a pile held
+    no slope steeper than a few degrees; kinetic friction takes mu_k times this pass's
+    overlap, as printed (the incline test measures it)."""
+    d2max = diameter * diameter
+    for i in prange(particle_count):
+        cx = cy = cz = 0.0
+        count = 0
+        if particle_active[i]:
+            xi = particle_predicted[i, 0]
+            yi = particle_predicted[i, 1]
+            zi = particle_predicted[i, 2]
+            mix = xi - particle_position[i, 0]
+            miy = yi - particle_position[i, 1]
+            miz = zi - particle_position[i, 2]
+            for k in range(neighbour_count[i]):
+                j = neighbour[i, k]
+                ex = xi - particle_predicted[j, 0]
+                ey = yi - particle_predicted[j, 1]
+                ez = zi - particle_predicted[j, 2]
+                d2 = ex * ex + ey * ey + ez * ez
+                if d2 >= d2max or d2 <= 0.0:
+                    continue
+                dist = math.sqrt(d2)
+                pen = diameter - dist
+                if pen <= 0.0:
+                    continue  # d2 rounded below the diameter's square
+                nx = ex / dist
+                ny = ey / dist
+                nz = ez / dist
+                # the pair's relative displacement over the sub-step, its tangential part
+                rx = mix - (particle_predicted[j, 0] - particle_position[j, 0])
+                ry = miy - (particle_predicted[j, 1] - particle_position[j, 1])
+                rz = miz - (particle_predicted[j, 2] - particle_position[j, 2])
+                rn = rx * nx + ry * ny + rz * nz
+                tx = rx - rn * nx
+                ty = ry - rn * ny
+                tz = rz - rn * nz
+                tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+                push = contact_push[i, k] + pen
+                contact_push[i, k] = push
+                f = 1.0
+                if tl > mu_s * max(push, contact_load[i, k]):  # (strict: tl > 0 here)
+                    f = min(mu_k * pen / tl, 1.0)
+                # shock propagation (Macklin et al. 2014 section 5.2): in this pass the
+                # lower grain weighs exp(stack_scale * its depth) more, so the upper one
+                # takes the correction and a pile holds its slope in a few iterations
+                rise = stack_scale * (ex * up_x + ey * up_y + ez * up_z)
+                share = 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, rise))))
+                cx += share * (pen * nx - f * tx)
+                cy += share * (pen * ny - f * ty)
+                cz += share * (pen * nz - f * tz)
+                count += 1
+        if count > 0:
+            s = relaxation / count
+            cx *= s
+            cy *= s
+            cz *= s
+            m2 = cx * cx + cy * cy + cz * cz
+            if m2 > max_move * max_move:
+                s = max_move / math.sqrt(m2)
+                cx *= s
+                cy *= s
+                cz *= s
+        particle_delta[i, 0] = cx
+        particle_delta[i, 1] = cy
+        particle_delta[i, 2] = cz
+
+
+@njit(cache=True, inline="always")
+def _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
+             particle_predicted):
+    """v += g h (capped at ``speed_limit`` [m/s]); x* = x + v h."""
+    vx = particle_velocity[i, 0] + h * gx
+    vy = particle_velocity[i, 1] + h * gy
+    vz = particle_velocity[i, 2] + h * gz
+    s2 = vx * vx + vy * vy + vz * vz
+    if s2 > speed_limit * speed_limit:
+        f = speed_limit / math.sqrt(s2)
+        vx *= f
+        vy *= f
+        vz *= f
+    particle_velocity[i, 0] = vx
+    particle_velocity[i, 1] = vy
+    particle_velocity[i, 2] = vz
+    particle_predicted[i, 0] = particle_position[i, 0] + h * vx
+    particle_predicted[i, 1] = particle_position[i, 1] + h * vy
+    particle_predicted[i, 2] = particle_position[i, 2] + h * vz
+
+
+@njit(cache=True, inline="always")
+def _sweep_particle(i, pan, radius, pose_start, pose_end, particle_position, particle_predicted,
+                    particle_pan_start):
+    """The particle's motion over the sub-step, seen from the pan (moving from
+    ``pose_start`` to ``pose_end``), swept against the metal (:func:`_sweep`); x* is set to
+    where it stops. ``particle_pan_start``: the start, pan frame (its friction's reference)."""
+    px, py, pz = _to_pan(pose_start, particle_position[i, 0], particle_position[i, 1],
+                         particle_position[i, 2])
+    particle_pan_start[i, 0] = px
+    particle_pan_start[i, 1] = py
+    particle_pan_start[i, 2] = pz
+    qx, qy, qz = _to_pan(pose_end, particle_predicted[i, 0], particle_predicted[i, 1],
+                         particle_predicted[i, 2])
+    sx, sy, sz = _sweep(pan, radius, px, py, pz, qx, qy, qz)
+    if sx != qx or sy != qy or sz != qz:
+        wx, wy, wz = _to_world(pose_end, sx, sy, sz)
+        particle_predicted[i, 0] = wx
+        particle_predicted[i, 1] = wy
+        particle_predicted[i, 2] = wz
+
+
+@njit(cache=True, inline="always")
+def _link(a, rest_length, max_move, particle_predicted):
+    """The grain's two spheres (a, a + 1) back to their rest distance [m] (a stiff distance
+    constraint: the grain is rigid), each moved half the error, at most ``max_move`` [m]."""
+    b = a + 1
+    ex = particle_predicted[a, 0] - particle_predicted[b, 0]
+    ey = particle_predicted[a, 1] - particle_predicted[b, 1]
+    ez = particle_predicted[a, 2] - particle_predicted[b, 2]
+    length = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if length <= 0.0:
+        return
+    s = 0.5 * (length - rest_length) / length
+    m = abs(s) * length
+    if m > max_move:
+        s *= max_move / m
+    particle_predicted[a, 0] -= s * ex
+    particle_predicted[a, 1] -= s * ey
+    particle_predicted[a, 2] -= s * ez
+    particle_predicted[b, 0] += s * ex
+    particle_predicted[b, 1] += s * ey
+    particle_predicted[b, 2] += s * ez
+
+
+@njit(cache=True, inline="always")
+def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_predicted,
+                 particle_contact, pan_load, pan_push):
+    """The particle out of the pan's metal, in the pan's frame (the pan at rest), with
+    friction on its displacement along the surface over the sub-step (Macklin et al. 2014
+    eq. 24, the pan of infinite mass); ``particle_contact[i]`` set to 1 if it touched. The
+    static test uses the overlap pushed out this sub-step (``pan_push``) or the last
+    (``pan_load``), as :func:`grain_contacts` does."""
+    qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                         particle_predicted[i, 2])
+    d, nx, ny, nz = distance(pan, qx, qy, qz)
+    pen = radius - d
+    if pen <= 0.0:
+        return
+    qx += pen * nx
+    qy += pen * ny
+    qz += pen * nz
+    rx = qx - particle_pan_start[i, 0]
+    ry = qy - particle_pan_start[i, 1]
+    rz = qz - particle_pan_start[i, 2]
+    rn = rx * nx + ry * ny + rz * nz
+    tx = rx - rn * nx
+    ty = ry - rn * ny
+    tz = rz - rn * nz
+    tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+    push = pan_push[i] + pen
+    pan_push[i] = push
+    f = 1.0
+    if tl > mu_s * max(push, pan_load[i]):  # (strict: tl > 0 here)
+        f = min(mu_k * pen / tl, 1.0)
+    qx -= f * tx
+    qy -= f * ty
+    qz -= f * tz
+    # friction moves it along the surface; where the surface curves, back onto it
+    d, nx, ny, nz = distance(pan, qx, qy, qz)
+    if d < radius:
+        pen = radius - d
+        qx += pen * nx
+        qy += pen * ny
+        qz += pen * nz
+    wx, wy, wz = _to_world(pose, qx, qy, qz)
+    particle_predicted[i, 0] = wx
+    particle_predicted[i, 1] = wy
+    particle_predicted[i, 2] = wz
+    particle_contact[i] = 1
+
+
+@njit(cache=True, inline="always")
+def _finish(a, h, radius, counter_height, grain_state, particle_active, particle_position,
+            particle_predicted, particle_velocity):
+    """v = (x* - x)/h, x = x* for grain (a, a + 1) (Macklin et al. 2014, Algorithm 1); a
+    grain that reaches the counter (y = counter_height [m]) is put on it at rest and marked
+    landed: it stays. Returns 1 if it was not finite (then left where it was, at rest)."""
+    for i in range(a, a + 2):
+        for d in range(3):
+            if not math.isfinite(particle_predicted[i, d]):
+                for k in range(a, a + 2):
+                    for e in range(3):
+                        particle_predicted[k, e] = particle_position[k, e]
+                        particle_velocity[k, e] = 0.0
+                return 1
+    low = min(particle_predicted[a, 1], particle_predicted[a + 1, 1]) - radius
+    landed = low <= counter_height
+    for i in range(a, a + 2):
+        if landed:
+            particle_predicted[i, 1] += counter_height - low
+            for d in range(3):
+                particle_velocity[i, d] = 0.0
+        else:
+            for d in range(3):
+                particle_velocity[i, d] = (particle_predicted[i, d] - particle_position[i, d]) / h
+        for d in range(3):
+            particle_position[i, d] = particle_predicted[i, d]
+    if landed:
+        grain_state[a // 2] = LANDED
+        particle_active[a] = 0
+        particle_active[a + 1] = 0
+    return 0
+
+
+@njit(cache=True, parallel=True)
+def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, radius,
+               rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose,
+               grain_state, particle_active, particle_delta, particle_position,
+               particle_velocity, particle_predicted, particle_pan_start, particle_contact,
+               neighbour_count, contact_load, contact_push, pan_load, pan_push):
+    """Per grain, in one parallel pass (each thread touches its grains only):
+
+    - ``settle``: its spheres moved by the contact stage's corrections, then back to their
+      rest distance (:func:`_link`) and out of the pan at ``pose`` (:func:`_pan_contact`),
+      last, so every iteration ends with no particle in the metal;
+    - ``finish``: the sub-step closed, velocities from positions (:func:`_finish`);
+    - ``predict``: the next sub-step begun: the pushes of its contacts become their loads,
+      gravity, x* (:func:`_predict`), and the motion
+      to x* swept against the pan moving from ``pose`` to ``next_pose`` (:func:`_sweep`).
+
+    Returns the number of grains found not finite."""
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    bad = 0
+    for g in prange(grain_count):
+        a = 2 * g
+        if not particle_active[a]:
+            continue
+        if settle:
+            for i in range(a, a + 2):
+                for d in range(3):
+                    particle_predicted[i, d] += particle_delta[i, d]
+            _link(a, rest_length, max_move, particle_predicted)
+            for i in range(a, a + 2):
+                _pan_contact(i, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                             particle_predicted, particle_contact, pan_load, pan_push)
+        if finish:
+            bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
+                           particle_position, particle_predicted, particle_velocity)
+            if not particle_active[a]:
+                continue
+        if predict:
+            for i in range(a, a + 2):
+                # this sub-step's pushes become the next one's loads
+                for k in range(neighbour_count[i]):
+                    contact_load[i, k] = contact_push[i, k]
+                    contact_push[i, k] = 0.0
+                pan_load[i] = pan_push[i]
+                pan_push[i] = 0.0
+                _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
+                         particle_predicted)
+                _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
+                                particle_predicted, particle_pan_start)
+    return bad
+
+
+@njit(cache=True, parallel=True)
+def carry_loads(carry, particle_count, neighbour, neighbour_count, old_neighbour, old_load,
+                contact_load, contact_push):
+    """After the lists are rebuilt: each pair's load from the old lists where it was there
+    (``carry``; the old row's length is in its last column), else 0; pushes start at 0.
+    Pairs beyond the list width keep no load (none in a pile)."""
+    width = neighbour.shape[1]
+    for i in prange(particle_count):
+        old_count = min(old_neighbour[i, width - 1], width - 1) if carry else 0
+        for k in range(neighbour_count[i]):
+            j = neighbour[i, k]
+            load = 0.0
+            for m in range(old_count):
+                if old_neighbour[i, m] == j:
+                    load = old_load[i, m]
+                    break
+            contact_load[i, k] = load
+            contact_push[i, k] = 0.0
+
+
+@njit(cache=True)
+def list_drift(particle_count, particle_active, particle_predicted, list_position):
+    """The farthest [m] an active particle has moved since the lists were built (serial:
+    a pass over P points costs less than starting the threads)."""
+    worst = 0.0
+    for i in range(particle_count):
+        if particle_active[i]:
+            dx = particle_predicted[i, 0] - list_position[i, 0]
+            dy = particle_predicted[i, 1] - list_position[i, 1]
+            dz = particle_predicted[i, 2] - list_position[i, 2]
+            worst = max(worst, dx * dx + dy * dy + dz * dz)
+    return math.sqrt(worst)
+
+
+@njit(cache=True)
+def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_length, skin,
+                mu_s, mu_k, pan_mu_s, pan_mu_k, relaxation, stack_scale, counter_height,
+                reorder_interval,
+                pan, poses, grain_count, grain_id, grain_state, particle_active, particle_position, particle_velocity,
+                particle_predicted, particle_pan_start, particle_delta, particle_contact,
+                grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted,
+                sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
+                neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
+                old_neighbour, old_load, counters):
+    """``substeps`` sub-steps of h [s], each ``iterations`` Jacobi passes; the pan moves
+    through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
+
+    A sub-step (Macklin et al. 2014, Algorithm 1): predict and sweep against the pan; the
+    partner lists if some particle has moved half the skin since they were built; then each
+    iteration the grain contacts (:func:`grain_contacts`) and, per grain, the corrections,
+    its rigid link and the pan (:func:`grain_pass`); velocities from positions. Stages that
+    touch one grain only are fused into one parallel pass: starting the threads costs more
+    than most stages' work (and far more on a loaded machine).
+
+    Every ``reorder_interval``-th list build (0: never) renumbers the grains in space first.
+    counters (4,): in/out [lists valid (0 forces a rebuild)], incremented [list builds,
+    list overflows, non-finite grains]."""
+    particle_count = 2 * grain_count
+    diameter = 2.0 * radius
+    max_move = 0.5 * radius
+    g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
+    up_x = up_y = up_z = 0.0
+    if g > 0.0:
+        up_x = -gravity[0] / g
+        up_y = -gravity[1] / g
+        up_z = -gravity[2] / g
+    counters[3] += grain_pass(False, False, True, grain_count, h, gravity, speed_limit, radius,
+                              rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan,
+                              poses[0], poses[1], grain_state, particle_active, particle_delta,
+                              particle_position, particle_velocity, particle_predicted,
+                              particle_pan_start, particle_contact, neighbour_count,
+                              contact_load, contact_push, pan_load, pan_push)
+    for sub in range(substeps):
+        if counters[0] == 0 or 2.0 * list_drift(particle_count, particle_active,
+                                                particle_predicted, list_position) >= skin:
+            reorder = reorder_interval > 0 and counters[1] % reorder_interval == 0
+            carry = not reorder  # after renumbering, the old rows name other particles
+            if carry:
+                for i in range(particle_count):
+                    for k in range(neighbour_count[i]):
+                        old_neighbour[i, k] = neighbour[i, k]
+                        old_load[i, k] = contact_load[i, k]
+                    old_neighbour[i, neighbour.shape[1] - 1] = neighbour_count[i]
+            counters[2] += build_lists(reorder, particle_count, diameter + skin, grain_id,
+                                       grain_state, particle_active, particle_position,
+                                       particle_velocity, particle_predicted,
+                                       particle_pan_start, particle_contact, grid_key,
+                                       grid_item, cell_start, grid_shape, grid_origin,
+                                       grid_sorted, sorted_position, grain_order,
+                                       particle_buffer, grain_buffer, neighbour,
+                                       neighbour_count, list_position)
+            carry_loads(carry, particle_count, neighbour, neighbour_count, old_neighbour,
+                        old_load, contact_load, contact_push)
+            counters[0] = 1
+            counters[1] += 1
+        pose = poses[sub + 1]
+        for it in range(iterations):
+            grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move,
+                           stack_scale, up_x, up_y, up_z, particle_active, particle_position, particle_predicted, neighbour,
+                           neighbour_count, contact_load, contact_push, particle_delta)
+            last = it == iterations - 1
+            more = last and sub + 1 < substeps
+            counters[3] += grain_pass(True, last, more, grain_count, h, gravity, speed_limit,
+                                      radius, rest_length, max_move, pan_mu_s, pan_mu_k,
+                                      counter_height, pan, pose,
+                                      poses[min(sub + 2, substeps)], grain_state,
+                                      particle_active, particle_delta, particle_position,
+                                      particle_velocity, particle_predicted,
+                                      particle_pan_start, particle_contact, neighbour_count,
+                                      contact_load, contact_push, pan_load, pan_push)

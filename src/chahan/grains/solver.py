@@ -1,0 +1,467 @@
+"""Every grain of the portion, in the world frame, in a pan that moves.
+
+:class:`GrainParams` is what does not change in time (validated, with units), :class:`GrainState`
+the arrays that do, and :class:`GrainSolver` steps one by the other: each model step the caller
+gives the pan's pose at the end of the step and its velocity then, and the pan sweeps from its
+last pose to that one through the sub-steps (translation: cubic Hermite on the two positions and
+velocities, so a pan accelerated within the step moves as it did; rotation: slerp). The grains
+feel the pan only through contact, so inertia, sloshing and lift-off are the physics', not an
+apparent-gravity rule's.
+
+World frame: y up, the counter the plane y = ``counter_height`` (0); the pan starts where the
+caller puts it (from config: its bottom ``pan.height_above_counter`` above the counter).
+A grain is two spheres (particles 2g and 2g + 1); its centre is their midpoint and its axis
+their difference. Method and parameters: docs/grains.md; the kernels: :mod:`.kernels`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from chahan.grains import kernels
+from chahan.grains.pan import PanShape, distance, pan_from_config
+
+__all__ = ["GrainParams", "GrainState", "GrainSolver", "grain_count_for", "grain_volume",
+           "poses_through_step"]
+
+
+def grain_volume(length: float, width: float) -> float:
+    """Volume [m^3] of one grain: an ellipsoid of ``length`` x ``width`` x ``width`` [m]
+    (5 x 2.5 x 2.5 mm: 16.4 mm^3; the two spheres of the width, end to end, hold the same
+    when the length is twice the width)."""
+    return math.pi / 6.0 * length * width * width
+
+
+def grain_count_for(volume: float, packing: float, length: float, width: float) -> int:
+    """Grains in a portion of bulk ``volume`` [m^3] at ``packing``: volume * packing / grain."""
+    return max(1, int(round(volume * packing / grain_volume(length, width))))
+
+
+@dataclass(frozen=True)
+class GrainParams:
+    """What does not change in time.
+
+    grain_count: grains. radius [m]: of each grain's two spheres (half the width).
+    rest_length [m]: distance between their centres (length - width). mu_s, mu_k: grain on
+    grain. pan_mu_s, pan_mu_k: grain on pan. substeps, iterations: of the solver a step of
+    dt [s]. relaxation: of the averaged Jacobi corrections. gravity (3,) [m/s^2], world.
+    counter_height [m]: the counter plane's y. skin [m]: partner lists hold pairs within
+    2r + skin and are rebuilt once some particle has moved half of it. speed_limit [m/s]:
+    no particle moves faster (a guard; no cook throws rice at 10 m/s). pan: its shape.
+    """
+
+    grain_count: int
+    radius: float
+    rest_length: float
+    mu_s: float = 0.5
+    mu_k: float = 0.4
+    pan_mu_s: float = 0.3
+    pan_mu_k: float = 0.25
+    substeps: int = 4
+    iterations: int = 4
+    relaxation: float = 1.5
+    dt: float = 1.0 / 60.0
+    gravity: tuple = (0.0, -9.81, 0.0)
+    counter_height: float = 0.0
+    skin: float = 0.0
+    speed_limit: float = 10.0
+    reorder_interval: int = 1
+    stack_scale: float = 1600.0
+    pan: PanShape = field(default=None)
+
+    def __post_init__(self):
+        if self.grain_count < 1:
+            raise ValueError(f"grain_count must be >= 1, got {self.grain_count}")
+        if not (self.radius > 0.0 and self.rest_length >= 0.0):
+            raise ValueError("radius must be > 0 and rest_length >= 0")
+        if self.mu_k > self.mu_s or self.pan_mu_k > self.pan_mu_s:
+            raise ValueError("kinetic friction must be <= static friction")
+        if self.substeps < 1 or self.iterations < 1:
+            raise ValueError("substeps and iterations must be >= 1")
+        if self.pan is None:
+            raise ValueError("pan must be a PanShape")
+        if self.skin <= 0.0:
+            object.__setattr__(self, "skin", 0.5 * self.radius)
+
+    @classmethod
+    def from_config(cls, config, grain_count: int | None = None) -> "GrainParams":
+        """The params of ``config`` (the ``grains`` section, ``rice.mu_*`` for the pan,
+        ``pan.shape``, ``sim.*``); ``grain_count`` overrides the portion's count."""
+        length, width = config["grains.length"], config["grains.width"]
+        if grain_count is None:
+            volume = config["grains.volume"] or config["rice.volume"]
+            grain_count = grain_count_for(volume, config["grains.packing"], length, width)
+        return cls(grain_count=grain_count, radius=0.5 * width, rest_length=length - width,
+                   mu_s=config["grains.mu_static"], mu_k=config["grains.mu_kinetic"],
+                   pan_mu_s=config["rice.mu_static"], pan_mu_k=config["rice.mu_kinetic"],
+                   substeps=config["grains.substeps"], iterations=config["grains.iterations"],
+                   relaxation=config["grains.relaxation"], dt=config["sim.dt"],
+                   gravity=(0.0, -config["sim.gravity"], 0.0), counter_height=0.0,
+                   pan=pan_from_config(config))
+
+    @property
+    def particle_count(self) -> int:
+        return 2 * self.grain_count
+
+
+class GrainState:
+    """The arrays of a run (every one of them saved by :meth:`GrainSolver.state_arrays`).
+
+    particle_position, particle_velocity (P, 3) [m], [m/s], world; grain_state (N,) uint8
+    (0 moving, 1 landed); particle_active (P,) uint8 (moving). pan_pose (12,): the pan's
+    pose at the end of the last step (R row-major, then its origin [m]); pan_velocity (3,)
+    [m/s]. The partner lists and their positions (kept so a resumed run steps bit for bit),
+    counters (4,): [lists valid, list builds, list overflows, non-finite grains]; steps.
+    """
+
+    def __init__(self, grain_count: int, neighbour_capacity: int = kernels.NEIGHBOUR_CAPACITY):
+        p = 2 * grain_count
+        self.particle_position = np.zeros((p, 3))
+        self.particle_velocity = np.zeros((p, 3))
+        self.grain_id = np.arange(grain_count, dtype=np.int64)
+        self.grain_state = np.zeros(grain_count, dtype=np.uint8)
+        self.particle_active = np.ones(p, dtype=np.uint8)
+        self.pan_pose = np.zeros(12)
+        self.pan_velocity = np.zeros(3)
+        self.neighbour = np.zeros((p, neighbour_capacity), dtype=np.int32)
+        self.neighbour_count = np.zeros(p, dtype=np.int32)
+        self.list_position = np.zeros((p, 3))
+        self.contact_load = np.zeros((p, neighbour_capacity))
+        self.contact_push = np.zeros((p, neighbour_capacity))
+        self.pan_load = np.zeros(p)
+        self.pan_push = np.zeros(p)
+        self.counters = np.zeros(4, dtype=np.int64)
+        self.steps = np.zeros(1, dtype=np.int64)
+
+    ARRAYS = ("grain_id", "particle_position", "particle_velocity", "grain_state", "particle_active",
+              "pan_pose", "pan_velocity", "neighbour", "neighbour_count", "list_position",
+              "contact_load", "contact_push", "pan_load", "pan_push",
+              "counters", "steps")
+
+
+class _Scratch:
+    """Work arrays of the step (sized once; the step allocates nothing but the poses)."""
+
+    def __init__(self, particle_count: int):
+        p = particle_count
+        self.particle_predicted = np.zeros((p, 3))
+        self.particle_pan_start = np.zeros((p, 3))
+        self.particle_delta = np.zeros((p, 3))
+        self.particle_contact = np.zeros(p, dtype=np.uint8)
+        self.grid_key = np.zeros(p, dtype=np.int64)
+        self.grid_item = np.zeros(p, dtype=np.int64)
+        self.cell_start = np.zeros(max(8 * p, 4096) + 1, dtype=np.int64)
+        self.grid_shape = np.zeros(3, dtype=np.int64)
+        self.grid_origin = np.zeros(3)
+        self.grid_sorted = np.zeros(p, dtype=np.int64)
+        self.sorted_position = np.zeros((p, 3))
+        self.grain_order = np.zeros(p // 2, dtype=np.int64)
+        self.particle_buffer = np.zeros((p, 3))
+        self.grain_buffer = np.zeros(p // 2, dtype=np.int64)
+        self.old_neighbour = np.zeros((p, kernels.NEIGHBOUR_CAPACITY), dtype=np.int32)
+        self.old_load = np.zeros((p, kernels.NEIGHBOUR_CAPACITY))
+
+
+def _pose(rotation, position) -> np.ndarray:
+    out = np.empty(12)
+    out[:9] = np.asarray(rotation, dtype=float).reshape(9)
+    out[9:] = np.asarray(position, dtype=float).reshape(3)
+    return out
+
+
+def _quaternion(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of the rotation matrix r (3, 3) (Shepperd's method)."""
+    tr = np.trace(r)
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(r)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + r[i, i] - r[j, j] - r[k, k], 1e-300))
+        q = [0.0, 0.0, 0.0, 0.0]
+        q[0] = (r[k, j] - r[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (r[j, i] + r[i, j]) / s
+        q[1 + k] = (r[k, i] + r[i, k]) / s
+    q = np.asarray(q)
+    return q / np.linalg.norm(q)
+
+
+def _matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def poses_through_step(start_pose: np.ndarray, start_velocity: np.ndarray, end_pose: np.ndarray,
+                       end_velocity: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """The pan's pose (substeps + 1, 12) at the start of the step and the end of each
+    sub-step: the origin on the cubic Hermite curve of the two positions and velocities
+    [m], [m/s] over dt [s], the rotation slerped between the two."""
+    out = np.empty((substeps + 1, 12))
+    r0 = start_pose[:9].reshape(3, 3)
+    r1 = end_pose[:9].reshape(3, 3)
+    same = np.array_equal(r0, r1)
+    q0 = q1 = None
+    if not same:
+        q0, q1 = _quaternion(r0), _quaternion(r1)
+        if q0 @ q1 < 0.0:
+            q1 = -q1
+    p0, p1 = start_pose[9:], end_pose[9:]
+    m0, m1 = start_velocity * dt, end_velocity * dt
+    for k in range(substeps + 1):
+        s = k / substeps
+        if k == 0:
+            out[k] = start_pose
+            continue
+        if k == substeps:
+            out[k] = end_pose
+            continue
+        h00 = 2 * s ** 3 - 3 * s ** 2 + 1
+        h10 = s ** 3 - 2 * s ** 2 + s
+        h01 = -2 * s ** 3 + 3 * s ** 2
+        h11 = s ** 3 - s ** 2
+        out[k, 9:] = h00 * p0 + h10 * m0 + h01 * p1 + h11 * m1
+        if same:
+            out[k, :9] = start_pose[:9]
+        else:
+            c = min(1.0, float(q0 @ q1))
+            theta = math.acos(c)
+            if theta < 1e-9:
+                q = q0
+            else:
+                q = (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
+            out[k, :9] = _matrix(q / np.linalg.norm(q)).reshape(9)
+    return out
+
+
+class GrainSolver:
+    """The grains of one portion and the pan they are in.
+
+    ``GrainSolver(params, rotation, position)``: the pan's starting pose (pan -> world
+    rotation (3, 3), its frame's origin [m]); the grains start nowhere (all at the origin)
+    until :meth:`fill_pan` or :meth:`place` puts them somewhere.
+    """
+
+    def __init__(self, params: GrainParams, rotation=np.eye(3), position=(0.0, 0.15, 0.0),
+                 velocity=(0.0, 0.0, 0.0), threads: int | None = None):
+        self.params = params
+        self.state = GrainState(params.grain_count)
+        self.state.pan_pose[:] = _pose(rotation, position)
+        self.state.pan_velocity[:] = velocity
+        self._scratch = _Scratch(params.particle_count)
+        self._pan = params.pan.params
+        self._gravity = np.asarray(params.gravity, dtype=float)
+        self.threads = threads
+
+    # ------------------------------------------------------------------ placing grains
+
+    def _slots(self, ids) -> np.ndarray:
+        slot_of_id = np.empty(self.params.grain_count, dtype=np.int64)
+        slot_of_id[self.state.grain_id] = np.arange(self.params.grain_count)
+        return slot_of_id[np.asarray(ids, dtype=np.int64)]
+
+    def place(self, centres, axes, velocities=None, ids=None) -> None:
+        """Put grains ``ids`` (K,) (default: all, which also renumbers them 0..N-1 in this
+        order) at ``centres`` (K, 3) [m] along unit ``axes`` (K, 3), world frame, moving at
+        ``velocities`` (K, 3) [m/s] (default at rest), in play from the next step."""
+        p = self.params
+        st = self.state
+        if ids is None:
+            st.grain_id[:] = np.arange(p.grain_count)
+            ids = np.arange(p.grain_count)
+        slots = self._slots(ids)
+        k = slots.size
+        c = np.asarray(centres, dtype=float).reshape(k, 3)
+        a = np.asarray(axes, dtype=float).reshape(k, 3)
+        a = a / np.linalg.norm(a, axis=1, keepdims=True)
+        half = 0.5 * p.rest_length * a
+        v = np.zeros((k, 3)) if velocities is None else np.asarray(velocities, float).reshape(k, 3)
+        for e, sign in ((0, 1.0), (1, -1.0)):
+            st.particle_position[2 * slots + e] = c + sign * half
+            st.particle_velocity[2 * slots + e] = v
+            st.particle_active[2 * slots + e] = 1
+        st.grain_state[slots] = kernels.MOVING
+        st.counters[0] = 0
+
+    def hold(self, ids) -> None:
+        """Take grains ``ids`` out of play (not moved, touching nothing, counted as held)
+        until :meth:`place` puts them back: how a test pours a stream."""
+        slots = self._slots(ids)
+        st = self.state
+        st.grain_state[slots] = kernels.HELD
+        st.particle_active[2 * slots] = 0
+        st.particle_active[2 * slots + 1] = 0
+        st.counters[0] = 0
+
+    def fill_pan(self, seed: int = 0) -> None:
+        """Grains in loose layers on the pan's bottom (pan frame, then its pose), lowest
+        first, each layer's grains along x or z in turn, jittered by ``seed``; let them
+        settle with :meth:`settle`."""
+        p = self.params
+        shape = p.pan
+        rng = np.random.default_rng(seed)
+        gap = 0.1 * p.radius
+        along = p.rest_length + 2 * p.radius + gap
+        across = 2 * p.radius + gap
+        centres, axes = [], []
+        layer = 0
+        y = p.radius + gap
+        while len(centres) < p.grain_count:
+            limit = shape.inner_radius_at(max(0.0, y - p.radius)) if y < shape.depth else shape.rim_radius
+            limit -= 0.5 * along + gap
+            if limit > 0.0:
+                us = np.arange(-limit, limit + 1e-12, along)
+                vs = np.arange(-limit, limit + 1e-12, across)
+                u, v = np.meshgrid(us, vs, indexing="ij")
+                u, v = u.ravel(), v.ravel()
+                keep = np.hypot(u, v) <= limit
+                u, v = u[keep], v[keep]
+                order = rng.permutation(u.size)
+                u, v = u[order], v[order]
+                if layer % 2 == 0:
+                    pts = np.stack([u, np.full_like(u, y), v], axis=1)
+                    ax = np.array([1.0, 0.0, 0.0])
+                else:
+                    pts = np.stack([v, np.full_like(u, y), u], axis=1)
+                    ax = np.array([0.0, 0.0, 1.0])
+                take = min(len(pts), p.grain_count - len(centres))
+                centres.extend(pts[:take])
+                axes.extend([ax] * take)
+            layer += 1
+            y += across
+            if y > 3.0 * shape.depth:
+                raise ValueError(f"{p.grain_count} grains do not fit in the pan")
+        centres = np.asarray(centres)
+        centres[:, [0, 2]] += rng.uniform(-0.2 * gap, 0.2 * gap, (len(centres), 2))
+        axes = np.asarray(axes)
+        r = self.state.pan_pose[:9].reshape(3, 3)
+        t = self.state.pan_pose[9:]
+        velocity = np.broadcast_to(self.state.pan_velocity, centres.shape)
+        self.place(centres @ r.T + t, axes @ r.T, velocity)
+
+    def settle(self, seconds: float) -> None:
+        """Step with the pan held where it is for ``seconds`` [s]."""
+        r = self.state.pan_pose[:9].reshape(3, 3).copy()
+        t = self.state.pan_pose[9:].copy()
+        for _ in range(int(round(seconds / self.params.dt))):
+            self.step(r, t, np.zeros(3))
+
+    # ------------------------------------------------------------------ the step
+
+    def step(self, rotation, position, velocity=(0.0, 0.0, 0.0)) -> None:
+        """One step of dt: the pan moves from its last pose to ``rotation`` (3, 3) (pan ->
+        world) and ``position`` (3,) [m], where it has ``velocity`` (3,) [m/s]."""
+        p = self.params
+        st = self.state
+        sc = self._scratch
+        end_pose = _pose(rotation, position)
+        end_velocity = np.asarray(velocity, dtype=float).reshape(3)
+        poses = poses_through_step(st.pan_pose, st.pan_velocity, end_pose, end_velocity, p.dt,
+                                   p.substeps)
+        sc.particle_contact[:] = 0
+        threads = self.threads or numba.config.NUMBA_NUM_THREADS
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            kernels.step_kernel(
+                p.substeps, p.iterations, p.dt / p.substeps, self._gravity, p.speed_limit,
+                p.radius, p.rest_length, p.skin, p.mu_s, p.mu_k, p.pan_mu_s, p.pan_mu_k,
+                p.relaxation, p.stack_scale, p.counter_height, p.reorder_interval, self._pan, poses,
+                p.grain_count, st.grain_id, st.grain_state, st.particle_active,
+                st.particle_position, st.particle_velocity,
+                sc.particle_predicted, sc.particle_pan_start, sc.particle_delta,
+                sc.particle_contact, sc.grid_key, sc.grid_item, sc.cell_start, sc.grid_shape,
+                sc.grid_origin, sc.grid_sorted, sc.sorted_position, sc.grain_order,
+                sc.particle_buffer, sc.grain_buffer, st.neighbour,
+                st.neighbour_count, st.list_position, st.contact_load, st.contact_push,
+                st.pan_load, st.pan_push, sc.old_neighbour, sc.old_load, st.counters)
+        finally:
+            numba.set_num_threads(previous)
+        st.pan_pose[:] = end_pose
+        st.pan_velocity[:] = end_velocity
+        st.steps[0] += 1
+
+    # ------------------------------------------------------------------ reading
+
+    def _by_id(self, per_slot: np.ndarray) -> np.ndarray:
+        """Rows per grain slot -> rows in grain id order (the solver renumbers its slots)."""
+        out = np.empty_like(per_slot)
+        out[self.state.grain_id] = per_slot
+        return out
+
+    def grain_positions(self) -> np.ndarray:
+        """Grain centres (N, 3) [m], world frame, by grain id (a new array)."""
+        x = self.state.particle_position
+        return self._by_id(0.5 * (x[0::2] + x[1::2]))
+
+    def grain_axes(self) -> np.ndarray:
+        """Unit grain axes (N, 3), world frame, by grain id."""
+        x = self.state.particle_position
+        a = x[0::2] - x[1::2]
+        return self._by_id(a / np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-300))
+
+    def grain_velocities(self) -> np.ndarray:
+        """Grain centres' velocities (N, 3) [m/s], world frame, by grain id."""
+        v = self.state.particle_velocity
+        return self._by_id(0.5 * (v[0::2] + v[1::2]))
+
+    def grain_landed(self) -> np.ndarray:
+        """(N,) bool by grain id: landed on the counter."""
+        return self._by_id(self.state.grain_state == kernels.LANDED)
+
+    def to_pan(self, points: np.ndarray) -> np.ndarray:
+        """World points (K, 3) -> the pan's frame now [m]."""
+        r = self.state.pan_pose[:9].reshape(3, 3)
+        return (np.asarray(points) - self.state.pan_pose[9:]) @ r
+
+    def metal_clearance(self) -> np.ndarray:
+        """Each particle's distance [m] to the pan's metal less its radius (P,): negative
+        inside the metal."""
+        q = self.to_pan(self.state.particle_position)
+        return np.array([distance(self._pan, *row)[0] for row in q]) - self.params.radius
+
+    def grain_places(self) -> np.ndarray:
+        """Where each grain is (N,) int, by grain id: 0 in the pan (within the rim's radius and below two
+        grain lengths above the rim, pan frame), 1 in flight, 2 landed on the counter, 3 held
+        (:meth:`hold`)."""
+        shape = self.params.pan
+        q = self.to_pan(self.grain_positions())
+        rho = np.hypot(q[:, 0], q[:, 2])
+        top = shape.depth + 2.0 * (self.params.rest_length + 2 * self.params.radius)
+        in_pan = (rho <= shape.rim_radius) & (q[:, 1] <= top) & (q[:, 1] >= -shape.thickness)
+        place = np.where(in_pan, 0, 1)
+        place[self.grain_landed()] = 2
+        place[self._by_id(self.state.grain_state == kernels.HELD)] = 3
+        return place
+
+    def counts(self) -> dict[str, int]:
+        """grains, grains_in_pan, grains_in_flight, grains_landed; list builds, overflows
+        and non-finite grains since the start."""
+        place = self.grain_places()
+        c = self.state.counters
+        return {"grains": self.params.grain_count,
+                "grains_in_pan": int((place == 0).sum()),
+                "grains_in_flight": int((place == 1).sum()),
+                "grains_landed": int((place == 2).sum()),
+                "grains_held": int((place == 3).sum()),
+                "list_builds": int(c[1]), "list_overflows": int(c[2]), "non_finite_grains": int(c[3])}
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self.state, name).copy() for name in GrainState.ARRAYS}
+
+    def load_state_arrays(self, arrays) -> None:
+        for name in GrainState.ARRAYS:
+            target = getattr(self.state, name)
+            value = np.asarray(arrays[name])
+            if value.shape != target.shape:
+                raise ValueError(f"grains state '{name}' has shape {value.shape}, expected {target.shape}")
+            target[...] = value
