@@ -323,6 +323,140 @@ def grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move, s
 
 
 @njit(cache=True, inline="always")
+def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, stack_scale, up_x, up_y, up_z,
+             particle_position, particle_predicted, contact_load, contact_push):
+    """One contact (i, j) solved in place (Gauss-Seidel): the overlap pushed out along the
+    normal and friction on the pair's relative tangential displacement over the sub-step
+    (Macklin et al. 2014, eqs. 10 and 24), shared by height (shock propagation, their
+    section 5.2); the pair's push is kept in row i, slot k."""
+    ex = particle_predicted[i, 0] - particle_predicted[j, 0]
+    ey = particle_predicted[i, 1] - particle_predicted[j, 1]
+    ez = particle_predicted[i, 2] - particle_predicted[j, 2]
+    d2 = ex * ex + ey * ey + ez * ez
+    if d2 >= diameter * diameter or d2 <= 0.0:
+        return
+    dist = math.sqrt(d2)
+    pen = diameter - dist
+    if pen <= 0.0:
+        return
+    nx = ex / dist
+    ny = ey / dist
+    nz = ez / dist
+    rx = (particle_predicted[i, 0] - particle_position[i, 0]) - (particle_predicted[j, 0] - particle_position[j, 0])
+    ry = (particle_predicted[i, 1] - particle_position[i, 1]) - (particle_predicted[j, 1] - particle_position[j, 1])
+    rz = (particle_predicted[i, 2] - particle_position[i, 2]) - (particle_predicted[j, 2] - particle_position[j, 2])
+    rn = rx * nx + ry * ny + rz * nz
+    tx = rx - rn * nx
+    ty = ry - rn * ny
+    tz = rz - rn * nz
+    tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+    push = contact_push[i, k] + pen
+    contact_push[i, k] = push
+    f = 1.0
+    if tl > mu_s * max(push, contact_load[i, k]):
+        f = min(mu_k * pen / tl, 1.0)
+    cx = pen * nx - f * tx
+    cy = pen * ny - f * ty
+    cz = pen * nz - f * tz
+    m2 = cx * cx + cy * cy + cz * cz
+    if m2 > max_move * max_move:
+        s = max_move / math.sqrt(m2)
+        cx *= s
+        cy *= s
+        cz *= s
+    rise = stack_scale * (ex * up_x + ey * up_y + ez * up_z)
+    share = 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, rise))))
+    particle_predicted[i, 0] += share * cx
+    particle_predicted[i, 1] += share * cy
+    particle_predicted[i, 2] += share * cz
+    rest = 1.0 - share
+    particle_predicted[j, 0] -= rest * cx
+    particle_predicted[j, 1] -= rest * cy
+    particle_predicted[j, 2] -= rest * cz
+
+
+@njit(cache=True, inline="always")
+def _pair_stabilise(i, j, diameter, max_move, stack_scale, up_x, up_y, up_z,
+                    particle_position, particle_predicted):
+    """Pre-stabilisation (Macklin et al. 2014, section 4.4): the overlap of the pair at the
+    sub-step's start positions pushed out of both x and x*, so it makes no velocity."""
+    ex = particle_position[i, 0] - particle_position[j, 0]
+    ey = particle_position[i, 1] - particle_position[j, 1]
+    ez = particle_position[i, 2] - particle_position[j, 2]
+    d2 = ex * ex + ey * ey + ez * ez
+    if d2 >= diameter * diameter or d2 <= 0.0:
+        return
+    dist = math.sqrt(d2)
+    pen = min(diameter - dist, max_move)
+    if pen <= 0.0:
+        return
+    rise = stack_scale * (ex * up_x + ey * up_y + ez * up_z)
+    share = 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, rise))))
+    a = share * pen / dist
+    b = (1.0 - share) * pen / dist
+    particle_position[i, 0] += a * ex
+    particle_position[i, 1] += a * ey
+    particle_position[i, 2] += a * ez
+    particle_predicted[i, 0] += a * ex
+    particle_predicted[i, 1] += a * ey
+    particle_predicted[i, 2] += a * ez
+    particle_position[j, 0] -= b * ex
+    particle_position[j, 1] -= b * ey
+    particle_position[j, 2] -= b * ez
+    particle_predicted[j, 0] -= b * ex
+    particle_predicted[j, 1] -= b * ey
+    particle_predicted[j, 2] -= b * ez
+
+
+@njit(cache=True, parallel=True)
+def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_k, max_move, stack_scale,
+                      up_x, up_y, up_z, particle_active, particle_position, particle_predicted,
+                      neighbour, neighbour_count, contact_load, contact_push):
+    """One Gauss-Seidel pass of the grain contacts, each pair once (from its lower index):
+    particles in blocks of ``block_size`` consecutive indices, the even blocks in parallel,
+    then the odd ones, each block in order. A pair reaches at most ``block_size`` indices
+    up (the caller checks: the grains are numbered in cell order), so two blocks of one
+    colour never write the same particle, and the result is the same for any thread count."""
+    block_count = (particle_count + block_size - 1) // block_size
+    for colour in range(2):
+        for b in prange((block_count + 1 - colour) // 2):
+            lo = (2 * b + colour) * block_size
+            hi = min(particle_count, lo + block_size)
+            for i in range(lo, hi):
+                if not particle_active[i]:
+                    continue
+                for k in range(neighbour_count[i]):
+                    j = neighbour[i, k]
+                    if j <= i or not particle_active[j]:
+                        continue
+                    if stabilise:
+                        _pair_stabilise(i, j, diameter, max_move, stack_scale, up_x, up_y,
+                                        up_z, particle_position, particle_predicted)
+                    else:
+                        _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, stack_scale, up_x,
+                                 up_y, up_z, particle_position, particle_predicted,
+                                 contact_load, contact_push)
+
+
+@njit(cache=True)
+def _block_size(particle_count, neighbour, neighbour_count):
+    """Blocks for :func:`grain_contacts_gs`: an eighth of the particles, or the lists'
+    reach if that is longer (then fewer blocks, one if it must)."""
+    return max(list_reach(particle_count, neighbour, neighbour_count) + 1,
+               (particle_count + 7) // 8, 1)
+
+
+@njit(cache=True)
+def list_reach(particle_count, neighbour, neighbour_count):
+    """The largest j - i over the partner lists [indices]."""
+    worst = 0
+    for i in range(particle_count):
+        for k in range(neighbour_count[i]):
+            worst = max(worst, neighbour[i, k] - i)
+    return worst
+
+
+@njit(cache=True, inline="always")
 def _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
              particle_predicted):
     """v += g h (capped at ``speed_limit`` [m/s]); x* = x + v h."""
@@ -555,19 +689,22 @@ def list_drift(particle_count, particle_active, particle_predicted, list_positio
 @njit(cache=True)
 def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_length, skin,
                 mu_s, mu_k, pan_mu_s, pan_mu_k, relaxation, stack_scale, counter_height,
-                reorder_interval,
+                reorder_interval, gauss_seidel, stabilise_passes,
                 pan, poses, grain_count, grain_id, grain_state, particle_active, particle_position, particle_velocity,
                 particle_predicted, particle_pan_start, particle_delta, particle_contact,
                 grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted,
                 sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
                 neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
                 old_neighbour, old_load, counters):
-    """``substeps`` sub-steps of h [s], each ``iterations`` Jacobi passes; the pan moves
+    """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
     through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
 
     A sub-step (Macklin et al. 2014, Algorithm 1): predict and sweep against the pan; the
-    partner lists if some particle has moved half the skin since they were built; then each
-    iteration the grain contacts (:func:`grain_contacts`) and, per grain, the corrections,
+    partner lists if some particle has moved half the skin since they were built;
+    ``stabilise_passes`` pre-stabilisation passes (their section 4.4: overlaps at the start
+    positions pushed out of x and x*, making no velocity); then each iteration the grain
+    contacts (``gauss_seidel``: :func:`grain_contacts_gs`, each pair once, in place; else
+    :func:`grain_contacts`, Jacobi, averaged) and, per grain, the Jacobi corrections,
     its rigid link and the pan (:func:`grain_pass`); velocities from positions. Stages that
     touch one grain only are fused into one parallel pass: starting the threads costs more
     than most stages' work (and far more on a loaded machine).
@@ -590,6 +727,9 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                               particle_position, particle_velocity, particle_predicted,
                               particle_pan_start, particle_contact, neighbour_count,
                               contact_load, contact_push, pan_load, pan_push)
+    block_size = particle_count
+    if counters[0] != 0:
+        block_size = _block_size(particle_count, neighbour, neighbour_count)
     for sub in range(substeps):
         if counters[0] == 0 or 2.0 * list_drift(particle_count, particle_active,
                                                 particle_predicted, list_position) >= skin:
@@ -613,11 +753,24 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                         old_load, contact_load, contact_push)
             counters[0] = 1
             counters[1] += 1
+            block_size = _block_size(particle_count, neighbour, neighbour_count)
         pose = poses[sub + 1]
+        for it in range(stabilise_passes):
+            grain_contacts_gs(True, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                              stack_scale, up_x, up_y, up_z, particle_active,
+                              particle_position, particle_predicted, neighbour,
+                              neighbour_count, contact_load, contact_push)
         for it in range(iterations):
-            grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move,
-                           stack_scale, up_x, up_y, up_z, particle_active, particle_position, particle_predicted, neighbour,
-                           neighbour_count, contact_load, contact_push, particle_delta)
+            if gauss_seidel:
+                grain_contacts_gs(False, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                                  stack_scale, up_x, up_y, up_z, particle_active,
+                                  particle_position, particle_predicted, neighbour,
+                                  neighbour_count, contact_load, contact_push)
+            else:
+                grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move,
+                               stack_scale, up_x, up_y, up_z, particle_active,
+                               particle_position, particle_predicted, neighbour,
+                               neighbour_count, contact_load, contact_push, particle_delta)
             last = it == iterations - 1
             more = last and sub + 1 < substeps
             counters[3] += grain_pass(True, last, more, grain_count, h, gravity, speed_limit,

@@ -49,7 +49,9 @@ class GrainParams:
     rest_length [m]: distance between their centres (length - width). mu_s, mu_k: grain on
     grain. pan_mu_s, pan_mu_k: grain on pan. substeps, iterations: of the solver a step of
     dt [s]. relaxation: of the averaged Jacobi corrections. gravity (3,) [m/s^2], world.
-    counter_height [m]: the counter plane's y. skin [m]: partner lists hold pairs within
+    gauss_seidel: contacts solved in place pair by pair (else Jacobi, averaged, times
+    relaxation); stabilise_passes: of pre-stabilisation a sub-step (Macklin et al. 2014
+    section 4.4). counter_height [m]: the counter plane's y. skin [m]: partner lists hold pairs within
     2r + skin and are rebuilt once some particle has moved half of it. speed_limit [m/s]:
     no particle moves faster (a guard; no cook throws rice at 10 m/s). pan: its shape.
     """
@@ -71,6 +73,8 @@ class GrainParams:
     speed_limit: float = 10.0
     reorder_interval: int = 1
     stack_scale: float = 1600.0
+    gauss_seidel: bool = True
+    stabilise_passes: int = 1
     pan: PanShape = field(default=None)
 
     def __post_init__(self):
@@ -375,7 +379,8 @@ class GrainSolver:
             kernels.step_kernel(
                 p.substeps, p.iterations, p.dt / p.substeps, self._gravity, p.speed_limit,
                 p.radius, p.rest_length, p.skin, p.mu_s, p.mu_k, p.pan_mu_s, p.pan_mu_k,
-                p.relaxation, p.stack_scale, p.counter_height, p.reorder_interval, self._pan, poses,
+                p.relaxation, p.stack_scale, p.counter_height, p.reorder_interval, p.gauss_seidel, p.stabilise_passes,
+                self._pan, poses,
                 p.grain_count, st.grain_id, st.grain_state, st.particle_active,
                 st.particle_position, st.particle_velocity,
                 sc.particle_predicted, sc.particle_pan_start, sc.particle_delta,
