@@ -77,6 +77,7 @@ def profile(count: int, config, repeats: int = 10) -> None:
                                   sc.particle_pan_start, sc.particle_contact, st.neighbour_count,
                                   st.contact_load, st.contact_push, st.pan_load, st.pan_push)
 
+    block = kernels._block_size(n, st.neighbour, st.neighbour_count)
     stages = {
         "predict + sweep (per sub-step)": lambda: grain_pass(False, False, True),
         "partner lists (when rebuilt)": lambda: kernels.build_lists(
@@ -85,7 +86,15 @@ def profile(count: int, config, repeats: int = 10) -> None:
             sc.grid_key, sc.grid_item, sc.cell_start, sc.grid_shape, sc.grid_origin, sc.grid_sorted,
             sc.sorted_position, sc.grain_order, sc.particle_buffer, sc.grain_buffer, st.neighbour,
             st.neighbour_count, st.list_position),
-        "grain contacts (per iteration)": lambda: kernels.grain_contacts(
+        "grain contacts (per iteration)": lambda: kernels.grain_contacts_gs(
+            False, block, n, 2 * r, p.mu_s, p.mu_k, 0.5 * r, sc.particle_weight,
+            st.particle_active, st.particle_position, sc.particle_predicted, st.neighbour,
+            st.neighbour_count, st.contact_load, st.contact_push),
+        "pre-stabilisation (per pass)": lambda: kernels.grain_contacts_gs(
+            True, block, n, 2 * r, p.mu_s, p.mu_k, 0.5 * r, sc.particle_weight,
+            st.particle_active, st.particle_position, sc.particle_predicted, st.neighbour,
+            st.neighbour_count, st.contact_load, st.contact_push),
+        "grain contacts, Jacobi (per iteration)": lambda: kernels.grain_contacts(
             n, 2 * r, p.mu_s, p.mu_k, p.relaxation, 0.5 * r, p.stack_scale, 0.0, 1.0, 0.0, st.particle_active,
             st.particle_position, sc.particle_predicted, st.neighbour, st.neighbour_count, st.contact_load,
             st.contact_push, sc.particle_delta),
@@ -95,8 +104,9 @@ def profile(count: int, config, repeats: int = 10) -> None:
     for k in range(10):
         s.step(_slosh(k + 10, p.dt), REST)
     builds = (st.counters[1] - builds0) / 10
-    print(f"profile, {count} grains, 1 thread; {p.substeps} sub-steps x {p.iterations} iterations; "
-          f"{builds:.1f} list builds a step; {st.neighbour_count.mean():.1f} partners a particle")
+    print(f"profile, {count} grains, 1 thread; {p.substeps} sub-steps x {p.iterations} iterations "
+          f"+ {p.stabilise_passes} pre-stabilisation; {builds:.1f} list builds a step; "
+          f"{st.neighbour_count.mean():.1f} partners a particle; contact blocks of {block} of {n} particles")
     for name, fn in stages.items():
         fn()
         t = time.process_time()

@@ -5,7 +5,7 @@ Reference: long-grain rough rice, 12-21 % moisture, piling angle 29.6-36.9 deg
 
 1000 grains make a cone about 60 mm across and 30 mm (12 grain widths) high at that angle:
 enough for a slope fitted over its middle (a few grains tall is too short; 10 000 would take
-minutes), measured after 2 s at rest, two pours. The slope is fitted to the cone's surface
+minutes), measured after 2 s at rest, the mean of four pours. The slope is fitted to the cone's surface
 (:func:`repose_angle`).
 """
 
@@ -85,8 +85,13 @@ def repose_angle(s: GrainSolver) -> float:
     return math.degrees(math.atan(-np.polyfit(r_cell[middle], h_cell[middle], 1)[0]))
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_poured_grains_make_a_cone_at_rices_angle_of_repose(seed):
-    s = pour(1000, seed, settle=2.0)
-    assert s.metal_clearance().min() >= -1e-9
-    assert 30.0 <= repose_angle(s) <= 40.0
+def test_poured_grains_make_a_cone_at_rices_angle_of_repose():
+    # four pours, the mean angle: one pour's angle scatters by +-5 deg (measured 28-38 deg,
+    # docs/grains.md), as a real heap's does between trials; the reference is a mean too
+    angles = []
+    for seed in range(4):
+        s = pour(1000, seed, settle=2.0)
+        assert s.metal_clearance().min() >= -1e-9
+        angles.append(repose_angle(s))
+    assert 30.0 <= np.mean(angles) <= 40.0, angles
+    assert min(angles) >= 25.0 and max(angles) <= 45.0, angles

@@ -323,8 +323,7 @@ def grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move, s
 
 
 @njit(cache=True, inline="always")
-def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, stack_scale, up_x, up_y, up_z,
-             particle_position, particle_predicted, contact_load, contact_push):
+def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight, particle_position, particle_predicted, contact_load, contact_push):
     """One contact (i, j) solved in place (Gauss-Seidel): the overlap pushed out along the
     normal and friction on the pair's relative tangential displacement over the sub-step
     (Macklin et al. 2014, eqs. 10 and 24), shared by height (shock propagation, their
@@ -364,8 +363,7 @@ def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, stack_scale, up_x, up_y, u
         cx *= s
         cy *= s
         cz *= s
-    rise = stack_scale * (ex * up_x + ey * up_y + ez * up_z)
-    share = 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, rise))))
+    share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
     particle_predicted[i, 0] += share * cx
     particle_predicted[i, 1] += share * cy
     particle_predicted[i, 2] += share * cz
@@ -376,8 +374,8 @@ def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, stack_scale, up_x, up_y, u
 
 
 @njit(cache=True, inline="always")
-def _pair_stabilise(i, j, diameter, max_move, stack_scale, up_x, up_y, up_z,
-                    particle_position, particle_predicted):
+def _pair_stabilise(i, j, diameter, max_move, particle_weight, particle_position,
+                    particle_predicted):
     """Pre-stabilisation (Macklin et al. 2014, section 4.4): the overlap of the pair at the
     sub-step's start positions pushed out of both x and x*, so it makes no velocity."""
     ex = particle_position[i, 0] - particle_position[j, 0]
@@ -390,8 +388,7 @@ def _pair_stabilise(i, j, diameter, max_move, stack_scale, up_x, up_y, up_z,
     pen = min(diameter - dist, max_move)
     if pen <= 0.0:
         return
-    rise = stack_scale * (ex * up_x + ey * up_y + ez * up_z)
-    share = 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, rise))))
+    share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
     a = share * pen / dist
     b = (1.0 - share) * pen / dist
     particle_position[i, 0] += a * ex
@@ -409,8 +406,8 @@ def _pair_stabilise(i, j, diameter, max_move, stack_scale, up_x, up_y, up_z,
 
 
 @njit(cache=True, parallel=True)
-def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_k, max_move, stack_scale,
-                      up_x, up_y, up_z, particle_active, particle_position, particle_predicted,
+def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                      particle_weight, particle_active, particle_position, particle_predicted,
                       neighbour, neighbour_count, contact_load, contact_push):
     """One Gauss-Seidel pass of the grain contacts, each pair once (from its lower index):
     particles in blocks of ``block_size`` consecutive indices, the even blocks in parallel,
@@ -430,12 +427,29 @@ def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_
                     if j <= i or not particle_active[j]:
                         continue
                     if stabilise:
-                        _pair_stabilise(i, j, diameter, max_move, stack_scale, up_x, up_y,
-                                        up_z, particle_position, particle_predicted)
+                        _pair_stabilise(i, j, diameter, max_move, particle_weight,
+                                        particle_position, particle_predicted)
                     else:
-                        _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, stack_scale, up_x,
-                                 up_y, up_z, particle_position, particle_predicted,
+                        _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight,
+                                 particle_position, particle_predicted,
                                  contact_load, contact_push)
+
+
+@njit(cache=True)
+def stack_weights(particle_count, stack_scale, up_x, up_y, up_z, origin, particle_active,
+                  particle_predicted, particle_weight):
+    """Each particle's inverse mass for the contact solve, exp(k h) with h its height [m]
+    over ``origin`` (3,) along up (Macklin et al. 2014 section 5.2, shock propagation: the
+    lower a particle, the heavier), from x* at the sub-step's start and kept through its
+    passes; in a pair the upper takes w_i / (w_i + w_j) of the correction, the logistic of
+    k (h_i - h_j), at one exp a particle a sub-step instead of one a pair a pass. Heights
+    are clamped to +-0.4 m (exp(640) is finite)."""
+    for i in range(particle_count):
+        if particle_active[i]:
+            h = ((particle_predicted[i, 0] - origin[0]) * up_x
+                 + (particle_predicted[i, 1] - origin[1]) * up_y
+                 + (particle_predicted[i, 2] - origin[2]) * up_z)
+            particle_weight[i] = math.exp(stack_scale * max(-0.4, min(0.4, h)))
 
 
 @njit(cache=True)
@@ -695,7 +709,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                 grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted,
                 sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
                 neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
-                old_neighbour, old_load, counters):
+                old_neighbour, old_load, particle_weight, counters):
     """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
     through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
 
@@ -755,15 +769,17 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
             counters[1] += 1
             block_size = _block_size(particle_count, neighbour, neighbour_count)
         pose = poses[sub + 1]
+        stack_weights(particle_count, stack_scale, up_x, up_y, up_z, pose[9:], particle_active,
+                      particle_predicted, particle_weight)
         for it in range(stabilise_passes):
             grain_contacts_gs(True, block_size, particle_count, diameter, mu_s, mu_k, max_move,
-                              stack_scale, up_x, up_y, up_z, particle_active,
+                              particle_weight, particle_active,
                               particle_position, particle_predicted, neighbour,
                               neighbour_count, contact_load, contact_push)
         for it in range(iterations):
             if gauss_seidel:
                 grain_contacts_gs(False, block_size, particle_count, diameter, mu_s, mu_k, max_move,
-                                  stack_scale, up_x, up_y, up_z, particle_active,
+                                  particle_weight, particle_active,
                                   particle_position, particle_predicted, neighbour,
                                   neighbour_count, contact_load, contact_push)
             else:

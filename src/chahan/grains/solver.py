@@ -168,6 +168,7 @@ class _Scratch:
         self.grain_buffer = np.zeros(p // 2, dtype=np.int64)
         self.old_neighbour = np.zeros((p, kernels.NEIGHBOUR_CAPACITY), dtype=np.int32)
         self.old_load = np.zeros((p, kernels.NEIGHBOUR_CAPACITY))
+        self.particle_weight = np.ones(p)
 
 
 def _pose(rotation, position) -> np.ndarray:
@@ -388,7 +389,7 @@ class GrainSolver:
                 sc.grid_origin, sc.grid_sorted, sc.sorted_position, sc.grain_order,
                 sc.particle_buffer, sc.grain_buffer, st.neighbour,
                 st.neighbour_count, st.list_position, st.contact_load, st.contact_push,
-                st.pan_load, st.pan_push, sc.old_neighbour, sc.old_load, st.counters)
+                st.pan_load, st.pan_push, sc.old_neighbour, sc.old_load, sc.particle_weight, st.counters)
         finally:
             numba.set_num_threads(previous)
         st.pan_pose[:] = end_pose
