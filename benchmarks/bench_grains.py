@@ -72,7 +72,7 @@ def profile(count: int, config, repeats: int = 10) -> None:
     def grain_pass(settle, finish, predict):
         return kernels.grain_pass(settle, finish, predict, p.grain_count, h, s._gravity, p.speed_limit, r,
                                   p.rest_length, 0.5 * r, p.pan_mu_s, p.pan_mu_k, 0.0, s._pan, poses[1],
-                                  poses[2], st.grain_state, st.particle_active, sc.particle_delta,
+                                  poses[2], st.grain_state, st.particle_active,
                                   st.particle_position, st.particle_velocity, sc.particle_predicted,
                                   sc.particle_pan_start, sc.particle_contact, st.neighbour_count,
                                   st.contact_load, st.contact_push, st.pan_load, st.pan_push)
@@ -94,10 +94,6 @@ def profile(count: int, config, repeats: int = 10) -> None:
             True, block, n, 2 * r, p.mu_s, p.mu_k, 0.5 * r, sc.particle_weight,
             st.particle_active, st.particle_position, sc.particle_predicted, st.neighbour,
             st.neighbour_count, st.contact_load, st.contact_push),
-        "grain contacts, Jacobi (per iteration)": lambda: kernels.grain_contacts(
-            n, 2 * r, p.mu_s, p.mu_k, p.relaxation, 0.5 * r, p.stack_scale, 0.0, 1.0, 0.0, st.particle_active,
-            st.particle_position, sc.particle_predicted, st.neighbour, st.neighbour_count, st.contact_load,
-            st.contact_push, sc.particle_delta),
         "links + pan (per iteration)": lambda: grain_pass(True, False, False),
     }
     builds0 = st.counters[1]

@@ -201,7 +201,6 @@ FIELDS: tuple[Field, ...] = (
        "(grain on pan: rice.mu_static, rice.mu_kinetic)", 0.0, 5.0),
     _f("grains.substeps", 2, "", "solver sub-steps a model step (position-based dynamics)", 1, 64),
     _f("grains.iterations", 8, "", "Gauss-Seidel passes of the contacts a sub-step", 1, 64),
-    _f("grains.relaxation", 1.5, "", "over-relaxation of the averaged Jacobi contact corrections", 0.1, 2.0),
     _f("grains.seed", 0, "", "seed of the grains' initial placement (reproducible runs)", 0, 2**63 - 1),
     # --- metrics ---------------------------------------------------------------------------
     _f("metrics.warp_distance", 0.025, "m",

@@ -143,8 +143,8 @@ def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, 
                         lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
                         for k in range(lo, hi):
                             j = grid_sorted[k]
-                            if j == i or j == mate:
-                                continue
+                            if j <= i or j == mate:
+                                continue  # each pair once, in the row of its lower index
                             dx = sorted_position[k, 0] - xi
                             dy = sorted_position[k, 1] - yi
                             dz = sorted_position[k, 2] - zi
@@ -236,90 +236,6 @@ def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle
     return _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
                           sorted_position, cell_start, grid_shape, grid_origin, 1.0 / cutoff,
                           neighbour, neighbour_count, list_position)
-
-
-@njit(cache=True, parallel=True)
-def grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move, stack_scale,
-                   up_x, up_y, up_z, particle_active,
-                   particle_position, particle_predicted, neighbour, neighbour_count,
-                   contact_load, contact_push, particle_delta):
-    """One Jacobi pass of the sphere-sphere contacts between grains (Macklin et al. 2014,
-    eqs. 10 and 24): each particle's corrections from its touching partners (half the
-    overlap along the normal, equal masses; friction on the pair's relative tangential
-    displacement over the sub-step), averaged over its contacts (their section 4.2.2), times
-    ``relaxation``, at most ``max_move`` [m]. Written to ``particle_delta`` (P, 3); the grain
-    pass (:func:`grain_pass`) moves them, so no thread reads a position another writes.
-
-    Static friction holds while the tangential displacement is under mu_s times the overlap
-    this contact has pushed out so far this sub-step (``contact_push`` (P, K) [m], summed
-    here) or in the last one (``contact_load``): the pair's normal load as a length. The
-    overlap of one pass alone, as printed in Macklin et al., is near zero in every pass but
-    one under Jacobi iterations (both grains fall together in the prediction), so a pile held
-    no slope steeper than a few degrees; kinetic friction takes mu_k times this pass's
-    overlap, as printed (the incline test measures it)."""
-    d2max = diameter * diameter
-    for i in prange(particle_count):
-        cx = cy = cz = 0.0
-        count = 0
-        if particle_active[i]:
-            xi = particle_predicted[i, 0]
-            yi = particle_predicted[i, 1]
-            zi = particle_predicted[i, 2]
-            mix = xi - particle_position[i, 0]
-            miy = yi - particle_position[i, 1]
-            miz = zi - particle_position[i, 2]
-            for k in range(neighbour_count[i]):
-                j = neighbour[i, k]
-                ex = xi - particle_predicted[j, 0]
-                ey = yi - particle_predicted[j, 1]
-                ez = zi - particle_predicted[j, 2]
-                d2 = ex * ex + ey * ey + ez * ez
-                if d2 >= d2max or d2 <= 0.0:
-                    continue
-                dist = math.sqrt(d2)
-                pen = diameter - dist
-                if pen <= 0.0:
-                    continue  # d2 rounded below the diameter's square
-                nx = ex / dist
-                ny = ey / dist
-                nz = ez / dist
-                # the pair's relative displacement over the sub-step, its tangential part
-                rx = mix - (particle_predicted[j, 0] - particle_position[j, 0])
-                ry = miy - (particle_predicted[j, 1] - particle_position[j, 1])
-                rz = miz - (particle_predicted[j, 2] - particle_position[j, 2])
-                rn = rx * nx + ry * ny + rz * nz
-                tx = rx - rn * nx
-                ty = ry - rn * ny
-                tz = rz - rn * nz
-                tl = math.sqrt(tx * tx + ty * ty + tz * tz)
-                push = contact_push[i, k] + pen
-                contact_push[i, k] = push
-                f = 1.0
-                if tl > mu_s * max(push, contact_load[i, k]):  # (strict: tl > 0 here)
-                    f = min(mu_k * pen / tl, 1.0)
-                # shock propagation (Macklin et al. 2014 section 5.2): in this pass the
-                # lower grain weighs exp(stack_scale * its depth) more, so the upper one
-                # takes the correction and a pile holds its slope in a few iterations
-                rise = stack_scale * (ex * up_x + ey * up_y + ez * up_z)
-                share = 1.0 / (1.0 + math.exp(-max(-30.0, min(30.0, rise))))
-                cx += share * (pen * nx - f * tx)
-                cy += share * (pen * ny - f * ty)
-                cz += share * (pen * nz - f * tz)
-                count += 1
-        if count > 0:
-            s = relaxation / count
-            cx *= s
-            cy *= s
-            cz *= s
-            m2 = cx * cx + cy * cy + cz * cz
-            if m2 > max_move * max_move:
-                s = max_move / math.sqrt(m2)
-                cx *= s
-                cy *= s
-                cz *= s
-        particle_delta[i, 0] = cx
-        particle_delta[i, 1] = cy
-        particle_delta[i, 2] = cz
 
 
 @njit(cache=True, inline="always")
@@ -618,13 +534,12 @@ def _finish(a, h, radius, counter_height, grain_state, particle_active, particle
 @njit(cache=True, parallel=True)
 def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, radius,
                rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose,
-               grain_state, particle_active, particle_delta, particle_position,
+               grain_state, particle_active, particle_position,
                particle_velocity, particle_predicted, particle_pan_start, particle_contact,
                neighbour_count, contact_load, contact_push, pan_load, pan_push):
     """Per grain, in one parallel pass (each thread touches its grains only):
 
-    - ``settle``: its spheres moved by the contact stage's corrections, then back to their
-      rest distance (:func:`_link`) and out of the pan at ``pose`` (:func:`_pan_contact`),
+    - ``settle``: its spheres back to their rest distance (:func:`_link`) and out of the pan at ``pose`` (:func:`_pan_contact`),
       last, so every iteration ends with no particle in the metal;
     - ``finish``: the sub-step closed, velocities from positions (:func:`_finish`);
     - ``predict``: the next sub-step begun: the pushes of its contacts become their loads,
@@ -639,9 +554,6 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
         if not particle_active[a]:
             continue
         if settle:
-            for i in range(a, a + 2):
-                for d in range(3):
-                    particle_predicted[i, d] += particle_delta[i, d]
             _link(a, rest_length, max_move, particle_predicted)
             for i in range(a, a + 2):
                 _pan_contact(i, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
@@ -702,10 +614,10 @@ def list_drift(particle_count, particle_active, particle_predicted, list_positio
 
 @njit(cache=True)
 def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_length, skin,
-                mu_s, mu_k, pan_mu_s, pan_mu_k, relaxation, stack_scale, counter_height,
-                reorder_interval, gauss_seidel, stabilise_passes,
+                mu_s, mu_k, pan_mu_s, pan_mu_k, stack_scale, counter_height,
+                reorder_interval, stabilise_passes,
                 pan, poses, grain_count, grain_id, grain_state, particle_active, particle_position, particle_velocity,
-                particle_predicted, particle_pan_start, particle_delta, particle_contact,
+                particle_predicted, particle_pan_start, particle_contact,
                 grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted,
                 sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
                 neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
@@ -717,9 +629,8 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
     partner lists if some particle has moved half the skin since they were built;
     ``stabilise_passes`` pre-stabilisation passes (their section 4.4: overlaps at the start
     positions pushed out of x and x*, making no velocity); then each iteration the grain
-    contacts (``gauss_seidel``: :func:`grain_contacts_gs`, each pair once, in place; else
-    :func:`grain_contacts`, Jacobi, averaged) and, per grain, the Jacobi corrections,
-    its rigid link and the pan (:func:`grain_pass`); velocities from positions. Stages that
+    contacts (:func:`grain_contacts_gs`, Gauss-Seidel, each pair once, in place) and, per
+    grain, its rigid link and the pan (:func:`grain_pass`); velocities from positions. Stages that
     touch one grain only are fused into one parallel pass: starting the threads costs more
     than most stages' work (and far more on a loaded machine).
 
@@ -737,7 +648,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
         up_z = -gravity[2] / g
     counters[3] += grain_pass(False, False, True, grain_count, h, gravity, speed_limit, radius,
                               rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan,
-                              poses[0], poses[1], grain_state, particle_active, particle_delta,
+                              poses[0], poses[1], grain_state, particle_active,
                               particle_position, particle_velocity, particle_predicted,
                               particle_pan_start, particle_contact, neighbour_count,
                               contact_load, contact_push, pan_load, pan_push)
@@ -777,23 +688,17 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                               particle_position, particle_predicted, neighbour,
                               neighbour_count, contact_load, contact_push)
         for it in range(iterations):
-            if gauss_seidel:
-                grain_contacts_gs(False, block_size, particle_count, diameter, mu_s, mu_k, max_move,
-                                  particle_weight, particle_active,
-                                  particle_position, particle_predicted, neighbour,
-                                  neighbour_count, contact_load, contact_push)
-            else:
-                grain_contacts(particle_count, diameter, mu_s, mu_k, relaxation, max_move,
-                               stack_scale, up_x, up_y, up_z, particle_active,
-                               particle_position, particle_predicted, neighbour,
-                               neighbour_count, contact_load, contact_push, particle_delta)
+            grain_contacts_gs(False, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                              particle_weight, particle_active, particle_position,
+                              particle_predicted, neighbour, neighbour_count, contact_load,
+                              contact_push)
             last = it == iterations - 1
             more = last and sub + 1 < substeps
             counters[3] += grain_pass(True, last, more, grain_count, h, gravity, speed_limit,
                                       radius, rest_length, max_move, pan_mu_s, pan_mu_k,
                                       counter_height, pan, pose,
                                       poses[min(sub + 2, substeps)], grain_state,
-                                      particle_active, particle_delta, particle_position,
+                                      particle_active, particle_position,
                                       particle_velocity, particle_predicted,
                                       particle_pan_start, particle_contact, neighbour_count,
                                       contact_load, contact_push, pan_load, pan_push)

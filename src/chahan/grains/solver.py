@@ -48,10 +48,8 @@ class GrainParams:
     grain_count: grains. radius [m]: of each grain's two spheres (half the width).
     rest_length [m]: distance between their centres (length - width). mu_s, mu_k: grain on
     grain. pan_mu_s, pan_mu_k: grain on pan. substeps, iterations: of the solver a step of
-    dt [s]. relaxation: of the averaged Jacobi corrections. gravity (3,) [m/s^2], world.
-    gauss_seidel: contacts solved in place pair by pair (else Jacobi, averaged, times
-    relaxation); stabilise_passes: of pre-stabilisation a sub-step (Macklin et al. 2014
-    section 4.4). counter_height [m]: the counter plane's y. skin [m]: partner lists hold pairs within
+    dt [s] (iterations: Gauss-Seidel passes). gravity (3,) [m/s^2], world.
+    stabilise_passes: of pre-stabilisation a sub-step (Macklin et al. 2014 section 4.4). counter_height [m]: the counter plane's y. skin [m]: partner lists hold pairs within
     2r + skin and are rebuilt once some particle has moved half of it. speed_limit [m/s]:
     no particle moves faster (a guard; no cook throws rice at 10 m/s). pan: its shape.
     """
@@ -65,7 +63,6 @@ class GrainParams:
     pan_mu_k: float = 0.25
     substeps: int = 4
     iterations: int = 4
-    relaxation: float = 1.5
     dt: float = 1.0 / 60.0
     gravity: tuple = (0.0, -9.81, 0.0)
     counter_height: float = 0.0
@@ -73,7 +70,6 @@ class GrainParams:
     speed_limit: float = 10.0
     reorder_interval: int = 1
     stack_scale: float = 1600.0
-    gauss_seidel: bool = True
     stabilise_passes: int = 1
     pan: PanShape = field(default=None)
 
@@ -103,7 +99,7 @@ class GrainParams:
                    mu_s=config["grains.mu_static"], mu_k=config["grains.mu_kinetic"],
                    pan_mu_s=config["rice.mu_static"], pan_mu_k=config["rice.mu_kinetic"],
                    substeps=config["grains.substeps"], iterations=config["grains.iterations"],
-                   relaxation=config["grains.relaxation"], dt=config["sim.dt"],
+                   dt=config["sim.dt"],
                    gravity=(0.0, -config["sim.gravity"], 0.0), counter_height=0.0,
                    pan=pan_from_config(config))
 
@@ -154,7 +150,6 @@ class _Scratch:
         p = particle_count
         self.particle_predicted = np.zeros((p, 3))
         self.particle_pan_start = np.zeros((p, 3))
-        self.particle_delta = np.zeros((p, 3))
         self.particle_contact = np.zeros(p, dtype=np.uint8)
         self.grid_key = np.zeros(p, dtype=np.int64)
         self.grid_item = np.zeros(p, dtype=np.int64)
@@ -380,11 +375,11 @@ class GrainSolver:
             kernels.step_kernel(
                 p.substeps, p.iterations, p.dt / p.substeps, self._gravity, p.speed_limit,
                 p.radius, p.rest_length, p.skin, p.mu_s, p.mu_k, p.pan_mu_s, p.pan_mu_k,
-                p.relaxation, p.stack_scale, p.counter_height, p.reorder_interval, p.gauss_seidel, p.stabilise_passes,
+                p.stack_scale, p.counter_height, p.reorder_interval, p.stabilise_passes,
                 self._pan, poses,
                 p.grain_count, st.grain_id, st.grain_state, st.particle_active,
                 st.particle_position, st.particle_velocity,
-                sc.particle_predicted, sc.particle_pan_start, sc.particle_delta,
+                sc.particle_predicted, sc.particle_pan_start,
                 sc.particle_contact, sc.grid_key, sc.grid_item, sc.cell_start, sc.grid_shape,
                 sc.grid_origin, sc.grid_sorted, sc.sorted_position, sc.grain_order,
                 sc.particle_buffer, sc.grain_buffer, st.neighbour,
