@@ -1,12 +1,12 @@
 """Numba kernels of the grains solver: position-based granular dynamics.
 
 Macklin, Müller, Chentanez & Kim 2014, "Unified particle physics for real-time applications"
-(SIGGRAPH; NVIDIA FleX), sections 4-6: predict positions, then a few Jacobi iterations that
-move them out of each other and out of the colliders, friction at position level (their eq.
-24: the relative tangential displacement is removed while under mu_s times the penetration,
-else cut by mu_k times it), then velocities from the change of position. We sub-step it
-(Macklin et al. 2019, "Small steps in physics simulation": several short sub-steps of one or
-two iterations converge better than many iterations of one long step).
+(SIGGRAPH; NVIDIA FleX), sections 4-6: predict positions, then a few passes that move them
+out of each other and out of the colliders, friction at position level (their eq. 24: the
+relative tangential displacement is removed while under mu_s times the penetration, else cut
+by mu_k times it), then velocities from the change of position. We sub-step it (Macklin et
+al. 2019, "Small steps in physics simulation"), but few sub-steps of several Gauss-Seidel
+passes each hold a heap where many sub-steps of one pass do not (docs/grains.md).
 
 A grain is two spheres of radius r (particles 2g and 2g + 1) held at their rest distance by
 a distance constraint. The pan is analytic (:mod:`chahan.grains.pan`): each sub-step sweeps
@@ -14,8 +14,8 @@ every particle's motion relative to the pan (:func:`_sweep`) so no speed tunnels
 metal, and its contacts are solved in the pan's frame, where the pan is at rest.
 
 Flat arrays in, outputs last; no kernel allocates. Every stage is a ``prange`` over particles
-(or grains) in which each item is written by one thread only, so results are the same for any
-thread count. A pose is a (12,) array: the pan -> world rotation R row-major, then the pan
+(or grains, or blocks of them: :func:`grain_contacts_gs`) in which each item is written by
+one thread only, so results are the same for any thread count. A pose is a (12,) array: the pan -> world rotation R row-major, then the pan
 frame's origin in the world [m]; a world point x is R q + t for the pan-frame point q.
 """
 
