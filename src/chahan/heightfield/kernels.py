@@ -280,20 +280,48 @@ def apply_minimum_size(heights, areas, neighbour_start, neighbour_index, min_hei
 _CONTRACT = {"contract"}
 
 
+# Tilted past 90 deg - theta_r, a tall column's top leans along the pan normal less steeply than
+# theta_r, so measured between the tops any height passes the collapse (issue 21: 60 deg for
+# 2 s at n = 20 grew a 762 mm needle). Over this many radians below that tilt the run an edge's
+# rise is measured over blends from the run between the tops to the run between the vertices'
+# feet; below it the collapse is the one measured between the tops.
+_FEET_BLEND = math.radians(10.0)
+
+
 @njit(cache=True, fastmath=_CONTRACT, inline="always")
-def _is_steep(heights, i, j, ddx, ddz, ux, uy, uz, t2):
+def _feet_weight(uy, tan_repose):
+    """0 up to the blend, 1 from the tilt 90 deg - theta_r on (see _FEET_BLEND)."""
+    beta = math.acos(min(max(uy, -1.0), 1.0))
+    w = (beta - (0.5 * math.pi - math.atan(tan_repose) - _FEET_BLEND)) / _FEET_BLEND
+    return min(max(w, 0.0), 1.0)
+
+
+@njit(cache=True, fastmath=_CONTRACT, inline="always")
+def _run(ddx, ddz, dh, rise, ux, uz, w):
+    """The horizontal run of an edge: between the tops, blended by ``w`` toward the feet's."""
+    tops = math.sqrt(max(ddx * ddx + dh * dh + ddz * ddz - rise * rise, 0.0))
+    along = ux * ddx + uz * ddz
+    feet = math.sqrt(max(ddx * ddx + ddz * ddz - along * along, 0.0))
+    return tops + w * (feet - tops)
+
+
+@njit(cache=True, fastmath=_CONTRACT, inline="always")
+def _is_steep(heights, i, j, ddx, ddz, ux, uy, uz, t2, w):
     """Whether the edge (i, j), P_j - P_i = (ddx, ddz), is steeper than the angle of repose
     and has rice at either end (the test of :func:`collapse_slopes`, branch-free)."""
     hi = heights[i]
     hj = heights[j]
     dh = hj - hi
     rise = -(ux * ddx + uy * dh + uz * ddz)
+    if w > 0.0:
+        run = _run(ddx, ddz, dh, rise, ux, uz, w)
+        return (rise * rise > t2 * run * run) & (hi + hj > 0.0)
     length2 = ddx * ddx + dh * dh + ddz * ddz
     return (rise * rise * (1.0 + t2) > t2 * length2) & (hi + hj > 0.0)
 
 
 @njit(cache=True, fastmath=_CONTRACT)
-def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out):
+def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, w, out):
     """Indices of the edges steeper than the angle of repose, ascending, into ``out``; returns
     how many. The cheap half of the collapse, and still most of its time: the edges are tested
     64 at a time into a bit mask, a loop with no stores that LLVM vectorises (gathering the
@@ -306,7 +334,7 @@ def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out)
             k = 64 * c + b
             # Unsigned indices: numba's wraparound of negative ones costs a quarter more here.
             steep = _is_steep(heights, np.uint32(edge_i[k]), np.uint32(edge_j[k]), edge_dx[k], edge_dz[k],
-                              ux, uy, uz, t2)
+                              ux, uy, uz, t2, w)
             mask |= np.uint64(steep) << np.uint64(b)
         while mask:
             out[n] = 64 * c + trailing_zeros(mask)
@@ -315,7 +343,7 @@ def _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, out)
     for k in range(count - count % 64, count):
         out[n] = k
         n += np.int64(_is_steep(heights, np.uint32(edge_i[k]), np.uint32(edge_j[k]), edge_dx[k], edge_dz[k],
-                                ux, uy, uz, t2))
+                                ux, uy, uz, t2, w))
     return n
 
 
@@ -329,8 +357,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
     Each pass finds the steep edges (i, j), with their vectors P_j - P_i = (dx, dz) [m], then
     relaxes them Gauss-Seidel, in alternating direction from pass to pass (``reverse`` picks
     the first) so that no side of the pan is favoured; an edge made steep by this pass waits
-    for the next. Elevations are measured along u = -g_app/|g_app|; moving a height d off
-    vertex i lowers its elevation by u_y d. The edge arrays are RingGrid.edge_i, edge_j,
+    for the next. Elevations are measured along u = -g_app/|g_app|, over the horizontal run
+    between the tops, blended toward the run between the vertices' feet from 10 deg below
+    90 deg - theta_r (see _FEET_BLEND); moving a height d off vertex i lowers its elevation by
+    u_y d. The edge arrays are RingGrid.edge_i, edge_j,
     edge_dx, edge_dz (E,); scratch: (E,) int64. (numpy's error model: the areas are positive,
     so the divisions need no zero checks in the loop.)
     """
@@ -343,9 +373,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
     if uy < 0.05:
         return  # pan near vertical or upside down: no heightfield answer
     t2 = tan_repose * tan_repose
+    w = _feet_weight(uy, tan_repose)
     for p in range(passes):
         backward = (p % 2 == 1) != reverse
-        count = _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, scratch)
+        count = _steep_edges(heights, edge_i, edge_j, edge_dx, edge_dz, ux, uy, uz, t2, w, scratch)
         for m0 in range(count):
             # Unsigned indices skip numba's negative-index wraparound (fewer instructions here).
             k = np.uint64(scratch[count - 1 - m0] if backward else scratch[m0])
@@ -359,6 +390,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
             rise = -(ux * ddx + uy * dh + uz * ddz)  # elevation of i above j
             length2 = ddx * ddx + dh * dh + ddz * ddz
             horizontal = math.sqrt(max(length2 - rise * rise, 0.0))
+            steep = rise * rise * (1.0 + t2) > t2 * length2
+            if w > 0.0:
+                horizontal = _run(ddx, ddz, dh, rise, ux, uz, w)
+                steep = rise * rise > t2 * horizontal * horizontal
             excess = abs(rise) - tan_repose * horizontal
             down = rise > 0.0
             src = i if down else j
@@ -369,10 +404,10 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
             # at least 0: an edge on the threshold can pass the test below while its excess
             # rounds below zero, and a negative amount would take rice off a dry vertex (h < 0)
             moved = max(min(excess / (uy * (1.0 + ratio)), h_src), 0.0)
-            # steeper when rise > tan(theta_r) * horizontal, horizontal^2 = |d|^2 - rise^2; if not,
-            # an earlier edge of this pass relaxed it and nothing moves (a select: a branch here
-            # would be mispredicted about one time in ten)
-            if rise * rise * (1.0 + t2) <= t2 * length2:
+            # steeper when rise > tan(theta_r) * horizontal (``steep``); if not, an earlier edge of
+            # this pass relaxed it and nothing moves (a select: a branch here would be
+            # mispredicted about one time in ten)
+            if not steep:
                 moved = 0.0
             heights[src] = h_src - moved
             heights[dst] = h_dst + moved * ratio
@@ -394,6 +429,11 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edge_i
                            params[P_TRAVEL], params[P_TRAVEL_GAIN], params[P_DOWNHILL_COS])  # (6)
     b = bump_height(volume, params[P_DENSITY], gmag, beta, params[P_MU_S], params[P_MU_K],
                     params[P_BUMP_RATE], params[P_DT])                                # (7)
+    if gy >= 0.0:
+        # the apparent gravity points off the bottom: the rice is not pressed on the pan and a
+        # heightfield cannot fly, so it holds still (the clamp to max_tilt would slide it at
+        # 80 deg under the full |g_app|, uphill for a pan dropped faster than g; issue 21)
+        b = 0.0
     dx = gxc + a * sx                                                                # (5)
     dz = gzc + a * sz
     added = add_deformation_surface(heights, positions, areas, dx, dz, sx, sz, a, b)  # (8)-(10)
@@ -408,7 +448,14 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, edge_i
         noise_applied = True
     apply_minimum_size(heights, areas, neighbour_start, neighbour_index, params[P_MIN_HEIGHT])  # 2.1.4
     if params[P_COLLAPSE] > 0.0:
-        collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, params[P_TAN_REPOSE],
+        # tilted past max_tilt the rice heaps as at max_tilt, as the bump takes it (else, near
+        # vertical, the collapse would stop and columns grow; issue 21)
+        cgx, cgy, cgz = gx, gy, gz
+        if gy < 0.0 and -gy < gmag * math.cos(params[P_MAX_TILT]):
+            cgx = gmag * math.sin(beta) * sx
+            cgy = -gmag * math.cos(beta)
+            cgz = gmag * math.sin(beta) * sz
+        collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, cgx, cgy, cgz, params[P_TAN_REPOSE],
                         int(params[P_COLLAPSE_PASSES]), step_index % 2 == 1, scratch)  # SPEC 2.8
     diag[D_VOLUME] = volume
     diag[D_GX] = gxc
