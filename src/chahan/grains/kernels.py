@@ -27,7 +27,8 @@ import numpy as np
 from numba import njit, prange
 
 from chahan.grains.pan import distance
-from chahan.particles.kernels import _home_cell, _row_items, build_grid
+from chahan.particles.grids import _home_cell, _row_items, build_grid
+from chahan.particles.structs import Grid
 
 # grain_state: in play; landed (a sphere reached the counter: it stays there, out of the
 # solve); held out of play by the caller (GrainSolver.hold)
@@ -220,15 +221,18 @@ def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle
     counting sort (the particle engine's :func:`build_grid`); with ``reorder``, the grains
     are first renumbered in cell order (:func:`_reorder_grains`). Returns partners that did
     not fit in a list (0 in any pile: at most 12 equal spheres touch one)."""
-    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid_key,
-                   grid_item, cell_start, grid_shape, grid_origin, grid_sorted)
+    # the particle engine's grid tuple; its fields past ``source`` are the engine's own
+    grid = Grid(grid_key, grid_item, cell_start, grid_shape, grid_origin, np.empty(1),
+                grid_sorted, sorted_position, sorted_position, grid_sorted, grid_sorted,
+                sorted_position)
+    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid)[0]
     if reorder:
         _reorder_grains(particle_count // 2, n, grid_sorted, grain_id, grain_state,
                         particle_active, particle_position, particle_velocity,
                         particle_predicted, particle_pan_start, particle_contact, grain_order,
                         particle_buffer, grain_buffer)
         n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff,
-                       grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted)
+                       grid)[0]
     for k in range(n):
         p = grid_sorted[k]
         for d in range(3):
