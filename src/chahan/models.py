@@ -9,7 +9,8 @@ never ask which one is running:
 - ``volumes()``, ``lumps()``, ``ingredients()``, ``landed_rice()``, ``counts()``, ``overlay()``;
 - ``add_ingredient(kind, position)``;
 - ``state_arrays()`` / ``load_state_arrays(arrays)``: every array of the state, for resume;
-- ``become(name)``: the model named ``name`` on the same rice (live switching).
+- ``become(name, control)``: the model named ``name`` on the same rice (live switching), the
+  pan where ``control`` holds it.
 
 The thesis's three models share the heightfield (:class:`Rice`) and, once there are bodies in
 the pan, the proposed model's state (:class:`~chahan.hybrid.state.HybridState`):
@@ -17,6 +18,9 @@ the pan, the proposed model's state (:class:`~chahan.hybrid.state.HybridState`):
 - ``conventional``: the heightfield (SPEC 2); carrying ingredients it runs the proposed model's
   body stages without lumps (they ride its rice);
 - ``proposed``, ``proposed+noise``: the heightfield plus lumps (SPEC 4), noise off or on.
+
+The fourth, ``grains`` (:mod:`chahan.grains.model`), simulates every grain in the world frame
+and bins them onto the same grid, so it offers the same protocol.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ from chahan.hybrid.bodies import add_ingredient, ingredient_list, lump_list
 from chahan.hybrid.resume import hybrid_state_arrays, load_hybrid_state
 from chahan.hybrid.state import INGREDIENT, LUMP, HybridParams, HybridState
 
-__all__ = ["Model", "Rice", "MODELS", "check_model", "make_model"]
+__all__ = ["Model", "Rice", "MODELS", "THESIS_MODELS", "check_model", "make_model"]
 
-MODELS = ("conventional", "proposed", "proposed+noise")
+THESIS_MODELS = ("conventional", "proposed", "proposed+noise")
+MODELS = THESIS_MODELS + ("grains",)
 
 
 def check_model(name: str) -> str:
@@ -57,6 +62,11 @@ class Model(Protocol):
     @property
     def heights(self) -> np.ndarray: ...
     @property
+    def base_heights(self) -> np.ndarray: ...
+    @property
+    def pan_origin(self) -> np.ndarray | None: ...
+    def diagnostics(self) -> heightfield.Diagnostics: ...
+    @property
     def particle_radius(self) -> float: ...
     def step(self, control: Control, gravity: np.ndarray) -> None: ...
     def volumes(self) -> dict[str, float]: ...
@@ -68,7 +78,7 @@ class Model(Protocol):
     def add_ingredient(self, kind: str, position=None) -> int: ...
     def state_arrays(self) -> dict[str, np.ndarray]: ...
     def load_state_arrays(self, arrays) -> None: ...
-    def become(self, name: str) -> "Model": ...
+    def become(self, name: str, control: Control | None = None) -> "Model": ...
 
 
 @dataclass(eq=False)
@@ -126,6 +136,15 @@ class _HeightfieldModel:
     @property
     def heights(self) -> np.ndarray:
         return self.rice.base.heights if self.bodies is None else self.bodies.state.display_heights
+
+    @property
+    def base_heights(self) -> np.ndarray:
+        return self.rice.base.heights
+
+    pan_origin = None  # the pan stays where the config puts it
+
+    def diagnostics(self) -> heightfield.Diagnostics:
+        return self.rice.base.diagnostics()
 
     @property
     def particle_radius(self) -> float:
@@ -208,14 +227,18 @@ class _HeightfieldModel:
         else:
             self.bodies = None
 
-    def become(self, name: str) -> Model:
+    def become(self, name: str, control: Control | None = None) -> Model:
         """The model ``name`` on this rice. Leaving the proposed models, the lumps in the pan
         return to the grid (F already holds their rice); the bodies' state stays while there
-        are ingredients (they ride the conventional model's rice) and goes with the last of them."""
+        are ingredients (they ride the conventional model's rice) and goes with the last of them.
+        To ``grains``: the grains are laid under the base grid F (all the rice in the pan),
+        the spilled volume's grains on the counter, the pan where ``control`` holds it."""
         check_model(name)
         if name == self.name:
             return self
         bodies = self.bodies
+        if name == "grains":
+            return self._to_grains(control)
         if name == "conventional" and bodies is not None:
             s = bodies.state
             if s.lumps.count:
@@ -229,6 +252,19 @@ class _HeightfieldModel:
             return ConventionalModel(self.rice)
         return ProposedModel(self.rice, bodies if bodies is not None else _Bodies(self.rice),
                              noise=name == "proposed+noise")
+
+
+    def _to_grains(self, control: Control | None) -> Model:
+        from chahan.grains.model import GrainsModel
+
+        if self.bodies is not None and self.bodies.state.has_ingredients():
+            raise UserError("the grains model has no ingredients yet (issue 19, point 5): "
+                            "a pan with ingredients stays on the thesis's models")
+        rice = self.rice
+        landed = self.landed_rice()
+        spilled = rice.config.rice.volume - rice.base.target_volume
+        return GrainsModel.from_heightfield(rice, rice.base.heights.copy(), spilled, control,
+                                            landed_at=landed if len(landed) else None)
 
 
 class ConventionalModel(_HeightfieldModel):
@@ -259,6 +295,13 @@ class ProposedModel(_HeightfieldModel):
         stages.step(self.bodies.params, self.bodies.state, control, gravity, lumps=True)
 
 
-def make_model(name: str, config: Config) -> Model:
-    """A model of ``name`` on freshly served rice."""
-    return ConventionalModel(Rice.serve(config)).become(check_model(name))
+def make_model(name: str, config: Config, settle: bool = True) -> Model:
+    """A model of ``name`` on freshly served rice. ``settle``: the grains model's freshly laid
+    grains come to rest with the pan still before t = 0 (a state about to be loaded skips it)."""
+    model = ConventionalModel(Rice.serve(config)).become(check_model(name))
+    if settle and model.name == "grains":
+        model.solver.settle(GRAINS_SETTLE)
+    return model
+
+
+GRAINS_SETTLE = 0.5  # [s] a loose lattice of grains needs ~0.3 s to fall together (docs/grains.md)

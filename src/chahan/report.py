@@ -17,7 +17,11 @@ __all__ = ["model_sample", "model_totals", "summary_lines"]
 
 
 def model_sample(model: Model) -> dict[str, Any]:
-    """Keys one report sample gains: lumps, spill, surface particles, conversions, ingredients."""
+    """Keys one report sample gains: lumps, spill, surface particles, conversions, ingredients;
+    for the grains model, where its grains are."""
+    if model.name == "grains":
+        c = model.counts()
+        return {"grains": {k: c[k] for k in ("grains", "grains_in_pan", "grains_in_flight", "grains_landed")}}
     bodies = model.bodies
     if bodies is None:
         return {}
@@ -38,6 +42,11 @@ def model_sample(model: Model) -> dict[str, Any]:
 
 def model_totals(model: Model) -> dict[str, Any]:
     """Keys the report's totals gain."""
+    if model.name == "grains":
+        c, p = model.counts(), model.solver.params
+        return {"grains": c["grains"], "grains_landed": c["grains_landed"], "spilled_volume": model.volumes()["spilled"],
+                "substeps": p.substeps, "iterations": p.iterations, "grain_radius": p.radius,
+                "list_overflows": c["list_overflows"], "non_finite_grains": c["non_finite_grains"]}
     bodies = model.bodies
     if bodies is None:
         return {}
@@ -50,6 +59,11 @@ def model_totals(model: Model) -> dict[str, Any]:
 
 def summary_lines(model: Model) -> list[str]:
     """The lines ``chahan simulate`` prints about the bodies after its summary."""
+    if model.name == "grains":
+        c, p = model.counts(), model.solver.params
+        return [f"grains: {c['grains']} ({p.pan.name} pan), {c['grains_in_pan']} in the pan, "
+                f"{c['grains_in_flight']} in flight, {c['grains_landed']} landed; "
+                f"{p.substeps} sub-steps x {p.iterations} passes a step"]
     bodies = model.bodies
     if bodies is None:
         return []

@@ -222,9 +222,10 @@ _HEAD_KEYS = ("schema", "model", "input", "seconds", "dt", "config")
 
 
 def ledger_error(volumes: dict[str, float]) -> float:
-    """How far the rice in the pan is from the portion less what spilled, as a fraction of the
-    portion: max(|display - (initial - spilled)|, |base - (initial - spilled)|) / initial."""
-    held = volumes["initial"] - volumes["spilled"]
+    """How far the rice in the pan is from the portion less what spilled (and, for the grains
+    model, what is in flight), as a fraction of the portion:
+    max(|display - held|, |base - held|) / initial, held = initial - spilled - in_flight."""
+    held = volumes["initial"] - volumes["spilled"] - volumes.get("in_flight", 0.0)
     return max(abs(volumes["display"] - held), abs(volumes["base"] - held)) / volumes["initial"]
 
 

@@ -6,8 +6,8 @@
     sim.volumes()          # {"base", "display", "lumps", "spilled", "initial", ...} [m^3]
 
 The models (SPEC 0): ``conventional`` (heightfield only, SPEC 2), ``proposed`` (heightfield +
-particle lumps, SPEC 4, noise off) and ``proposed+noise``, each behind the one interface of
-:mod:`chahan.models`. ``set_model`` switches live; the rice carries over. ``save_state`` and
+particle lumps, SPEC 4, noise off) and ``proposed+noise``; and ``grains``, every grain of the
+portion in a moving pan (docs/grains.md); each behind the one interface of :mod:`chahan.models`. ``set_model`` switches live; the rice carries over. ``save_state`` and
 ``Simulation.load_state`` resume a run bit for bit. The simulation never imports a viewer, a
 device or the CLI.
 """
@@ -42,10 +42,11 @@ class Simulation:
         control: the last step's :class:`~chahan.control.Control`.
     """
 
-    def __init__(self, config: Config | None = None, model: str = "conventional"):
+    def __init__(self, config: Config | None = None, model: str = "conventional", settle: bool = True):
+        """``settle``: the grains model's freshly laid grains come to rest before t = 0."""
         self.config = config if config is not None else default_config()
         self._gravity, self._dt = self.config.sim.gravity, self.config.sim.dt  # read every step
-        self.engine: Model = make_model(check_model(model), self.config)
+        self.engine: Model = make_model(check_model(model), self.config, settle=settle)
         self.grid: RingGrid = self.engine.rice.grid
         self.time = 0.0
         self.step_count = 0
@@ -71,8 +72,9 @@ class Simulation:
     def set_model(self, model: str) -> None:
         """Switch the model live; the rice stays where it is and its volume is exact. Leaving
         the proposed models, the lumps in the pan return to the grid (F already holds their
-        rice); ingredients stay, riding on the conventional model's rice."""
-        self.engine = self.engine.become(check_model(model))
+        rice); ingredients stay, riding on the conventional model's rice. To and from ``grains``
+        the grains are laid under the heightfield or deposited into it (docs/grains.md)."""
+        self.engine = self.engine.become(check_model(model), self.control)
 
     # --- ingredients (issue 8) -------------------------------------------------------
     def add_ingredient(self, kind: str, position=None) -> int:
@@ -101,13 +103,20 @@ class Simulation:
     # --- what a viewer or a report reads ---------------------------------------------
     @property
     def pan_origin(self) -> np.ndarray:
-        """World position (3,) [m] of the pan-bottom centre: above the counter plane y = 0."""
-        return np.array([0.0, self.config.pan.height_above_counter, 0.0])
+        """World position (3,) [m] of the pan-bottom centre: above the counter plane y = 0 (where
+        the grains model's pan has moved it to; the thesis's models keep it still)."""
+        moved = self.engine.pan_origin
+        return np.array([0.0, self.config.pan.height_above_counter, 0.0]) if moved is None else moved
 
     @property
     def base_heights(self) -> np.ndarray:
-        """(N,) heights of the base grid F [m] (the whole mass in the pan, SPEC 2)."""
-        return self.engine.rice.base.heights
+        """(N,) heights of the base grid F [m] (the whole mass in the pan, SPEC 2; the grains'
+        depth for the grains model)."""
+        return self.engine.base_heights
+
+    def grain_positions(self) -> np.ndarray:
+        """(N, 3) world centres [m] of every grain by id (grains model); (0, 3) for the others."""
+        return self.engine.grain_positions() if self.model == "grains" else np.zeros((0, 3))
 
     @property
     def heights(self) -> np.ndarray:
@@ -116,7 +125,7 @@ class Simulation:
 
     def diagnostics(self) -> heightfield.Diagnostics:
         """The last step's centroid G, travel a, bump b, D, S, tilt and noise condition."""
-        return self.engine.rice.base.diagnostics()
+        return self.engine.diagnostics()
 
     def volumes(self) -> dict[str, float]:
         """Volumes [m^3]: ``base`` (rice in the pan, the base grid), ``display`` (what is drawn),
@@ -188,7 +197,7 @@ class Simulation:
         arrays = _read_state(path)
         try:
             config = config_from_toml(str(arrays["config_toml"]), str(path))
-            sim = cls(config, model=str(arrays["model"]))
+            sim = cls(config, model=str(arrays["model"]), settle=False)
             sim.engine.load_state_arrays(arrays)
             sim.step_count = int(arrays["step_count"])
             sim.time = float(arrays["time"])

@@ -2,7 +2,7 @@
 device, the camera, the HUD and the keys. The window (``chahan.app.window``) feeds it events
 and wall time and asks it to draw; tests drive it directly.
 
-Keys (names as the window reports them): 1/2/3 switch the model live (the rice carries
+Keys (names as the window reports them): 1/2/3/4 switch the model live (the rice carries
 over), R resets, Space pauses, O toggles the model overlay, C resets the camera, H hides the
 help, F5 toggles recording, Escape quits. Arrows, W/A/S/D and the left-button drag go to the
 keyboard/mouse device through its :class:`~chahan.devices.keyboard.InputState`.
@@ -29,7 +29,7 @@ from chahan.simulation import MODELS, Simulation
 __all__ = ["Session", "ScriptedDevice", "CONTROLS_HELP", "hud_volume_lines"]
 
 CONTROLS_HELP = ("arrows tilt · W/A/S/D push · left-drag tilt · right-drag orbit · wheel zoom · "
-                 "1/2/3 model · R reset · Space pause · O overlay · C camera · F5 record · H help · Esc quit")
+                 "1-4 model · R reset · Space pause · O overlay · C camera · F5 record · H help · Esc quit")
 WHITE, GREY, YELLOW, RED, GREEN = (235, 235, 235), (170, 170, 170), (255, 220, 90), (255, 110, 90), (140, 230, 140)
 
 
@@ -112,7 +112,7 @@ class Session:
     # --- input -----------------------------------------------------------------------
     def on_key(self, name: str) -> None:
         """A key went down (the window reports names: '1', 'r', 'space', 'escape', 'f5', 'left'...)."""
-        if name in ("1", "2", "3"):
+        if name in ("1", "2", "3", "4"):
             self.switch_model(MODELS[int(name) - 1])
         elif name == "r":
             self.reset()

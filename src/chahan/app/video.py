@@ -24,7 +24,8 @@ from chahan.render.hud import Hud
 from chahan.render.offscreen import Offscreen
 from chahan.render.renderer import OVERLAY_LEGEND, Renderer
 from chahan.render.settings import RenderSettings
-from chahan.simulation import MODELS, Simulation
+from chahan.models import THESIS_MODELS
+from chahan.simulation import Simulation
 
 __all__ = ["check_output", "render_trace", "FrameSink"]
 
@@ -109,7 +110,7 @@ def render_trace(config, trace, out: str, model: str = "proposed", seconds: floa
     step_count = max(1, int(round(seconds / dt)))
     controls = iter(trace_controls(trace, dt, seconds))  # resampled as it goes: any length, flat memory
     stopped = (lambda: False) if stop is None else (lambda: stop.requested)
-    models = list(MODELS) if side_by_side else [model]
+    models = list(THESIS_MODELS) if side_by_side else [model]  # the thesis's three, as its figures
     sims: list[Simulation | None] = []
     missing: dict[str, str] = {}
     for m in models:

@@ -12,7 +12,7 @@ from tqdm import tqdm
 from chahan.bench.table1 import table1_config
 from chahan.bench.timing import Spread, fit_power_law
 from chahan.bench.workloads import engine_steps_per_s, scenario_controls, settled_box, step_window
-from chahan.simulation import MODELS
+from chahan.models import THESIS_MODELS
 
 __all__ = ["ScalePlan", "run"]
 
@@ -22,7 +22,7 @@ LARGE_VERTICES = 1261  # the "large" fit uses n >= 20, past the fixed cost of a 
 
 @dataclass(frozen=True)
 class ScalePlan:
-    models: tuple[str, ...] = MODELS
+    models: tuple[str, ...] = THESIS_MODELS  # Table 1's; the grains model has chahan bench grains
     rings: tuple[int, ...] = (10, 15, 20, 30, 40, 50, 70, 100)
     scenario: str = "bench"
     warmup_s: float = 2.4

@@ -1,4 +1,5 @@
-"""``chahan compare``: the three models on the same input, side by side (thesis 4.4, measured)."""
+"""``chahan compare``: the models on the same input, side by side (thesis 4.4, measured): the
+thesis's three and the grains model, every grain (skipped, and said so, with ingredients: it has none yet)."""
 
 from __future__ import annotations
 
@@ -7,16 +8,17 @@ import contextlib
 from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, config_from_args,
                                     ingredients_setup, is_terminal, require_input)
 from chahan.commands.outputs import output_file
+from chahan.errors import UserError
 from chahan.runner import JsonObjectStream, ReportStream, StopSignals, report_head, simulate_report
 from chahan.simulation import MODELS, Simulation
 from chahan.traces import load_input
 
 
 def register(sub) -> None:
-    p = sub.add_parser("compare", help="run the three models on the same input and compare them",
+    p = sub.add_parser("compare", help="run the four models on the same input and compare them",
                        description=__doc__)
     add_input_options(p)
-    p.add_argument("--json", metavar="OUT", help="write the three reports and the table to this file")
+    p.add_argument("--json", metavar="OUT", help="write the reports and the table to this file")
     add_ingredients_option(p)
     add_config_options(p)
     p.set_defaults(func=run)
@@ -51,7 +53,13 @@ def compare(config, trace, seconds, input_desc, progress=False, setup=None, out=
             break
         sim = Simulation(config, model=model)
         if setup is not None:
-            setup(sim)
+            try:
+                setup(sim)
+            except UserError as err:
+                if model != "grains":
+                    raise
+                rows.append({"model": model, "skipped": str(err)})
+                continue
         if streams is not None:
             with ReportStream(streams.object(model), report_head(sim, input_desc, seconds)) as stream:
                 lumps = _LumpCount(stream.samples)
@@ -106,6 +114,9 @@ def run(args) -> int:
             f"{'lumps mean':>10s} {'max':>5s} {'grid>lump':>9s} {'lump>grid':>9s} {'steps/s':>9s}")
     print(head)
     for r in result["rows"]:
+        if "skipped" in r:
+            print(f"{r['model']:15s} skipped: {r['skipped']}")
+            continue
         print(f"{r['model']:15s} {r['warp_volume_cm3']:9.3f} {r['warp_max_step_cm3']:9.3f} "
               f"{r['centroid_jump_max_mm']:8.2f} {r['spilled_cm3']:11.2f} {r['lumps_mean']:10.1f} {r['lumps_max']:5d} "
               f"{r['grid_to_lump']:9d} {r['lump_to_grid']:9d} {r['steps_per_s'] or 0:9.0f}"

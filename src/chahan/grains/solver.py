@@ -302,6 +302,17 @@ class GrainSolver:
         st.particle_active[2 * slots + 1] = 0
         st.counters[0] = 0
 
+    def land(self, ids) -> None:
+        """Put grains ``ids`` at rest where they are, landed (as a grain that reaches the
+        counter is left): how a model hands over rice that had already spilled."""
+        slots = self._slots(ids)
+        st = self.state
+        st.grain_state[slots] = kernels.LANDED
+        for e in (0, 1):
+            st.particle_active[2 * slots + e] = 0
+            st.particle_velocity[2 * slots + e] = 0.0
+        st.counters[0] = 0
+
     def fill_pan(self, seed: int = 0) -> None:
         """Grains in loose layers on the pan's bottom (pan frame, then its pose), lowest
         first, each layer's grains along x or z in turn, jittered by ``seed``; let them
@@ -368,7 +379,7 @@ class GrainSolver:
         poses = poses_through_step(st.pan_pose, st.pan_velocity, end_pose, end_velocity, p.dt,
                                    p.substeps)
         sc.particle_contact[:] = 0
-        threads = self.threads or numba.config.NUMBA_NUM_THREADS
+        threads = self.threads or numba.get_num_threads()  # the caller's setting (one while drawing)
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         try:

@@ -1,0 +1,334 @@
+"""The ``grains`` model: every grain of the portion, behind the one interface of :mod:`chahan.models`.
+
+The grains live in the world frame and the pan is a collider the :class:`~chahan.Control`
+drives (:class:`PanMotion`), so momentum, sloshing and lift-off are the solver's physics
+(:mod:`chahan.grains.solver`), not an apparent-gravity rule: the ``gravity`` argument of
+:meth:`GrainsModel.step` is not read.
+
+So that every tool that reads a heightfield works on this model too, the grains in the pan are
+binned onto the thesis's ring grid: ``heights`` is the rice's depth over the pan bottom at each
+vertex (each grain's share of the portion's bulk volume on its nearest vertex, over the vertex's
+area), and ``volumes()`` has the keys the other models report. A grain stands for
+``rice.volume / grains`` of bulk rice, so the volumes add up to the portion exactly.
+
+Switching (``become``): from a heightfield model, the grains are laid in the pan under its
+displayed heights (:func:`sample_heights`); to one, the grains in or above the pan are binned
+into its base grid and the rest count as spilled (:meth:`GrainsModel.deposit`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from chahan.errors import UserError
+from chahan.heightfield.model import Diagnostics
+from chahan.grains.solver import GrainParams, GrainSolver
+
+__all__ = ["GrainsModel", "PanMotion", "sample_heights"]
+
+IN_PAN, IN_FLIGHT, LANDED, HELD = 0, 1, 2, 3
+
+
+class PanMotion:
+    """Where the pan is: the Control gives its orientation and acceleration, not its place, so
+    the place is integrated from the acceleration (semi-implicit Euler, as the keyboard device
+    moves its pan, so a keyboard push moves this pan as it moves the drawn one).
+
+    An accelerometer's bias would integrate to a pan that drifts off the hob; beyond ``free``
+    [m] of its home a critically damped spring of ``frequency`` [Hz] on the excess brings it
+    back. Within ``free`` the pan has exactly the Control's acceleration (a toss or a shake).
+    """
+
+    def __init__(self, home, free: float = 0.10, frequency: float = 2.0):
+        self.home = np.asarray(home, dtype=float).reshape(3)
+        self.offset = np.zeros(3)
+        self.velocity = np.zeros(3)
+        self.free = float(free)
+        self.omega = 2.0 * math.pi * float(frequency)
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.home + self.offset
+
+    def advance(self, acceleration, dt: float) -> None:
+        a = np.asarray(acceleration, dtype=float).reshape(3).copy()
+        reach = float(np.linalg.norm(self.offset))
+        if reach > self.free:
+            out = self.offset / reach
+            excess = reach - self.free
+            a -= (self.omega ** 2 * excess + 2.0 * self.omega * max(0.0, float(self.velocity @ out))) * out
+        self.velocity = self.velocity + a * dt
+        self.offset = self.offset + self.velocity * dt
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {"grains.pan_offset": self.offset.copy(), "grains.pan_motion_velocity": self.velocity.copy()}
+
+    def load_state_arrays(self, arrays) -> None:
+        self.offset = np.array(arrays["grains.pan_offset"], dtype=float).reshape(3)
+        self.velocity = np.array(arrays["grains.pan_motion_velocity"], dtype=float).reshape(3)
+
+
+def _slots(shape, radius: float, rest_length: float, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Places a grain may take in the empty pan (pan frame): loose layers from the bottom up to
+    the rim, each layer's grains along x or z in turn, clear of the wall, jittered; centres
+    (K, 3) [m] and axes (K, 3)."""
+    gap = 0.1 * radius
+    along = rest_length + 2.0 * radius + gap
+    across = 2.0 * radius + gap
+    centres, axes = [], []
+    y, layer = radius + gap, 0
+    while y + radius <= shape.depth:
+        # the wall flares outward, so its radius at the layer's underside is the tightest
+        limit = shape.inner_radius_at(max(0.0, y - radius)) - 1.2 * radius - gap - 0.5 * rest_length
+        if limit > 0.0:
+            us = np.arange(-limit, limit + 1e-12, along)
+            vs = np.arange(-limit, limit + 1e-12, across)
+            u, v = (a.ravel() for a in np.meshgrid(us, vs, indexing="ij"))
+            keep = np.hypot(u, v) <= limit
+            u, v = u[keep], v[keep]
+            if layer % 2:
+                u, v = v, u
+            centres.append(np.stack([u, np.full_like(u, y), v], axis=1))
+            axes.append(np.tile([1.0, 0.0, 0.0] if layer % 2 == 0 else [0.0, 0.0, 1.0], (u.size, 1)))
+        y += across
+        layer += 1
+    c = np.concatenate(centres)
+    c[:, [0, 2]] += rng.uniform(-0.2 * gap, 0.2 * gap, (len(c), 2))
+    return c, np.concatenate(axes)
+
+
+def sample_heights(grid, heights: np.ndarray, count: int, shape, radius: float, rest_length: float,
+                   seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` grain places (pan frame) under the heightfield ``heights`` on ``grid``: of the
+    pan's loose layers of places, the ``count`` lowest relative to the rice's height above each
+    (the place's height over the height at its nearest vertex), so the grains take the shape of
+    the heightfield, scaled up by the layers' looser packing until they settle. Places where
+    there is no rice are taken last. Returns centres (count, 3) [m] and unit axes (count, 3)."""
+    rng = np.random.default_rng(seed)
+    centres, axes = _slots(shape, radius, rest_length, rng)
+    if count > len(centres):
+        raise UserError(f"{count} grains do not fit in the {shape.name} pan below its rim "
+                        f"({len(centres)} places); lower rice.volume or grains.packing")
+    h = np.asarray(heights, dtype=float)[grid.nearest_vertices(centres[:, [0, 2]])]
+    key = np.where(h > 0.0, centres[:, 1] / np.maximum(h, 1e-300), np.inf)
+    # ties (no rice: inf) broken by height, then at random, so an empty grid still fills bottom-up
+    order = np.lexsort((rng.random(len(key)), centres[:, 1], key))[:count]
+    return centres[order], axes[order]
+
+
+class GrainsModel:
+    """Every grain of the portion in a moving pan (issue 19; docs/grains.md)."""
+
+    name = "grains"
+    bodies = None  # no heightfield bodies: the report's lump and ingredient sections are absent
+
+    def __init__(self, rice, solver: GrainSolver, motion: PanMotion):
+        self.rice = rice
+        self.solver = solver
+        self.motion = motion
+        self.grain_bulk = rice.config.rice.volume / solver.params.grain_count  # [m^3] a grain stands for
+        self._heights_step = -1
+        self._heights = np.zeros(rice.grid.vertex_count)
+        self._places_step = -1
+        self._places = np.zeros(solver.params.grain_count, dtype=np.int64)
+
+    # --- making one ------------------------------------------------------------------
+    @classmethod
+    def from_heightfield(cls, rice, heights: np.ndarray, spilled_volume: float, control=None,
+                         settle: float = 0.0, landed_at=None) -> "GrainsModel":
+        """The grains of ``rice``'s portion laid under ``heights`` (the displayed rice, pan frame),
+        the pan where ``control`` holds it; ``spilled_volume`` [m^3] of it already spilled lies on
+        the counter (at ``landed_at`` (K, 3) world points if given, else around the pan).
+        ``settle`` [s]: steps with the pan held still before the model is handed over."""
+        config = rice.config
+        params = GrainParams.from_config(config, _grain_count(config))
+        orientation = np.eye(3) if control is None else control.orientation
+        motion = PanMotion((0.0, config.pan.height_above_counter, 0.0))
+        solver = GrainSolver(params, orientation, motion.position)
+        n = params.grain_count
+        landed = min(n, max(0, int(round(spilled_volume / config.rice.volume * n))))
+        centres, axes = sample_heights(rice.grid, heights, n - landed, params.pan, params.radius,
+                                       params.rest_length, config.grains.seed)
+        world_c = centres @ orientation.T + motion.position
+        world_a = axes @ orientation.T
+        if landed:
+            lc, la = _on_counter(landed, params, landed_at, config.grains.seed)
+            world_c, world_a = np.vstack([world_c, lc]), np.vstack([world_a, la])
+        solver.place(world_c, world_a)
+        if landed:
+            solver.land(np.arange(n - landed, n))
+        model = cls(rice, solver, motion)
+        if settle > 0.0:
+            solver.settle(settle)
+        return model
+
+    # --- the step ----------------------------------------------------------------------
+    def step(self, control, gravity) -> None:
+        """One step: the pan moves to this Control's pose and place; ``gravity`` unused (the
+        grains feel the world's gravity and the pan's motion through contact)."""
+        self.motion.advance(control.acceleration, self.solver.params.dt)
+        self.solver.step(control.orientation, self.motion.position, self.motion.velocity)
+
+    # --- what the others read ----------------------------------------------------------
+    @property
+    def pan_origin(self) -> np.ndarray:
+        """World position (3,) [m] of the pan-bottom centre now."""
+        return self.solver.state.pan_pose[9:].copy()
+
+    @property
+    def pan_rotation(self) -> np.ndarray:
+        return self.solver.state.pan_pose[:9].reshape(3, 3).copy()
+
+    @property
+    def particle_radius(self) -> float:
+        return self.solver.params.radius
+
+    def places(self) -> np.ndarray:
+        """(N,) by grain id: 0 in the pan, 1 in flight, 2 landed, 3 held (cached a step)."""
+        step = int(self.solver.state.steps[0])
+        if step != self._places_step:
+            self._places = self.solver.grain_places()
+            self._places_step = step
+        return self._places
+
+    @property
+    def heights(self) -> np.ndarray:
+        """(N,) depth [m] of the rice in the pan over each grid vertex (see the module docstring)."""
+        step = int(self.solver.state.steps[0])
+        if step != self._heights_step:
+            self._heights = self._bin(self.places() == IN_PAN)
+            self._heights_step = step
+        return self._heights
+
+    def _bin(self, chosen: np.ndarray) -> np.ndarray:
+        grid = self.rice.grid
+        q = self.solver.to_pan(self.solver.grain_positions()[chosen])
+        vertex = grid.nearest_vertices(q[:, [0, 2]])
+        volume = np.bincount(vertex, minlength=grid.vertex_count) * self.grain_bulk
+        return volume / grid.areas
+
+    @property
+    def base_heights(self) -> np.ndarray:
+        return self.heights  # no base grid F: the grains are all the rice in the pan
+
+    def diagnostics(self) -> Diagnostics:
+        """The heightfield's diagnostics where they mean something here: the volume in the pan,
+        the centroid, the rim fraction and the pan's tilt; no deformation surface, no noise."""
+        grid, h = self.rice.grid, self.heights
+        w = h * grid.areas
+        total = float(w.sum())
+        g = (0.0, 0.0) if total <= 0.0 else (float(w @ grid.positions[:, 0]) / total,
+                                             float(w @ grid.positions[:, 1]) / total)
+        rim = float(w[grid.rim].sum()) / total if total > 0.0 else 0.0
+        tilt = math.acos(min(1.0, max(-1.0, float(self.solver.state.pan_pose[4]))))
+        return Diagnostics(volume=total, centroid=g, travel=0.0, bump=0.0, surface_centre=g,
+                           downhill=(0.0, 0.0), tilt=tilt, gravity=self.rice.config.sim.gravity,
+                           noise_condition=False, noise_applied=False, rim_fraction=rim, scan_mass=0.0)
+
+    def grain_positions(self) -> np.ndarray:
+        return self.solver.grain_positions()
+
+    def grain_axes(self) -> np.ndarray:
+        return self.solver.grain_axes()
+
+    def volumes(self) -> dict[str, float]:
+        """[m^3] as the other models report them, from the grains' places: base and display the
+        rice in the pan, spilled the landed, in_flight the rest; lumps 0."""
+        counts = np.bincount(self.places(), minlength=4)
+        in_pan = float(counts[IN_PAN]) * self.grain_bulk
+        display = float(self.heights @ self.rice.grid.areas)
+        return {"base": in_pan, "display": display, "composite": display, "lumps": 0.0,
+                "spilled": float(counts[LANDED]) * self.grain_bulk,
+                "in_flight": float(counts[IN_FLIGHT] + counts[HELD]) * self.grain_bulk,
+                "initial": self.rice.config.rice.volume}
+
+    def lumps(self) -> list[dict[str, Any]]:
+        return []
+
+    def ingredients(self) -> list[dict[str, Any]]:
+        return []
+
+    def landed_rice(self) -> np.ndarray:
+        return np.zeros((0, 3))  # landed grains are drawn as grains
+
+    def counts(self) -> dict[str, int]:
+        c = np.bincount(self.places(), minlength=4)
+        s = self.solver.state.counters
+        return {"grains": self.solver.params.grain_count, "grains_in_pan": int(c[IN_PAN]),
+                "grains_in_flight": int(c[IN_FLIGHT] + c[HELD]), "grains_landed": int(c[LANDED]),
+                "list_builds": int(s[1]), "list_overflows": int(s[2]), "non_finite_grains": int(s[3])}
+
+    def overlay(self) -> dict[str, Any]:
+        """No deformation surface here (travel and bump 0): the centroid of the rice in the pan."""
+        d = self.diagnostics()
+        return {"centroid": d.centroid, "surface_centre": d.surface_centre, "downhill": d.downhill,
+                "travel": 0.0, "bump": 0.0, "noise_condition": False}
+
+    def add_ingredient(self, kind: str, position=None) -> int:
+        raise UserError("the grains model has no ingredients yet (issue 19, point 5); "
+                        "use --model proposed or conventional to cook with them")
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        out = {f"grains.{k}": v for k, v in self.solver.state_arrays().items()}
+        out.update(self.motion.state_arrays())
+        out.update(self.rice.state_arrays())
+        return out
+
+    def load_state_arrays(self, arrays) -> None:
+        self.solver.load_state_arrays({k[len("grains."):]: arrays[k] for k in arrays if k.startswith("grains.")
+                                       and k[len("grains."):] in self.solver.state_arrays()})
+        self.motion.load_state_arrays(arrays)
+        self.rice.load_state_arrays(arrays)
+        self._heights_step = self._places_step = -1
+
+    # --- switching -----------------------------------------------------------------------
+    def deposit(self) -> tuple[np.ndarray, float]:
+        """The heights (N,) [m] the grains over the pan make on the base grid, and the volume
+        [m^3] that counts as spilled: landed grains and those outside the rim's radius."""
+        shape = self.solver.params.pan
+        q = self.solver.to_pan(self.solver.grain_positions())
+        over = (np.hypot(q[:, 0], q[:, 2]) <= shape.rim_radius) & (self.places() != LANDED)
+        return self._bin(over), float((~over).sum()) * self.grain_bulk
+
+    def become(self, name: str, control=None):
+        """The model ``name`` on this rice: a heightfield model gets the grains' deposit as its
+        base grid and its spilled volume (kept exact: the base grid's target is the volume the
+        grains in the pan stand for)."""
+        from chahan.models import ConventionalModel, check_model
+
+        check_model(name)
+        if name == self.name:
+            return self
+        heights, spilled = self.deposit()
+        base = self.rice.base
+        np.copyto(base.heights, heights)
+        base.target_volume = self.rice.config.rice.volume - spilled
+        return ConventionalModel(self.rice).become(name)
+
+
+def _grain_count(config) -> int:
+    from chahan.grains.solver import grain_count_for
+
+    return grain_count_for(config.rice.volume, config.grains.packing, config.grains.length, config.grains.width)
+
+
+def _on_counter(count: int, params: GrainParams, points, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """World places (count, 3) and axes on the counter for grains already spilled: at ``points``
+    (cycled) if given, else on a ring just outside the pan."""
+    rng = np.random.default_rng(seed + 1)
+    if points is not None and len(points):
+        p = np.asarray(points, dtype=float).reshape(-1, 3)[np.arange(count) % len(points)].copy()
+        p[:, [0, 2]] += rng.uniform(-0.01, 0.01, (count, 2))
+    else:
+        angle = rng.uniform(0.0, 2.0 * math.pi, count)
+        rho = params.pan.rim_radius + 0.03 + rng.uniform(0.0, 0.05, count)
+        p = np.stack([rho * np.cos(angle), np.zeros(count), rho * np.sin(angle)], axis=1)
+    p[:, 1] = params.counter_height + params.radius
+    a = rng.normal(size=(count, 3))
+    a[:, 1] = 0.0
+    a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
+    return p, a
+

@@ -1,0 +1,164 @@
+"""The grains model behind the Simulation: the ledger, switching, resume, the pan's motion.
+
+Small portions (rice.volume 40-60 cm^3: 1 500-2 200 grains) keep each test to seconds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from chahan import Control, Simulation
+from chahan.config import load_config
+from chahan.grains.model import PanMotion, sample_heights
+from chahan.grains.pan import frying_pan
+from chahan.geometry import RingGrid
+from chahan.runner import ledger_error
+
+SMALL = {"rice.volume": 5e-5}
+
+
+def _sim(model="grains", **overrides):
+    return Simulation(load_config(overrides={**SMALL, **overrides}), model=model)
+
+
+def _ramp(beta_deg: float, steps: int, alpha: float = 0.0):
+    """The pan tilted to beta over ``steps`` steps (no snap: a snap is a flick, and throws rice)."""
+    return [Control.from_tilt(math.radians(beta_deg) * min(1.0, (k + 1) / steps), alpha) for k in range(steps)]
+
+
+def test_the_portion_is_all_there_in_the_ledger_and_the_heights():
+    sim = _sim()
+    n = sim.counts()["grains"]
+    bulk = sim.config.rice.volume / n
+    assert n == round(5e-5 * 0.6 / (math.pi / 6 * 0.005 * 0.0025 ** 2))
+    for control in _ramp(40.0, 20) + [Control.from_tilt(math.radians(40.0), 0.0)] * 20:
+        sim.step(control)
+        c, v = sim.counts(), sim.volumes()
+        assert c["grains_in_pan"] + c["grains_in_flight"] + c["grains_landed"] == n
+        # the binned heights hold exactly the grains counted in the pan
+        assert float(sim.heights @ sim.grid.areas) == pytest.approx(c["grains_in_pan"] * bulk, rel=1e-12)
+        assert v["spilled"] == pytest.approx(c["grains_landed"] * bulk, rel=1e-12)
+        assert ledger_error(v) < 1e-12
+    assert sim.grain_positions().shape == (n, 3)
+    assert np.isfinite(sim.grain_positions()).all()
+
+
+def test_sampled_grains_take_the_heightfields_shape():
+    """Rice heaped on one side of the grid gives grains on that side, the heap's centroid."""
+    grid = RingGrid.build(0.12, 10)
+    x, z = grid.positions[:, 0], grid.positions[:, 1]
+    heights = np.where((x > 0.03) & (np.hypot(x, z) < 0.075), 0.02, 0.0)  # on the flat bottom
+    pan = frying_pan(0.003)
+    centres, axes = sample_heights(grid, heights, 1500, pan, 0.00125, 0.0025, seed=0)
+    assert centres.shape == (1500, 3) and np.allclose(np.linalg.norm(axes, axis=1), 1.0)
+    # each grain has rice over its place: a vertex with rice nearer than any without (brute force)
+    d = np.hypot(centres[:, None, 0] - x[None, :], centres[:, None, 2] - z[None, :])
+    assert (d[:, heights > 0].min(axis=1) <= d[:, heights == 0].min(axis=1) + 1e-12).all()
+    w = heights * grid.areas
+    expected = (w @ grid.positions[:, 0]) / w.sum()
+    assert centres[:, 0].mean() == pytest.approx(expected, abs=0.002)
+    # no two grains' places overlap (the layers' spacing), none in the wall
+    from scipy.spatial import cKDTree
+
+    ends = np.concatenate([centres + 0.00125 * axes, centres - 0.00125 * axes])
+    pairs = cKDTree(ends).query_pairs(2 * 0.00125 - 1e-9)
+    assert all(abs(i - j) == 1500 for i, j in pairs)  # only a grain's own two spheres touch
+
+
+def test_switching_keeps_the_volume_exact_both_ways():
+    sim = _sim("conventional")
+    for control in _ramp(30.0, 30):
+        sim.step(control)
+    before = sim.volumes()
+    sim.set_model("grains")
+    v = sim.volumes()
+    c = sim.counts()
+    assert v["base"] + v["spilled"] + v["in_flight"] == pytest.approx(before["initial"], rel=1e-12)
+    assert v["spilled"] == pytest.approx(before["spilled"], abs=sim.config.rice.volume / c["grains"])
+    for control in [Control.from_tilt(math.radians(30.0), 0.0)] * 10:
+        sim.step(control)
+    grains_v = sim.volumes()
+    sim.set_model("proposed")
+    after = sim.volumes()
+    # what was in or over the pan is the heightfield's now, exactly; the rest is spilled
+    assert after["base"] + after["spilled"] == pytest.approx(after["initial"], rel=1e-12)
+    assert after["base"] == pytest.approx(grains_v["base"] + grains_v["in_flight"],
+                                          abs=grains_v["in_flight"] + 1e-15)
+    assert ledger_error(after) < 1e-12
+    sim.step(Control.from_tilt(math.radians(30.0), 0.0))
+    assert ledger_error(sim.volumes()) < 1e-9
+
+
+def test_a_saved_run_resumes_bit_for_bit(tmp_path):
+    sim = _sim()
+    controls = _ramp(25.0, 12) + [Control.from_tilt(math.radians(25.0), 0.5)] * 12
+    for c in controls[:12]:
+        sim.step(c)
+    path = tmp_path / "grains.npz"
+    sim.save_state(path)
+    again = Simulation.load_state(path)
+    for c in controls[12:]:
+        sim.step(c)
+        again.step(c)
+    assert again.model == "grains"
+    assert np.array_equal(sim.grain_positions(), again.grain_positions())
+    assert np.array_equal(sim.heights, again.heights)
+
+
+def _sector_depths(sim, inner: float = 0.05) -> np.ndarray:
+    """Mean depth [m] of the rice in the band outside ``inner`` [m], in 12 sectors of 30 deg
+    centred on 0, 30, ..., 330 deg from +x toward +z (pan frame)."""
+    g, h = sim.grid, sim.heights
+    angle = np.degrees(np.arctan2(g.positions[:, 1], g.positions[:, 0])) % 360.0
+    sector = np.round(angle / 30.0).astype(int) % 12
+    band = np.hypot(g.positions[:, 0], g.positions[:, 1]) > inner
+    vol = np.bincount(sector[band], weights=(h * g.areas)[band], minlength=12)
+    return vol / np.bincount(sector[band], weights=g.areas[band], minlength=12)
+
+
+@pytest.mark.xfail(strict=True, reason="not met yet: at 25 deg with the oiled pan's mu = 0.3 the portion, "
+                   "spread to the wall, stays a block (centroid 0.4 mm after 2 s at 150 cm^3; 18 mm at 35 deg, "
+                   "36 mm at 45 deg; docs/grains.md)")
+def test_after_two_seconds_at_25_degrees_the_deepest_rice_is_downhill():
+    """The issue's pile shape: deepest at the downhill point of the wall, not at the sides."""
+    sim = _sim(**{"rice.volume": 1.5e-4})
+    for control in _ramp(25.0, 30) + [Control.from_tilt(math.radians(25.0), 0.0)] * 90:
+        sim.step(control)
+    depth = _sector_depths(sim)
+    assert int(np.argmax(depth)) == 0  # downhill is +x (alpha = 0)
+    assert depth[0] > 1.5 * max(depth[3], depth[9])  # and well above the side walls'
+
+
+def test_the_pan_moves_by_the_controls_acceleration_within_reach():
+    """Semi-implicit Euler of a constant acceleration: x_n = a dt^2 n (n + 1) / 2, exactly,
+    while the pan is within its free reach; beyond it a spring brings it back, bounded."""
+    dt, a = 1.0 / 60.0, np.array([2.0, 0.0, 0.0])
+    m = PanMotion((0.0, 0.15, 0.0), free=0.10)
+    for n in range(1, 13):
+        m.advance(a, dt)
+        assert m.offset[0] == pytest.approx(a[0] * dt * dt * n * (n + 1) / 2, rel=1e-12)
+    far = PanMotion((0.0, 0.15, 0.0), free=0.10)
+    reach = []
+    for _ in range(600):
+        far.advance(a * 5, dt)  # 10 m/s^2 for 10 s: unbounded without the spring
+        reach.append(np.linalg.norm(far.offset))
+    assert max(reach) < 0.5 and abs(reach[-1] - reach[-60]) < 1e-3
+
+
+def test_a_pan_accelerated_down_faster_than_g_throws_the_rice_up():
+    """Through the Control's acceleration alone (no pose change), as a cook's drop of the pan."""
+    sim = _sim()
+    n = sim.counts()["grains"]
+    down = [Control(np.eye(3), (0.0, -1.5 * 9.81, 0.0))] * 6 + [Control(np.eye(3), (0.0, 1.5 * 9.81, 0.0))] * 6
+    clear = []
+    for control in down + [Control.rest()] * 48:
+        sim.step(control)
+        q = sim.engine.solver.to_pan(sim.grain_positions())
+        clear.append(np.median(q[:, 1]))
+        c = sim.counts()
+        assert c["grains_in_pan"] + c["grains_in_flight"] + c["grains_landed"] == n
+    assert max(clear) > clear[0] + 0.004  # the rice left the pan's surface
+    assert sim.counts()["grains_in_pan"] >= 0.99 * n  # and came back down into it
+    assert (sim.engine.solver.metal_clearance() > -1e-4).all()
