@@ -98,7 +98,6 @@ def test_cli_config_round_trip(run_cli, tmp_path):
     ({"grains.length": 0.0}, "grains.length", ">= 0.001"),
     ({"grains.width": 0.006}, "grains.width", "<= grains.length"),
     ({"grains.packing": 0.9}, "grains.packing", "<= 0.74"),
-    ({"grains.volume": -1e-4}, "grains.volume", ">= 0"),
     ({"grains.mu_kinetic": 0.6}, "grains.mu_kinetic", "<= grains.mu_static"),
     ({"grains.substeps": 0}, "grains.substeps", ">= 1"),
     ({"grains.iterations": 1.5}, "grains.iterations", "an integer"),
@@ -112,9 +111,9 @@ def test_bad_grains_values_name_the_key(overrides, key, fragment):
     assert key in message and fragment in message and "\n" not in message
 
 
-def test_grains_defaults_and_portion_volume():
+def test_grains_defaults_and_the_pan_shape():
     cfg = load_config()
     assert (cfg.grains.length, cfg.grains.width, cfg.grains.packing) == (0.005, 0.0025, 0.6)
-    assert cfg.grains.volume == 0.0 and cfg.pan.shape == "frying"   # 0: the portion is rice.volume
-    cfg = load_config(overrides={"pan.shape": "wok", "grains.volume": 1.5e-4})
-    assert cfg.pan.shape == "wok" and cfg.grains.volume == 1.5e-4
+    assert cfg.pan.shape == "frying"
+    cfg = load_config(overrides={"pan.shape": "wok"})
+    assert cfg.pan.shape == "wok"

@@ -86,10 +86,10 @@ def test_the_streamed_report_holds_what_the_library_report_holds(run_cli, tmp_pa
     assert set(streamed) == set(library)
 
 
-def test_compare_streams_its_three_reports(run_cli, tmp_path):
+def test_compare_streams_its_four_reports(run_cli, tmp_path):
     data = _report(run_cli, tmp_path, "compare", 0.3)
     assert [r["model"] for r in data["rows"]] == list(data["reports"]) == ["conventional", "proposed",
-                                                                            "proposed+noise"]
+                                                                            "proposed+noise", "grains"]
     assert all(len(r["samples"]) == 4 and r["interrupted"] is False for r in data["reports"].values())
     assert data["interrupted"] is False
 

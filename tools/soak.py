@@ -2,6 +2,7 @@
 
     python tools/soak.py --seconds 3600 --json soak.json     # the hour of docs/soak.md
     python tools/soak.py --seconds 20                        # a quick look
+    python tools/soak.py --ingredients '' --steps 10000 --volume 1e-4   # with the grains model
 
 Input comes in episodes drawn from a seeded generator: tilts up to 90 degrees (held, swung,
 snapped), shakes up to 8 g, tosses (an upward shove, then the pan pulled down from under the
@@ -17,6 +18,8 @@ After every step it checks (``check_step``):
 - every lump and ingredient in the pan inside its metal (every sphere above the bottom, y >= r, and
   below the wall's top inside the wall, radius <= R - r; above the top it may hang over the rim),
   or accounted as spilled;
+- for the grains model (run without ingredients, ``--ingredients ''``): every grain counted once,
+  in the pan, flying or landed; finite; none more than 0.1 mm into the pan's metal;
 
 and every second or so the process's resident memory, which after the warm-up (the first
 third of the run) must not grow by more than ``--rss-growth-mib``. A failed check is recorded,
@@ -41,11 +44,13 @@ import numpy as np
 from chahan import load_config
 from chahan.control import Control
 from chahan.runner import ledger_error
-from chahan.simulation import MODELS, Simulation
+from chahan.models import MODELS, THESIS_MODELS
+from chahan.simulation import Simulation
 
 G = 9.81
 MAX_ACCELERATION = 8 * G  # [m/s^2] the widest controller range: 8 g
 LEDGER_TOLERANCE = 1e-9  # of the portion
+METAL_TOLERANCE = 1e-4  # [m] a grain sphere may sink into the metal within a step (the solver projects it out)
 DEFAULT_INGREDIENTS = "egg:4,shrimp:2,pea:6,carrot:3"
 EPISODE_KINDS = ("tilt", "swing", "snap", "shake", "toss", "rest")
 
@@ -157,7 +162,23 @@ def check_step(sim: Simulation) -> dict[str, float]:
                                       max(reach, -y))
             elif body["state"] != "spilled":
                 raise SoakFailure("bodies", f"{what} {body['id']}: state {body['state']!r} is neither in_pan nor spilled")
+    if sim.model == "grains":
+        _check_grains(sim)
     return {"ledger_error": error, "max_height": float(sim.heights.max())}
+
+
+def _check_grains(sim: Simulation) -> None:
+    """Every grain counted once (in the pan, flying or landed), finite, none in the pan's metal."""
+    c = sim.counts()
+    if c["grains_in_pan"] + c["grains_in_flight"] + c["grains_landed"] != c["grains"]:
+        raise SoakFailure("grains", f"grains in pan {c['grains_in_pan']} + flying {c['grains_in_flight']} + landed "
+                          f"{c['grains_landed']} != the portion's {c['grains']}")
+    if not np.isfinite(sim.grain_positions()).all():
+        raise SoakFailure("finite", "a grain's position is not finite")
+    clearance = float(sim.engine.solver.metal_clearance().min())
+    if clearance < -METAL_TOLERANCE:
+        raise SoakFailure("grains", f"a grain is {-clearance * 1e3:.2f} mm inside the pan's metal "
+                          f"(allowed {METAL_TOLERANCE * 1e3:g} mm)", -clearance)
 
 
 def save_and_load(sim: Simulation, folder: Path, rng: np.random.Generator) -> Simulation | None:
@@ -196,22 +217,27 @@ def fresh(config, model: str, ingredients: str) -> Simulation:
 
 def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFAULT_INGREDIENTS,
          max_steps: int | None = None, rss_growth_mib: float = 64.0, failure_dir: Path | None = None,
-         max_failures: int = 20) -> dict:
+         max_failures: int = 20, volume: float | None = None) -> dict:
     """Run the soak for ``seconds`` of wall time (or ``max_steps``); returns the figures.
+
+    The models: all four without ingredients; with them the thesis's three (the grains model
+    has none yet). ``volume`` [m^3]: the portion (default ``rice.volume``'s).
 
     A failed check is recorded (with the state, in ``failure_dir``) and the soak goes on with
     a fresh pan, up to ``max_failures``: an hour's run reports every kind of failure it met.
     """
     rng = np.random.default_rng(seed)
-    config = load_config(None, {"grid.rings": rings, "noise.seed": seed})
+    config = load_config(None, {"grid.rings": rings, "noise.seed": seed,
+                                **({"rice.volume": volume} if volume else {})})
+    models = THESIS_MODELS if ingredients else MODELS
     dt = config.sim.dt
-    for model in MODELS:  # compile every kernel before the clock starts
+    for model in models:  # compile every kernel before the clock starts
         warm = fresh(config, model, ingredients)
         for control in episode(rng, "shake", dt)[:2]:
             warm.step(control)
     del warm
-    sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
-    figures = {"steps": 0, "simulated_seconds": 0.0, "steps_by_model": {m: 0 for m in MODELS},
+    sim = fresh(config, models[int(rng.integers(len(models)))], ingredients)
+    figures = {"steps": 0, "simulated_seconds": 0.0, "steps_by_model": {m: 0 for m in models},
                "episodes": {k: 0 for k in EPISODE_KINDS}, "switches": 0, "save_loads": 0, "refills": 0,
                "max_ledger_error": 0.0, "max_height": 0.0, "lumps_max": 0, "spilled_bodies_max": 0}
     save_load = hasattr(Simulation, "load_state")
@@ -263,7 +289,7 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
                 figures["spilled_bodies_max"] = max(figures["spilled_bodies_max"], spilled)
                 draw = rng.random()
                 if draw < 0.3:
-                    others = [m for m in MODELS if m != sim.model]
+                    others = [m for m in models if m != sim.model]
                     sim.set_model(others[int(rng.integers(len(others)))])
                     figures["switches"] += 1
                     check_step(sim)
@@ -275,7 +301,7 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
                     check_step(sim)
                 v = sim.volumes()
                 if v["spilled"] > 0.5 * v["initial"]:  # most of the rice is on the stove: a fresh pan
-                    sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
+                    sim = fresh(config, models[int(rng.integers(len(models)))], ingredients)
                     figures["refills"] += 1
             except SoakFailure as err:
                 failure = {"check": err.check, "message": str(err), "value": err.value, "model": sim.model,
@@ -286,7 +312,7 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
                     failure["state"] = str(path)
                 failures.append(failure)
                 if err.check != "memory":  # the state is suspect: go on with a fresh pan
-                    sim = fresh(config, MODELS[int(rng.integers(len(MODELS)))], ingredients)
+                    sim = fresh(config, models[int(rng.integers(len(models)))], ingredients)
                     figures["refills"] += 1
     finally:
         for leftover in folder.iterdir():
@@ -299,7 +325,8 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
     for f in failures:
         counts[f["check"]] = counts.get(f["check"], 0) + 1
     figures.update({
-        "seed": seed, "rings": rings, "ingredients": ingredients, "wall_seconds": round(elapsed(), 1),
+        "seed": seed, "rings": rings, "ingredients": ingredients, "volume": config.rice.volume,
+        "wall_seconds": round(elapsed(), 1),
         "save_load": "Simulation.load_state" if save_load else "skipped: Simulation.load_state is not there",
         "rss_max_mib": max(rss_values), "rss_after_warmup_mib": warmed_rss,
         "rss_growth_after_warmup_mib": (max(after) - warmed_rss) if after else None,
@@ -339,6 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--rings", type=int, default=10, help="grid.rings (default 10)")
     p.add_argument("--ingredients", default=DEFAULT_INGREDIENTS, help=f"(default {DEFAULT_INGREDIENTS}; '' for none)")
+    p.add_argument("--volume", type=float, default=None, help="the portion [m^3] (default rice.volume's)")
     p.add_argument("--rss-growth-mib", type=float, default=64.0,
                    help="resident memory allowed to grow after the warm-up (default 64 MiB)")
     p.add_argument("--max-failures", type=int, default=20, help="stop after this many failed checks (default 20)")
@@ -356,7 +384,7 @@ def main(argv: list[str] | None = None) -> int:
         except UserError as err:
             p.error(str(err))
     figures = soak(args.seconds, args.seed, args.rings, args.ingredients, args.steps, args.rss_growth_mib,
-                   failure_dir=out.parent if out else None, max_failures=args.max_failures)
+                   failure_dir=out.parent if out else None, max_failures=args.max_failures, volume=args.volume)
     print("\n".join(summary_lines(figures)))
     if out is not None:
         out.write_text(json.dumps(figures, indent=1))

@@ -195,7 +195,6 @@ FIELDS: tuple[Field, ...] = (
        0.0005, 0.05),
     _f("grains.packing", 0.6, "", "packing fraction of the portion: grains = volume * packing / grain volume",
        0.1, 0.74),
-    _f("grains.volume", 0.0, "m^3", "the portion's bulk volume; 0 takes rice.volume", 0.0, 0.01),
     _f("grains.mu_static", 0.5, "", "static friction of rice on rice (grain on grain)", 0.0, 5.0),
     _f("grains.mu_kinetic", 0.4, "", "kinetic friction of rice on rice; must be <= grains.mu_static "
        "(grain on pan: rice.mu_static, rice.mu_kinetic)", 0.0, 5.0),

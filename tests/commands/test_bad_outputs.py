@@ -35,6 +35,7 @@ OUTPUTS = [
     (("record", "wiimote", "--seconds", "0.1"), "--out", "file", ".csv"),
     (("calibrate", "wiimote", "--seconds", "0.1"), "--file", "file", ".toml"),
     (("bench", "table1", "--quick", "--no-draw"), "--out", "folder", ""),
+    (("bench", "grains", "--quick", "--no-draw"), "--json", "file", ".json"),
 ]
 
 UNWRITABLE = Path("/sys")  # root cannot create files in sysfs either

@@ -51,7 +51,7 @@ def test_portion_count_follows_volume_packing_and_grain_size():
     # the arithmetic: 300 cm^3 at 0.6 of grains 5 x 2.5 x 2.5 mm (16.4 mm^3)
     assert grain_count_for(3e-4, 0.6, 0.005, 0.0025) == 11_001  # 1.8e-4 m^3 of grains / 16.36 mm^3
     assert GrainParams.from_config(load_config()).grain_count == 11_001
-    assert GrainParams.from_config(load_config(overrides={"grains.volume": 1.5e-4})).grain_count == 5_500
+    assert GrainParams.from_config(load_config(overrides={"rice.volume": 1.5e-4})).grain_count == 5_500
 
 
 @pytest.mark.parametrize("beta_deg", [12.0, 25.0, 35.0])

@@ -62,6 +62,10 @@ def tilt_text(sim: Simulation) -> str:
 
 def hud_volume_lines(sim: Simulation) -> str:
     v = sim.volumes()
+    if sim.model == "grains":
+        c = sim.counts()
+        return (f"grains {c['grains']}: {c['grains_in_pan']} in the pan, {c['grains_in_flight']} flying, "
+                f"{c['grains_landed']} landed   rice in pan {v['base'] * 1e6:6.1f} cm³")
     lumps = sim.lumps()
     spilled = sum(1 for lump in lumps if lump.get("state") == "spilled")
     return (f"lumps {len(lumps)} ({spilled} spilled)   rice in pan {v['base'] * 1e6:6.1f} cm³   "

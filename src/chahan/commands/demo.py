@@ -23,7 +23,8 @@ def register(sub) -> None:
     p = sub.add_parser("demo", help="the scripted demo: a window, or a video where there is no display",
                        description=__doc__)
     p.add_argument("--model", choices=MODELS, default=None,
-                   help="which model (default proposed+noise, else conventional while it is not built)")
+                   help="which model (default: grains where this machine keeps real time with it and there are "
+                   "no ingredients, else proposed+noise)")
     p.add_argument("--headless", action="store_true", help="render the video even where there is a display")
     p.add_argument("--out-dir", default=".", metavar="DIR",
                    help="where the headless video and PNGs go (default .; a new folder is made if its parent exists)")
@@ -36,17 +37,38 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def pick_model(config, wanted: str | None) -> tuple[str, str]:
-    """The model to show and a note when the default had to fall back."""
+def pick_model(config, wanted: str | None, ingredients: bool = False) -> tuple[str, str]:
+    """The model to show and a line saying why: the one asked for; else the grains model where
+    this machine keeps real time with it (measured here, on one thread as the window runs it)
+    and the pan has no ingredients (it has none yet); else proposed+noise."""
+    if wanted is not None:
+        return wanted, f"model: {wanted}"
+    if ingredients:
+        return "proposed+noise", "model: proposed+noise (the grains model has no ingredients yet)"
+    rate = grains_steps_per_s(config)
+    if rate >= 1.0 / config.sim.dt:
+        return "grains", f"model: grains (every grain: {rate:.0f} steps/s here)"
+    return "proposed+noise", (f"model: proposed+noise (the grains model runs {rate:.0f} steps/s here, "
+                              f"below real time, {1.0 / config.sim.dt:.0f})")
+
+
+def grains_steps_per_s(config, steps: int = 10) -> float:
+    """Steps a second of the grains model at this config's portion, on one thread, after a
+    few untimed steps (compilation, the first partner lists)."""
+    import time
+
+    from chahan.app.threads import one_thread
+    from chahan.control import Control
     from chahan.simulation import Simulation
 
-    if wanted is not None:
-        return wanted, ""
-    try:
-        Simulation(config, "proposed+noise")
-        return "proposed+noise", ""
-    except UserError:
-        return "conventional", "(the proposed model is not built yet in this version: showing conventional)"
+    with one_thread():
+        sim = Simulation(config, "grains", settle=False)
+        for _ in range(3):
+            sim.step(Control.rest())
+        start = time.perf_counter()
+        for _ in range(steps):
+            sim.step(Control.rest())
+        return steps / (time.perf_counter() - start)
 
 
 def run(args) -> int:
@@ -60,7 +82,7 @@ def run(args) -> int:
     if args.ingredients == "none":
         args.ingredients = None
     args.setup = ingredients_setup(args)
-    model, note = pick_model(config, args.model)
+    model, note = pick_model(config, args.model, ingredients=args.setup is not None)
     trace = scenario("demo")
     if has_display() and not args.headless:
         try:
@@ -86,7 +108,8 @@ def _window(args, config, model, trace, note) -> int:
     keyboard = KeyboardDevice()
     session = Session(sim, ScriptedDevice(trace, config.sim.dt), keyboard.state, keyboard, handover=True)
     session.setup = args.setup
-    session.say(f"demo: press any key or drag to take the pan {note}", 10.0)
+    session.say(f"demo: press any key or drag to take the pan ({note})", 10.0)
+    print(f"chahan demo: {note}")
     from chahan.runner import StopSignals
 
     with StopSignals(on_stop=lambda: setattr(session, "quit", True)) as stop:  # as Escape would
@@ -103,8 +126,7 @@ def _headless(args, config, model, trace, note) -> int:
     folder.mkdir(exist_ok=True)  # checked by run(): its parent exists and takes files
     video = video_file(folder / "chahan-demo.mp4", "--out-dir")
     snaps = {t: folder / f"chahan-demo-{k + 1}.png" for k, t in enumerate(SNAPSHOT_TIMES)}
-    if note:
-        print(f"chahan demo: {note}")
+    print(f"chahan demo: {note}")
     print(f"chahan demo: no display; rendering the {trace.duration:.0f} s demo ({model}) to {video}")
     seconds = trace.duration if args.seconds is None else min(args.seconds, trace.duration)
     snaps = {t: p for t, p in snaps.items() if t <= seconds} or {seconds: folder / "chahan-demo-1.png"}

@@ -93,8 +93,7 @@ class GrainParams:
         ``pan.shape``, ``sim.*``); ``grain_count`` overrides the portion's count."""
         length, width = config["grains.length"], config["grains.width"]
         if grain_count is None:
-            volume = config["grains.volume"] or config["rice.volume"]
-            grain_count = grain_count_for(volume, config["grains.packing"], length, width)
+            grain_count = grain_count_for(config["rice.volume"], config["grains.packing"], length, width)
         return cls(grain_count=grain_count, radius=0.5 * width, rest_length=length - width,
                    mu_s=config["grains.mu_static"], mu_k=config["grains.mu_kinetic"],
                    pan_mu_s=config["rice.mu_static"], pan_mu_k=config["rice.mu_kinetic"],

@@ -1,0 +1,60 @@
+"""The grains model through the commands: simulate's report, compare's fourth row, the
+ingredients it does not have yet, the demo's choice of model."""
+
+import json
+
+import pytest
+
+from chahan.commands import demo
+from chahan.config import load_config
+
+SMALL = ("--set", "rice.volume=3e-5", "--set", "grid.rings=8")
+
+
+def test_simulate_grains_reports_where_every_grain_is(run_cli, tmp_path):
+    out = tmp_path / "r.json"
+    code, text, err = run_cli("simulate", "--model", "grains", "--scenario", "tilt-reverse", "--seconds", "0.5",
+                              "--json", out, *SMALL)
+    assert code == 0, err
+    assert "grains: " in text and "in the pan" in text
+    report = json.loads(out.read_text())
+    assert report["model"] == "grains"
+    n = report["totals"]["grains"]
+    for s in report["samples"]:
+        g = s["grains"]
+        assert g["grains_in_pan"] + g["grains_in_flight"] + g["grains_landed"] == g["grains"] == n
+        v = s["volumes"]
+        assert v["base"] + v["in_flight"] + v["spilled"] == pytest.approx(v["initial"], rel=1e-12)
+    assert report["totals"]["volume_error_max"] < 1e-12
+
+
+def test_compare_runs_the_grains_model_too_and_skips_it_with_ingredients(run_cli, tmp_path):
+    code, text, err = run_cli("compare", "--scenario", "rest", "--seconds", "0.2", *SMALL)
+    assert code == 0, err
+    assert [line.split()[0] for line in text.splitlines()[1:5]] == ["conventional", "proposed",
+                                                                   "proposed+noise", "grains"]
+    code, text, err = run_cli("compare", "--scenario", "rest", "--seconds", "0.1", "--ingredients", "pea:2", *SMALL)
+    assert code == 0, err
+    assert "grains          skipped: the grains model has no ingredients yet" in text
+
+
+def test_ingredients_in_the_grains_model_are_one_line_and_exit_2(run_cli):
+    code, text, err = run_cli("simulate", "--model", "grains", "--scenario", "rest", "--seconds", "0.1",
+                              "--ingredients", "egg:2", *SMALL)
+    assert code == 2 and err.count("\n") == 1 and "no ingredients yet" in err and "Traceback" not in err
+
+
+def test_the_demo_shows_the_grains_model_only_where_it_keeps_real_time(monkeypatch):
+    config = load_config()
+    monkeypatch.setattr(demo, "grains_steps_per_s", lambda config: 75.0)
+    assert demo.pick_model(config, None) == ("grains", "model: grains (every grain: 75 steps/s here)")
+    assert demo.pick_model(config, None, ingredients=True)[0] == "proposed+noise"
+    monkeypatch.setattr(demo, "grains_steps_per_s", lambda config: 18.4)
+    model, note = demo.pick_model(config, None)
+    assert model == "proposed+noise" and "18 steps/s here, below real time, 60" in note
+    assert demo.pick_model(config, "conventional") == ("conventional", "model: conventional")
+
+
+def test_the_demos_probe_measures_a_rate():
+    config = load_config(overrides={"rice.volume": 1e-5})
+    assert 0.0 < demo.grains_steps_per_s(config, steps=2) < 1e6
