@@ -11,18 +11,31 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS"]
+__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS", "RICE_WHITE", "grain_colours"]
 
 DEFAULT_PARTICLE_RADIUS = 0.006  # [m] until Simulation.particle_radius exists
 # How wet and shiny each kind of ingredient looks (0 matt .. 1 glossy); other kinds get the default.
 INGREDIENT_GLOSS = {"egg": 0.45, "shrimp": 0.85, "pea": 0.95, "peas": 0.95, "carrot": 0.7, "default": 0.7}
+RICE_WHITE = (0.93, 0.90, 0.82)  # cooked short-grain rice: ivory, not paper white
+
+
+def grain_colours(count: int) -> np.ndarray:
+    """Default grain colours (count, 3) in 0..1: :data:`RICE_WHITE`, each grain a little lighter
+    or darker and warmer or cooler, from its index alone, so a grain keeps its shade frame to frame."""
+    i = np.arange(count, dtype=np.float64)
+    k = (i * 0.6180339887) % 1.0
+    w = (i * 0.7548776662 + 0.31) % 1.0
+    c = np.asarray(RICE_WHITE) * (0.93 + 0.10 * k)[:, None]
+    c[:, 2] *= 0.96 + 0.06 * w
+    return np.clip(c, 0.0, 1.0)
 
 
 @dataclass
 class FrameView:
     """What to draw.
 
-    heights: (N,) display heights [m] on the grid the renderer was built for.
+    heights: (N,) display heights [m] on the grid the renderer was built for (ignored, and may be
+        None, when ``grains`` is given).
     orientation: (3, 3) pan-local -> world rotation.
     pan_origin: (3,) world position of the pan-bottom centre [m].
     lumps: dicts with ``pan_positions`` (P, 3) pan frame, ``positions`` (P, 3) world [m],
@@ -31,9 +44,16 @@ class FrameView:
         "pea", "carrot", ...) and ``colour`` (r, g, b) in 0..1; made of spheres of ``particle_radius``.
     particle_radius: [m] of a lump particle.
     overlay: :meth:`Simulation.overlay` (pan frame), or None.
+    grains: None, or every grain (the grains model): a dict with ``centres`` (G, 3) world [m],
+        ``axes`` (G, 3) unit, world, ``length`` and ``width`` [m], optionally ``colours``
+        (G, 3) in 0..1 (default :func:`grain_colours`). Drawn instead of the rice surface;
+        landed grains are in the same arrays.
+    pan_shape: None (the cylindrical pan of ``pan.radius`` and ``pan.wall_height``), or a
+        :class:`chahan.grains.pan.PanShape` to draw instead (pan frame origin: the inner
+        bottom's centre).
     """
 
-    heights: np.ndarray
+    heights: np.ndarray | None = None
     orientation: np.ndarray = field(default_factory=lambda: np.eye(3))
     pan_origin: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.15, 0.0]))
     lumps: list[dict[str, Any]] = field(default_factory=list)
@@ -41,10 +61,15 @@ class FrameView:
     overlay: dict[str, Any] | None = None
     landed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (L, 3) world [m] rice at rest below
     ingredients: list[dict[str, Any]] = field(default_factory=list)
+    grains: dict[str, Any] | None = None
+    pan_shape: Any = None
 
     @classmethod
     def from_simulation(cls, sim, pan_offset=None, overlay: bool = False) -> "FrameView":
-        """Snapshot ``sim``; ``pan_offset`` (3,) [m] shifts the drawn pan (a device's push)."""
+        """Snapshot ``sim``; ``pan_offset`` (3,) [m] shifts the drawn pan (a device's push).
+
+        A model that simulates every grain gives them as ``sim.drawn_grains()`` (the ``grains``
+        dict, or None) and its pan as ``sim.pan_shape``; the others have neither."""
         origin = np.asarray(sim.pan_origin, dtype=float)
         if pan_offset is not None:
             origin = origin + np.asarray(pan_offset, dtype=float)
@@ -57,6 +82,8 @@ class FrameView:
             overlay=sim.overlay() if overlay else None,
             landed=np.asarray(sim.landed_rice(), dtype=float).reshape(-1, 3),
             ingredients=sim.ingredients(),
+            grains=sim.drawn_grains() if hasattr(sim, "drawn_grains") else None,
+            pan_shape=getattr(sim, "pan_shape", None),
         )
 
     def model_matrix(self) -> np.ndarray:

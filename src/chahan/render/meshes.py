@@ -1,4 +1,4 @@
-"""Static meshes built once on the CPU: the pan (bottom, wall, rim, handle) and a sphere.
+"""Static meshes built once on the CPU: the pan (bottom, wall, rim, handle), a sphere and a grain.
 
 Every mesh is a float32 array (V, 7) of triangle-list vertices: position (3) [m], normal (3)
 and a material id (1) the scene shader reads (see ``MATERIAL_*``). The pan is built in the
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["pan_mesh", "sphere_mesh", "indexed", "MATERIAL_PAN_INSIDE", "MATERIAL_PAN_OUTSIDE", "MATERIAL_HANDLE",
+__all__ = ["pan_mesh", "shape_pan_mesh", "grain_mesh", "simplify_curve", "sphere_mesh", "indexed", "MATERIAL_PAN_INSIDE", "MATERIAL_PAN_OUTSIDE", "MATERIAL_HANDLE",
            "MATERIAL_RIVET"]
 
 MATERIAL_PAN_INSIDE = 0.0
@@ -91,7 +91,73 @@ def pan_mesh(radius: float, wall_height: float, segments: int = 96, thickness: f
     return _orient_outward(mesh)
 
 
-def _handle(start_radius: float, wall_height: float, length: float) -> np.ndarray:
+def simplify_curve(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Indices of the points (K, 2) of a polyline that keep it within ``tolerance`` [m]
+    (Douglas-Peucker): straight pieces need only their ends, arcs as many rows as they bend."""
+    keep = np.zeros(len(points), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(points) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, b = points[i], points[j]
+        d = b - a
+        seg = points[i + 1:j] - a
+        off = np.abs(seg[:, 0] * d[1] - seg[:, 1] * d[0]) / max(float(np.hypot(*d)), 1e-30)
+        k = int(np.argmax(off))
+        if off[k] > tolerance:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return np.flatnonzero(keep)
+
+
+def shape_pan_mesh(shape, segments: int = 96, handle_length: float = 0.20, tolerance: float = 5e-5) -> np.ndarray:
+    """A :class:`chahan.grains.pan.PanShape` lathed: the inner (cooking) surface, the rounded
+    lip, the outer wall and the underside, each the mid-curve offset by half the thickness,
+    and today's handle. Pan frame (origin at the inner bottom's centre). Returns (V, 7) float32.
+
+    The mid-curve is simplified to ``tolerance`` (its straight pieces to their ends) but the
+    normals are the exact curve's, so the shading is as smooth as the curve.
+    """
+    mid = np.asarray(shape.mid_curve(), dtype=float)
+    mid = mid[np.r_[True, np.hypot(*np.diff(mid, axis=0).T) > 1e-12]]  # the pieces share their ends
+    tangent = np.gradient(mid, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normal = np.c_[-tangent[:, 1], tangent[:, 0]]  # toward the cooking side: up on the bottom, inward on the wall
+    keep = simplify_curve(mid, tolerance)
+    mid, tangent, normal = mid[keep], tangent[keep], normal[keep]
+    h = 0.5 * shape.thickness
+    parts = [_revolve(mid + h * normal, normal, segments, MATERIAL_PAN_INSIDE)]
+    # The lip: a half circle about the curve's end, from the inner face over to the outer one.
+    a = np.linspace(0.0, math.pi, 7)[:, None]
+    lip_n = normal[-1] * np.cos(a) + tangent[-1] * np.sin(a)
+    parts.append(_revolve(mid[-1] + h * lip_n, lip_n, segments, MATERIAL_PAN_INSIDE))
+    outer = (mid - h * normal)[::-1]
+    parts.append(_revolve(outer, -normal[::-1], segments, MATERIAL_PAN_OUTSIDE))
+    # The handle's bracket meets the outer wall at 55 % of the depth (as on today's pan).
+    y = 0.55 * shape.depth
+    order = np.argsort(outer[:, 1])
+    start = float(np.interp(y, outer[order, 1], outer[order, 0]))
+    parts.append(_handle(start, shape.depth, handle_length, base_height=y))
+    return _orient_outward(np.concatenate(parts))
+
+
+def grain_mesh(around: int = 6, rings: int = 3) -> np.ndarray:
+    """A unit sphere, low-poly, lathed about x (the grain's long axis): ``rings`` rings of
+    ``around`` vertices between two poles, as a triangle list (V, 7), normal = position.
+    The instancing shader stretches it to the grain's ellipsoid and shades with its exact normal."""
+    t = np.linspace(0.0, math.pi, rings + 2)
+    u = np.linspace(0.0, 2.0 * math.pi, around + 1)
+    pts = np.stack([np.broadcast_to(np.cos(t)[:, None], (len(t), len(u))),
+                    np.sin(t)[:, None] * np.cos(u)[None, :], np.sin(t)[:, None] * np.sin(u)[None, :]], axis=-1)
+    mesh = _surface(pts, pts, MATERIAL_PAN_INSIDE)
+    tri = mesh.reshape(-1, 3, 7)
+    area = np.linalg.norm(np.cross(tri[:, 1, :3] - tri[:, 0, :3], tri[:, 2, :3] - tri[:, 0, :3]), axis=1)
+    return _orient_outward(tri[area > 1e-9].reshape(-1, 7))
+
+
+def _handle(start_radius: float, wall_height: float, length: float, base_height: float | None = None) -> np.ndarray:
     """A wooden handle along +z, rising 12 degrees, on a steel bracket with two rivets."""
     rise = math.radians(12.0)
     axis = np.array([0.0, math.sin(rise), math.cos(rise)])
@@ -127,7 +193,7 @@ def _handle(start_radius: float, wall_height: float, length: float) -> np.ndarra
                                  np.full(len(tris), material)].astype(np.float32))
         return np.concatenate(out)
 
-    base = np.array([0.0, 0.55 * wall_height, start_radius - 0.004])
+    base = np.array([0.0, 0.55 * wall_height if base_height is None else base_height, start_radius - 0.004])
     parts.append(tube(base, 0.05, 0.0075, 0.0065, 1.5, MATERIAL_PAN_OUTSIDE))
     grip0 = base + axis * 0.045
     parts.append(tube(grip0, length - 0.045, 0.0105, 0.0125, 1.35, MATERIAL_HANDLE))

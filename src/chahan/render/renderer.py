@@ -1,8 +1,10 @@
-"""The scene: sky, counter and hob, the pan, the rice surface, the lumps and the model overlay.
+"""The scene: sky, counter and hob, the pan, the rice surface or every grain, the lumps and the
+model overlay.
 
-One :class:`Renderer` per GL context and grid. Static meshes are uploaded once; each frame
-uploads only what changes: the rice heights and normals (one dynamic VBO each, N vertices),
-the lump particles (instances) and, when shown, the overlay's points and lines.
+One :class:`Renderer` per GL context and grid. Static meshes are uploaded once (a
+:class:`~chahan.grains.pan.PanShape`'s the first time a frame shows it); each frame uploads
+only what changes: the rice heights and normals (one dynamic VBO each, N vertices), or the
+grains (instances), the lump particles (instances) and, when shown, the overlay's points and lines.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ import numpy as np
 
 from chahan.render import shaders
 from chahan.render.camera import OrbitCamera
-from chahan.render.frame import FrameView
-from chahan.render.meshes import indexed, pan_mesh
+from chahan.render.frame import FrameView, grain_colours
+from chahan.render.meshes import grain_mesh, indexed, pan_mesh, shape_pan_mesh
 from chahan.render.overlay import (C_ACTIVE, C_CENTROID, C_DEFORMATION, C_GENERATION, C_SCAN, C_SURFACE,
                                    overlay_geometry)
 from chahan.render.settings import RenderSettings
@@ -133,11 +135,29 @@ class Renderer:
         disc = np.r_[[0.0, 0.0], np.c_[np.cos(ring), -np.sin(ring)].reshape(-1)].astype("f4")
         self.shadow_vbo = ctx.buffer(disc.tobytes())
         self.shadow_vao = ctx.vertex_array(self.shadow, [(self.shadow_vbo, "2f", "in_position")])
+        # Every grain (FrameView.grains): impostors, or the low-poly mesh (settings.grain_draw).
+        # Not instanced: llvmpipe runs an instanced draw's vertex pipeline once per instance, and
+        # that overhead, not the pixels, was the cost. Each grain's vertices carry its data instead
+        # (the corner, or the mesh's vertex, from gl_VertexID), in one draw.
+        unit, unit_tris = indexed(grain_mesh())
+        mesh_vs = shaders.GRAIN_MESH_VS.replace("MESH_VERTICES", str(len(unit)))
+        self.grain_styles = {
+            "impostor": (prog(vertex_shader=shaders.GRAIN_IMPOSTOR_VS, fragment_shader=shaders.GRAIN_IMPOSTOR_FS),
+                         4, np.array([0, 1, 2, 2, 1, 3], dtype=np.int64)),
+            "mesh": (prog(vertex_shader=mesh_vs, fragment_shader=shaders.GRAIN_MESH_FS), len(unit),
+                     unit_tris.astype(np.int64))}
+        mesh_prog = self.grain_styles["mesh"][0]
+        mesh_prog["unit"].write(np.ascontiguousarray(unit[:, :3]).tobytes())
+        mesh_prog["mesh_vertices"].value = len(unit)
+        self._grain_buffers: dict = {}   # style -> (capacity, vbo, ibo, vao)
+        self._grain_colours = np.zeros((0, 3), dtype="f4")
+        self._pan_shapes: dict = {}
         self.blit = prog(vertex_shader=shaders.BLIT_VS, fragment_shader=shaders.BLIT_FS)
         self.blit_vao = ctx.vertex_array(self.blit, [])
         self._backgrounds: dict = {}
         self.background_renders = 0
-        for p in (self.counter, self.pan, self.rice, self.sphere, self.ingredient):
+        for p in (self.counter, self.pan, self.rice, self.sphere, self.ingredient,
+                  *(style[0] for style in self.grain_styles.values())):
             p["light_dir"].value = tuple(LIGHT_DIR)
         self.last_triangle_count = 0
         self.pass_hook = None  # profiling: called with each pass's name after it is issued
@@ -196,9 +216,36 @@ class Renderer:
         if len(ing_centres):
             triangles += self._draw_ingredients(ing_centres, ing_colours, ing_gloss, frame.particle_radius, vp_t, eye)
             self._pass("ingredients")
+        if frame.grains is not None:
+            triangles += self._draw_grains(frame.grains, vp_t, camera.eye)
+            self._pass("grains")
         if target.samples > 1:
             ctx.disable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
-        # Rice surface.
+        if frame.grains is None:
+            triangles += self._draw_rice(frame, model_t, vp_t, eye)
+        # The pan, after the rice: the rice's depth spares the pan bottom's shading under it.
+        p = self.pan
+        p["model"].value = model_t
+        p["view_projection"].value = vp_t
+        p["eye"].value = eye
+        ctx.enable(moderngl.CULL_FACE)
+        if frame.pan_shape is None:
+            self.pan_vao.render(moderngl.TRIANGLES)
+            triangles += self.pan_triangle_count
+        else:
+            vao, count = self._shape_pan(frame.pan_shape)
+            vao.render(moderngl.TRIANGLES)
+            triangles += count
+        ctx.disable(moderngl.CULL_FACE)
+        self._pass("pan")
+        self._draw_shadow(frame, vp_t)
+        self._pass("shadow")
+        if overlay and frame.overlay is not None:
+            self._draw_overlay(frame, camera, vp_t, h)
+        self.last_triangle_count = triangles
+
+    def _draw_rice(self, frame: FrameView, model_t, vp_t, eye) -> int:
+        """The heightfield's rice surface; returns its triangle count."""
         heights = np.asarray(frame.heights, dtype=float)
         if heights.shape != (self.grid.vertex_count,):
             raise ValueError(f"heights have shape {heights.shape}; the grid has {self.grid.vertex_count} vertices")
@@ -216,23 +263,60 @@ class Renderer:
         r["tint"].value = self.settings.rice_tint
         self.grain_tex.use(1)
         self.rice_vao.render(moderngl.TRIANGLES)
-        triangles += len(self.grid.triangles)
         self._pass("rice")
-        # The pan, after the rice: the rice's depth spares the pan bottom's shading under it.
-        p = self.pan
-        p["model"].value = model_t
-        p["view_projection"].value = vp_t
-        p["eye"].value = eye
-        ctx.enable(moderngl.CULL_FACE)
-        self.pan_vao.render(moderngl.TRIANGLES)
-        ctx.disable(moderngl.CULL_FACE)
-        triangles += self.pan_triangle_count
-        self._pass("pan")
-        self._draw_shadow(frame, vp_t)
-        self._pass("shadow")
-        if overlay and frame.overlay is not None:
-            self._draw_overlay(frame, camera, vp_t, h)
-        self.last_triangle_count = triangles
+        return len(self.grid.triangles)
+
+    def _shape_pan(self, shape):
+        """The VAO and triangle count of a PanShape's mesh, built the first time it is drawn."""
+        cached = self._pan_shapes.get(shape)
+        if cached is None:
+            vertices, indices = indexed(shape_pan_mesh(shape, self.settings.pan_segments))
+            vbo, ibo = self.ctx.buffer(vertices.tobytes()), self.ctx.buffer(indices.tobytes())
+            vao = self.ctx.vertex_array(self.pan, [(vbo, "3f 3f 1f", "in_position", "in_normal", "in_material")], ibo)
+            cached = self._pan_shapes[shape] = (vao, len(indices) // 3, vbo, ibo)
+        return cached[0], cached[1]
+
+    def _draw_grains(self, grains: dict, vp_t, eye: np.ndarray) -> int:
+        """Every grain an ellipsoid of length x width x width, nearest the eye first (so
+        llvmpipe's early depth test spares the shading of the grains under them); returns the
+        triangles."""
+        centres = np.asarray(grains["centres"], dtype="f4").reshape(-1, 3)
+        count = len(centres)
+        if count == 0:
+            return 0
+        length, width = float(grains["length"]), float(grains["width"])
+        colours = grains.get("colours")
+        if colours is None:
+            if len(self._grain_colours) < count:
+                self._grain_colours = grain_colours(max(count, 2 * len(self._grain_colours))).astype("f4")
+            colours = self._grain_colours[:count]
+        d = centres - np.asarray(eye, dtype="f4")
+        order = np.argsort(np.einsum("ij,ij->i", d, d))
+        inst = np.empty((count, 9), dtype="f4")
+        inst[:, 0:3] = centres[order]
+        inst[:, 3:6] = np.asarray(grains["axes"], dtype="f4").reshape(-1, 3)[order]
+        inst[:, 6:9] = np.asarray(colours, dtype="f4").reshape(-1, 3)[order]
+        style = self.settings.grain_draw
+        prog, per_grain, tris = self.grain_styles[style]
+        capacity, vbo, ibo, vao = self._grain_buffers.get(style, (0, None, None, None))
+        if count > capacity:  # grow (rarely): bigger buffers, a new VAO
+            for obj in (vao, vbo, ibo):
+                if obj is not None:
+                    obj.release()
+            capacity = max(count, 2 * capacity, 4096)
+            vbo = self.ctx.buffer(reserve=36 * per_grain * capacity, dynamic=True)
+            index = (np.arange(capacity, dtype=np.int64)[:, None] * per_grain + tris[None, :]).astype("i4")
+            ibo = self.ctx.buffer(index.tobytes())
+            vao = self.ctx.vertex_array(prog, [(vbo, "3f 3f 3f", "in_centre", "in_axis", "in_color")], ibo)
+            self._grain_buffers[style] = (capacity, vbo, ibo, vao)
+        vbo.write(np.repeat(inst, per_grain, axis=0).tobytes())
+        prog["view_projection"].value = vp_t
+        prog["eye"].value = eye
+        prog["semi"].value = (0.5 * length, 0.5 * width)
+        if style == "impostor" and "inv_semi2" in prog:
+            prog["inv_semi2"].value = (4.0 / length ** 2, 4.0 / width ** 2)
+        vao.render(moderngl.TRIANGLES, vertices=count * len(tris))
+        return count * len(tris) // 3
 
     def _bake_grains(self, cells: int, texels: int):
         """The rice grains as a tileable texture (shaders.GRAIN_BAKE_FS), drawn once."""
@@ -298,10 +382,11 @@ class Renderer:
         sh = self.shadow
         sh["view_projection"].value = vp_t
         height = max(0.0, float(frame.pan_origin[1]))
-        soft = self.pan_radius * 0.35 + height * 0.4
+        radius = self.pan_radius if frame.pan_shape is None else frame.pan_shape.rim_radius + frame.pan_shape.thickness
+        soft = radius * 0.35 + height * 0.4
         sh["centre"].value = (float(frame.pan_origin[0]), 0.0, float(frame.pan_origin[2]))
-        sh["size"].value = self.pan_radius + soft + 0.01
-        sh["pan_radius"].value = self.pan_radius
+        sh["size"].value = radius + soft + 0.01
+        sh["pan_radius"].value = radius
         sh["soft"].value = soft
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA

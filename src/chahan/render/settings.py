@@ -27,6 +27,7 @@ class RenderSettings:
     counter_size: float = 6.0             # [m] side of the counter plane
     pan_segments: int = 96
     sphere_subdivisions: int = 1          # icosphere level of a lump particle (80 triangles)
+    grain_draw: str = "impostor"          # every grain as "impostor" (ray-cast) or "mesh" (36 triangles)
     overlay_bump_scale: float = 3.0       # the deformation surface's height b drawn this many times
     hud_font_size: int = 15               # [px]
     hud: bool = True
@@ -34,6 +35,8 @@ class RenderSettings:
     def __post_init__(self):
         if self.width < 16 or self.height < 16 or self.width > 8192 or self.height > 8192:
             raise ValueError(f"frame size {self.width}x{self.height} must lie within 16..8192 pixels a side")
+        if self.grain_draw not in ("impostor", "mesh"):
+            raise ValueError(f"grain_draw must be 'impostor' or 'mesh', got {self.grain_draw!r}")
 
 
 def parse_size(text: str) -> tuple[int, int]:

@@ -439,3 +439,146 @@ uniform sampler2D image;
 uniform ivec2 offset;   // the viewport's corner
 void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy) - offset, 0); }
 """
+
+# Grains (the grains model): each grain an ellipsoid of semi-axes a (along its axis) and b.
+# Cooked rice is ivory, matt with a soft sheen of starch, and lets light through: the
+# terminator is soft (a wide wrap), the side away from the light glows warm instead of going
+# grey, and the edges seen edge-on are a little greyer, as a translucent grain's thin rim is.
+GRAIN_SHADE = """
+vec3 shade_grain(vec3 albedo, vec3 n, vec3 p, float along) {
+    vec3 v = normalize(eye - p);
+    float ndl = dot(n, light_dir);
+    float wrap = max(0.0, (ndl + 0.55) / 1.55);
+    float back = max(0.0, -ndl) * 0.5 + 0.5 * (1.0 - abs(ndl));      // light through the grain
+    vec3 fill_dir = normalize(vec3(0.7, 0.35, -0.6));
+    float fill = max(0.0, dot(n, fill_dir) * 0.8 + 0.2);
+    float nv = max(dot(n, v), 0.0);
+    vec3 h = normalize(light_dir + v);
+    float spec = pow(max(dot(n, h), 0.0), 18.0) * 0.10 + pow(max(dot(n, h), 0.0), 90.0) * 0.10;
+    float ends = 1.0 - 0.10 * along * along;                          // the tips a touch darker
+    vec3 c = albedo * ends * (vec3(1.00, 0.95, 0.86) * wrap * 0.95 + vec3(0.20, 0.23, 0.30) * fill
+                              + 0.50 * hemisphere(n));
+    c += albedo * vec3(0.95, 0.78, 0.55) * back * 0.16;
+    c = mix(c, c * vec3(0.80, 0.82, 0.86), pow(1.0 - nv, 3.0) * 0.6);  // thin, translucent edge
+    return c + vec3(1.0, 0.97, 0.92) * spec;
+}
+"""
+
+# Ray-cast impostors: one quad a grain, the eye's ray intersected with the ellipsoid per pixel
+# (its exact silhouette and normal). The shader writes no depth: llvmpipe then tests depth
+# before shading, and drawn nearest first the grains under the top ones cost no shading (writing
+# gl_FragDepth doubled the pass; llvmpipe ignores conservative depth). The quad lies instead in
+# the plane that touches the grain's side facing the eye (parallel to its axis), spanning the
+# grain's shadow cast onto it along the view: so its depth is never behind the grain's surface,
+# is at most a grain width in front of it, and follows the grain's tilt (a grain tucked under
+# another is behind it at their crossing). A grain seen nearly end-on gets a quad square to the
+# view at its nearest point.
+GRAIN_IMPOSTOR_VS = """
+#version 330
+in vec3 in_centre;      // world [m]
+in vec3 in_axis;        // world, unit
+in vec3 in_color;
+uniform mat4 view_projection;
+uniform vec3 eye;
+uniform vec2 semi;      // a, b [m]
+out vec3 world;         // on the quad
+flat out vec3 centre;
+flat out vec3 axis;
+flat out vec3 tone;
+void main() {
+    vec3 c = in_centre;
+    vec3 ax = in_axis;
+    vec3 to_eye = eye - c;
+    float d = length(to_eye);
+    vec3 f = to_eye / d;
+    float fa = dot(f, ax);
+    vec3 g = f - fa * ax;              // toward the eye, square to the axis
+    float lg = length(g);
+    vec2 corner = vec2(float(gl_VertexID & 1), float((gl_VertexID >> 1) & 1)) * 2.0 - 1.0;
+    float a = semi.x, b = semi.y;
+    float grow = 1.01 * d / max(d - 2.0 * a, 1e-4);   // perspective: nearer parts look bigger
+    if (lg > 0.25) {
+        g /= lg;
+        vec3 across = cross(ax, g);
+        float k = fa / lg;             // a point dz behind the plane shows k dz further along the axis
+        float half_along = sqrt(a * a + b * b * k * k);
+        world = c + g * b + ax * (b * k + corner.x * half_along * grow) + across * (corner.y * b * grow);
+    } else {
+        vec3 e1 = normalize(abs(f.y) < 0.99 ? cross(vec3(0.0, 1.0, 0.0), f) : cross(vec3(1.0, 0.0, 0.0), f));
+        vec3 e2 = cross(f, e1);
+        float front = sqrt(a * a * fa * fa + b * b * lg * lg);
+        float h = sqrt(a * a * lg * lg + b * b * fa * fa);   // at most a: the square holds the grain
+        world = c + f * front + (e1 * corner.x + e2 * corner.y) * max(h, b) * grow;
+    }
+    centre = c;
+    axis = ax;
+    tone = in_color;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+GRAIN_IMPOSTOR_FS = """
+#version 330
+in vec3 world;
+flat in vec3 centre;
+flat in vec3 axis;
+flat in vec3 tone;
+out vec4 color;
+uniform vec2 semi;
+uniform vec2 inv_semi2;  // 1/a^2, 1/b^2
+""" + LIGHTING + GRAIN_SHADE + """
+// The ellipsoid's quadratic form: q(p, p) = 1 on its surface (p from its centre).
+float q(vec3 v, vec3 w) { return dot(v, axis) * dot(w, axis) * (inv_semi2.x - inv_semi2.y) + dot(v, w) * inv_semi2.y; }
+void main() {
+    vec3 d = normalize(world - eye);
+    vec3 o = world - centre;           // the ray from the quad's point: small numbers, float-safe
+    float A = q(d, d), B = q(o, d), C = q(o, o);
+    float m = C - B * B / A;           // the least q along the ray: < 1 where it hits
+    float edge = sqrt(max(m, 0.0));
+    float alpha = clamp((1.0 - edge) / max(fwidth(edge), 1e-6) + 0.5, 0.0, 1.0);
+    if (m >= 1.0 || alpha <= 0.0) discard;
+    float t = (-B - sqrt(max(B * B - A * (C - 1.0), 0.0))) / A;
+    vec3 p = o + t * d;
+    vec3 n = normalize(dot(p, axis) * axis * (inv_semi2.x - inv_semi2.y) + p * inv_semi2.y);
+    color = vec4(shade_grain(tone, n, centre + p, dot(p, axis) / semi.x), alpha);
+}
+"""
+
+# The alternative: a low-poly ellipsoid instanced (meshes.grain_mesh), shaded with the exact
+# ellipsoid's normal; no depth written by the shader, so llvmpipe's early depth test works.
+GRAIN_MESH_VS = """
+#version 330
+uniform vec3 unit[MESH_VERTICES];   // meshes.grain_mesh's vertices: a unit sphere, x along the grain
+uniform int mesh_vertices;
+in vec3 in_centre;
+in vec3 in_axis;
+in vec3 in_color;
+uniform mat4 view_projection;
+uniform vec2 semi;
+out vec3 world;
+out vec3 normal;
+out float along;
+flat out vec3 tone;
+void main() {
+    vec3 ax = in_axis;
+    vec3 s1 = normalize(cross(ax, abs(ax.y) < 0.9 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 s2 = cross(ax, s1);
+    vec3 v = unit[gl_VertexID % mesh_vertices];
+    world = in_centre + ax * (v.x * semi.x) + (s1 * v.y + s2 * v.z) * semi.y;
+    normal = ax * (v.x / semi.x) + (s1 * v.y + s2 * v.z) / semi.y;
+    along = v.x;
+    tone = in_color;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+GRAIN_MESH_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in float along;
+flat in vec3 tone;
+out vec4 color;
+""" + LIGHTING + GRAIN_SHADE + """
+void main() { color = vec4(shade_grain(tone, normalize(normal), world, along), 1.0); }
+"""
