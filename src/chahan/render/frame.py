@@ -16,7 +16,7 @@ __all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS", "RICE_WHI
 DEFAULT_PARTICLE_RADIUS = 0.006  # [m] until Simulation.particle_radius exists
 # How wet and shiny each kind of ingredient looks (0 matt .. 1 glossy); other kinds get the default.
 INGREDIENT_GLOSS = {"egg": 0.45, "shrimp": 0.85, "pea": 0.95, "peas": 0.95, "carrot": 0.7, "default": 0.7}
-RICE_WHITE = (0.93, 0.90, 0.82)  # cooked short-grain rice: ivory, not paper white
+RICE_WHITE = (0.96, 0.94, 0.88)  # cooked short-grain rice: ivory, not paper white
 
 
 def grain_colours(count: int) -> np.ndarray:

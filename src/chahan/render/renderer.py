@@ -136,9 +136,9 @@ class Renderer:
         self.shadow_vbo = ctx.buffer(disc.tobytes())
         self.shadow_vao = ctx.vertex_array(self.shadow, [(self.shadow_vbo, "2f", "in_position")])
         # Every grain (FrameView.grains): impostors, or the low-poly mesh (settings.grain_draw).
-        # Not instanced: llvmpipe runs an instanced draw's vertex pipeline once per instance, and
-        # that overhead, not the pixels, was the cost. Each grain's vertices carry its data instead
-        # (the corner, or the mesh's vertex, from gl_VertexID), in one draw.
+        # One plain draw, not instanced: each grain's vertices carry its data (the corner, or the
+        # mesh's vertex, from gl_VertexID); measured no slower than instancing on llvmpipe, where
+        # the pass's cost is the pixels and the triangles (docs/render.md, every grain).
         unit, unit_tris = indexed(grain_mesh())
         mesh_vs = shaders.GRAIN_MESH_VS.replace("MESH_VERTICES", str(len(unit)))
         self.grain_styles = {
@@ -313,8 +313,9 @@ class Renderer:
         prog["view_projection"].value = vp_t
         prog["eye"].value = eye
         prog["semi"].value = (0.5 * length, 0.5 * width)
-        if style == "impostor" and "inv_semi2" in prog:
+        if style == "impostor":
             prog["inv_semi2"].value = (4.0 / length ** 2, 4.0 / width ** 2)
+            prog["smooth_edges"].value = self.ctx.fbo.samples > 1
         vao.render(moderngl.TRIANGLES, vertices=count * len(tris))
         return count * len(tris) // 3
 

@@ -456,8 +456,8 @@ vec3 shade_grain(vec3 albedo, vec3 n, vec3 p, float along) {
     vec3 h = normalize(light_dir + v);
     float spec = pow(max(dot(n, h), 0.0), 18.0) * 0.10 + pow(max(dot(n, h), 0.0), 90.0) * 0.10;
     float ends = 1.0 - 0.10 * along * along;                          // the tips a touch darker
-    vec3 c = albedo * ends * (vec3(1.00, 0.95, 0.86) * wrap * 0.95 + vec3(0.20, 0.23, 0.30) * fill
-                              + 0.50 * hemisphere(n));
+    vec3 c = albedo * ends * (vec3(1.00, 0.96, 0.89) * wrap * 1.05 + vec3(0.18, 0.21, 0.28) * fill
+                              + 0.40 * hemisphere(n));
     c += albedo * vec3(0.95, 0.78, 0.55) * back * 0.16;
     c = mix(c, c * vec3(0.80, 0.82, 0.86), pow(1.0 - nv, 3.0) * 0.6);  // thin, translucent edge
     return c + vec3(1.0, 0.97, 0.92) * spec;
@@ -526,6 +526,7 @@ flat in vec3 tone;
 out vec4 color;
 uniform vec2 semi;
 uniform vec2 inv_semi2;  // 1/a^2, 1/b^2
+uniform bool smooth_edges;  // MSAA: the silhouette's coverage as alpha (alpha-to-coverage)
 """ + LIGHTING + GRAIN_SHADE + """
 // The ellipsoid's quadratic form: q(p, p) = 1 on its surface (p from its centre).
 float q(vec3 v, vec3 w) { return dot(v, axis) * dot(w, axis) * (inv_semi2.x - inv_semi2.y) + dot(v, w) * inv_semi2.y; }
@@ -534,8 +535,11 @@ void main() {
     vec3 o = world - centre;           // the ray from the quad's point: small numbers, float-safe
     float A = q(d, d), B = q(o, d), C = q(o, o);
     float m = C - B * B / A;           // the least q along the ray: < 1 where it hits
-    float edge = sqrt(max(m, 0.0));
-    float alpha = clamp((1.0 - edge) / max(fwidth(edge), 1e-6) + 0.5, 0.0, 1.0);
+    float alpha = 1.0;
+    if (smooth_edges) {       // without MSAA the derivatives cost ~10 % of the pass for nothing
+        float edge = sqrt(max(m, 0.0));
+        alpha = clamp((1.0 - edge) / max(fwidth(edge), 1e-6) + 0.5, 0.0, 1.0);
+    }
     if (m >= 1.0 || alpha <= 0.0) discard;
     float t = (-B - sqrt(max(B * B - A * (C - 1.0), 0.0))) / A;
     vec3 p = o + t * d;
