@@ -118,6 +118,20 @@ class Simulation:
         """(N, 3) world centres [m] of every grain by id (grains model); (0, 3) for the others."""
         return self.engine.grain_positions() if self.model == "grains" else np.zeros((0, 3))
 
+    def drawn_grains(self) -> dict[str, Any] | None:
+        """What the renderer draws of every grain (FrameView.grains), or None for a heightfield model."""
+        if self.model != "grains":
+            return None
+        g = self.config.grains
+        return {"centres": self.engine.grain_positions(), "axes": self.engine.grain_axes(),
+                "length": g.length, "width": g.width}
+
+    @property
+    def pan_shape(self):
+        """The grains model's pan (a :class:`chahan.grains.pan.PanShape`), None for the cylinder
+        of ``pan.radius`` the thesis's models have."""
+        return self.engine.solver.params.pan if self.model == "grains" else None
+
     @property
     def heights(self) -> np.ndarray:
         """(N,) display heights [m]: what is drawn (SPEC 4.9; the base grid when conventional)."""

@@ -59,12 +59,10 @@ def test_sampled_grains_take_the_heightfields_shape():
     w = heights * grid.areas
     expected = (w @ grid.positions[:, 0]) / w.sum()
     assert centres[:, 0].mean() == pytest.approx(expected, abs=0.002)
-    # no two grains' places overlap (the layers' spacing), none in the wall
-    from scipy.spatial import cKDTree
-
-    ends = np.concatenate([centres + 0.00125 * axes, centres - 0.00125 * axes])
-    pairs = cKDTree(ends).query_pairs(2 * 0.00125 - 1e-9)
-    assert all(abs(i - j) == 1500 for i, j in pairs)  # only a grain's own two spheres touch
+    # no two grains share a place: centres at least a grain's width apart (the layers' spacing)
+    d2 = ((centres[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    np.fill_diagonal(d2, np.inf)
+    assert d2.min() >= (2 * 0.00125) ** 2
 
 
 def test_switching_keeps_the_volume_exact_both_ways():

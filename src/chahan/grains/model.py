@@ -30,6 +30,7 @@ from chahan.grains.solver import GrainParams, GrainSolver
 __all__ = ["GrainsModel", "PanMotion", "sample_heights"]
 
 IN_PAN, IN_FLIGHT, LANDED, HELD = 0, 1, 2, 3
+YAW_SPREAD = math.radians(90.0)  # [rad] a laid grain's heading: its layer's axis +- this
 
 
 class PanMotion:
@@ -116,7 +117,13 @@ def sample_heights(grid, heights: np.ndarray, count: int, shape, radius: float, 
     key = np.where(h > 0.0, centres[:, 1] / np.maximum(h, 1e-300), np.inf)
     # ties (no rice: inf) broken by height, then at random, so an empty grid still fills bottom-up
     order = np.lexsort((rng.random(len(key)), centres[:, 1], key))[:count]
-    return centres[order], axes[order]
+    # each grain turned about the vertical by a random angle, so the rice is not a woven mat; the
+    # overlaps this makes with the neighbours are pushed out without velocity (pre-stabilisation)
+    yaw = rng.uniform(-YAW_SPREAD, YAW_SPREAD, count)
+    a = axes[order]
+    c, s = np.cos(yaw), np.sin(yaw)
+    turned = np.stack([c * a[:, 0] + s * a[:, 2], a[:, 1], -s * a[:, 0] + c * a[:, 2]], axis=1)
+    return centres[order], turned
 
 
 class GrainsModel:

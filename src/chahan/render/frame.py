@@ -71,7 +71,7 @@ class FrameView:
         A model that simulates every grain gives them as ``sim.drawn_grains()`` (the ``grains``
         dict, or None) and its pan as ``sim.pan_shape``; the others have neither."""
         origin = np.asarray(sim.pan_origin, dtype=float)
-        if pan_offset is not None:
+        if pan_offset is not None and getattr(sim, "pan_shape", None) is None:  # the grains model moves its own pan
             origin = origin + np.asarray(pan_offset, dtype=float)
         return cls(
             heights=np.asarray(sim.heights, dtype=float),
