@@ -217,11 +217,11 @@ def fresh(config, model: str, ingredients: str) -> Simulation:
 
 def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFAULT_INGREDIENTS,
          max_steps: int | None = None, rss_growth_mib: float = 64.0, failure_dir: Path | None = None,
-         max_failures: int = 20, volume: float | None = None) -> dict:
+         max_failures: int = 20, volume: float | None = None, only: tuple[str, ...] | None = None) -> dict:
     """Run the soak for ``seconds`` of wall time (or ``max_steps``); returns the figures.
 
     The models: all four without ingredients; with them the thesis's three (the grains model
-    has none yet). ``volume`` [m^3]: the portion (default ``rice.volume``'s).
+    has none yet); ``only``: these of them. ``volume`` [m^3]: the portion (default ``rice.volume``'s).
 
     A failed check is recorded (with the state, in ``failure_dir``) and the soak goes on with
     a fresh pan, up to ``max_failures``: an hour's run reports every kind of failure it met.
@@ -230,6 +230,11 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
     config = load_config(None, {"grid.rings": rings, "noise.seed": seed,
                                 **({"rice.volume": volume} if volume else {})})
     models = THESIS_MODELS if ingredients else MODELS
+    if only:
+        unknown = sorted(set(only) - set(models))
+        if unknown:
+            raise ValueError(f"models {unknown} are not among this soak's {models}")
+        models = tuple(m for m in models if m in only)
     dt = config.sim.dt
     for model in models:  # compile every kernel before the clock starts
         warm = fresh(config, model, ingredients)
@@ -288,7 +293,7 @@ def soak(seconds: float, seed: int = 1, rings: int = 10, ingredients: str = DEFA
                 spilled = sum(1 for b in sim.ingredients() if b["state"] == "spilled")
                 figures["spilled_bodies_max"] = max(figures["spilled_bodies_max"], spilled)
                 draw = rng.random()
-                if draw < 0.3:
+                if draw < 0.3 and len(models) > 1:
                     others = [m for m in models if m != sim.model]
                     sim.set_model(others[int(rng.integers(len(others)))])
                     figures["switches"] += 1
@@ -366,6 +371,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--rings", type=int, default=10, help="grid.rings (default 10)")
     p.add_argument("--ingredients", default=DEFAULT_INGREDIENTS, help=f"(default {DEFAULT_INGREDIENTS}; '' for none)")
+    p.add_argument("--models", default=None, help="comma-separated: only these models (default: all the soak runs)")
     p.add_argument("--volume", type=float, default=None, help="the portion [m^3] (default rice.volume's)")
     p.add_argument("--rss-growth-mib", type=float, default=64.0,
                    help="resident memory allowed to grow after the warm-up (default 64 MiB)")
@@ -384,7 +390,8 @@ def main(argv: list[str] | None = None) -> int:
         except UserError as err:
             p.error(str(err))
     figures = soak(args.seconds, args.seed, args.rings, args.ingredients, args.steps, args.rss_growth_mib,
-                   failure_dir=out.parent if out else None, max_failures=args.max_failures, volume=args.volume)
+                   failure_dir=out.parent if out else None, max_failures=args.max_failures, volume=args.volume,
+                   only=tuple(args.models.split(",")) if args.models else None)
     print("\n".join(summary_lines(figures)))
     if out is not None:
         out.write_text(json.dumps(figures, indent=1))

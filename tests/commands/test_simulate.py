@@ -57,6 +57,8 @@ def test_docs_report_md_names_every_key_of_a_report():
     sim = Simulation(load_config(overrides={"grid.rings": 10}), model="proposed")
     sim.add_ingredient("egg")
     report = simulate_report(sim, scenario("spill"), 0.2, {"scenario": "spill"})
+    grains = Simulation(load_config(overrides={"grid.rings": 10, "rice.volume": 2e-5}), model="grains")
+    grains_report = simulate_report(grains, scenario("spill"), 0.1, {"scenario": "spill"})
 
     def keys(d):
         for k, v in d.items():
@@ -65,7 +67,8 @@ def test_docs_report_md_names_every_key_of_a_report():
                 yield from keys(v)
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "report.md").read_text()
-    missing = sorted({k for k in [*keys(report), *keys(report["samples"][-1])] if f"`{k}`" not in doc})
+    named = [*keys(report), *keys(report["samples"][-1]), *keys(grains_report), *keys(grains_report["samples"][-1])]
+    missing = sorted({k for k in named if f"`{k}`" not in doc})
     assert not missing, f"docs/report.md does not name {missing}"
 
 
