@@ -253,7 +253,6 @@ class _HeightfieldModel:
         return ProposedModel(self.rice, bodies if bodies is not None else _Bodies(self.rice),
                              noise=name == "proposed+noise")
 
-
     def _to_grains(self, control: Control | None) -> Model:
         from chahan.grains.model import GrainsModel
 

@@ -1,4 +1,4 @@
-"""The simulation facade: one object that runs any of the three models on the same rice.
+"""The simulation facade: one object that runs any of the four models on the same rice.
 
     sim = Simulation(load_config(), model="conventional")
     sim.step(Control.from_tilt(math.radians(20), 0.0))
@@ -7,9 +7,9 @@
 
 The models (SPEC 0): ``conventional`` (heightfield only, SPEC 2), ``proposed`` (heightfield +
 particle lumps, SPEC 4, noise off) and ``proposed+noise``; and ``grains``, every grain of the
-portion in a moving pan (docs/grains.md); each behind the one interface of :mod:`chahan.models`. ``set_model`` switches live; the rice carries over. ``save_state`` and
-``Simulation.load_state`` resume a run bit for bit. The simulation never imports a viewer, a
-device or the CLI.
+portion in a moving pan (docs/grains.md); each behind the one interface of :mod:`chahan.models`.
+``set_model`` switches live; the rice carries over. ``save_state`` and ``Simulation.load_state``
+resume a run bit for bit. The simulation never imports a viewer, a device or the CLI.
 """
 
 from __future__ import annotations
