@@ -96,9 +96,10 @@ FIELDS: tuple[Field, ...] = (
     _f("pan.height_above_counter", 0.15, "m",
        "height of the pan bottom above the stove/counter plane that spilled rice lands on", 0.0, 10.0, low_open=True),
     _f("pan.shape", "frying", "",
-       "the grains model's pan: a frying pan (flat bottom, flared wall, 25 cm across, 4.5 cm deep) or a wok "
-       "(a partial sphere 34 cm across, 10 cm deep); the thesis models keep their cylinder of pan.radius",
-       choices=("frying", "wok")),
+       "the grains model's pan: a frying pan (flat bottom, flared wall, 25 cm across, 4.5 cm deep), a wok "
+       "(a partial sphere 34 cm across, 10 cm deep), or the thesis's cylinder of pan.radius and pan.wall_height "
+       "(the thesis models always have that one)",
+       choices=("frying", "wok", "thesis")),
     _f("pan.thickness", 0.003, "m", "thickness of the grains model's pan metal", 0.0005, 0.02),
     # --- the grid (SPEC 1) ------------------------------------------------------------
     _f("grid.rings", 10, "", "n: concentric rings of the disc mesh; 3n(n+1)+1 vertices. At most what fits in "

@@ -128,9 +128,20 @@ class Simulation:
 
     @property
     def pan_shape(self):
-        """The grains model's pan (a :class:`chahan.grains.pan.PanShape`), None for the cylinder
-        of ``pan.radius`` the thesis's models have."""
-        return self.engine.solver.params.pan if self.model == "grains" else None
+        """The pan (a :class:`chahan.grains.pan.PanShape`), the one description the collider and
+        the renderer share: the grains model's (``pan.shape``), and for the thesis's models their
+        cylinder of ``pan.radius`` and ``pan.wall_height``."""
+        if self.model == "grains":
+            return self.engine.solver.params.pan
+        from chahan.grains.pan import thesis_pan
+
+        c = self.config.pan
+        return thesis_pan(c.radius, c.wall_height, c.thickness)
+
+    @property
+    def pan_moves(self) -> bool:
+        """The model moves its pan itself (the grains model): a device's drawn push is in it."""
+        return self.engine.pan_origin is not None
 
     @property
     def heights(self) -> np.ndarray:

@@ -160,3 +160,18 @@ def test_a_pan_accelerated_down_faster_than_g_throws_the_rice_up():
     assert max(clear) > clear[0] + 0.004  # the rice left the pan's surface
     assert sim.counts()["grains_in_pan"] >= 0.99 * n  # and came back down into it
     assert (sim.engine.solver.metal_clearance() > -1e-4).all()
+
+
+def test_one_description_of_the_pan_for_every_model():
+    """The renderer draws, and the grains' collider uses, the same PanShape; the thesis's
+    models' is their cylinder of pan.radius and pan.wall_height, and the grains model can be
+    put in it (pan.shape = "thesis") to be compared with them in the same pan."""
+    config = load_config(overrides={**SMALL, "pan.radius": 0.11, "pan.wall_height": 0.04})
+    thesis = Simulation(config, "conventional").pan_shape
+    assert (thesis.name, thesis.rim_radius, thesis.depth) == ("thesis", pytest.approx(0.11), pytest.approx(0.04))
+    sim = Simulation(load_config(overrides={**SMALL, "pan.radius": 0.11, "pan.wall_height": 0.04,
+                                            "pan.shape": "thesis"}), "grains")
+    assert sim.pan_shape == thesis
+    q = sim.engine.solver.to_pan(sim.grain_positions())
+    assert np.hypot(q[:, 0], q[:, 2]).max() < 0.11 - 0.00125  # inside the wall, every grain
+    assert (sim.engine.solver.metal_clearance() > -1e-6).all()

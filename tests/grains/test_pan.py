@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from chahan.config import load_config
-from chahan.grains.pan import PanShape, distance, frying_pan, pan_from_config, wok
+from chahan.grains.pan import PanShape, distance, frying_pan, pan_from_config, thesis_pan, wok
 
 
 def _reference(shape: PanShape, point) -> float:
@@ -16,7 +16,7 @@ def _reference(shape: PanShape, point) -> float:
     return float(np.hypot(curve[:, 0] - rho, curve[:, 1] - point[1]).min()) - 0.5 * shape.thickness
 
 
-@pytest.mark.parametrize("shape", [frying_pan(), wok()], ids=lambda s: s.name)
+@pytest.mark.parametrize("shape", [frying_pan(), wok(), thesis_pan(0.12, 0.05)], ids=lambda s: s.name)
 def test_distance_matches_a_dense_search(shape):
     rng = np.random.default_rng(19)
     params = shape.params
@@ -33,14 +33,17 @@ def test_distance_matches_a_dense_search(shape):
             assert moved - d == pytest.approx(step, rel=1e-3)
 
 
-@pytest.mark.parametrize("shape", [frying_pan(), wok()], ids=lambda s: s.name)
+@pytest.mark.parametrize("shape", [frying_pan(), wok(), thesis_pan(0.12, 0.05)], ids=lambda s: s.name)
 def test_dimensions_are_a_cooks_pan(shape):
     across = 2 * shape.rim_radius
     if shape.name == "frying":
         assert 0.24 <= across <= 0.26 and 0.04 <= shape.depth <= 0.05
         assert shape.inner_radius_at(0.0) == pytest.approx(shape.bottom_radius)
-    else:
+    elif shape.name == "wok":
         assert 0.33 <= across <= 0.36 and shape.depth == pytest.approx(0.10)
+    else:  # the thesis's cylinder: R = 12 cm, Y_S = 5 cm, the wall vertical
+        assert across == pytest.approx(0.24) and shape.depth == pytest.approx(0.05)
+        assert shape.inner_radius_at(0.03) == pytest.approx(0.12)
     # the inner surface: on it, a point is half the thickness from the mid-surface
     for y in np.linspace(0.001, shape.depth - 0.001, 9):
         d = distance(shape.params, shape.inner_radius_at(y), y, 0.0)[0]
@@ -60,3 +63,5 @@ def test_config_picks_the_pan():
     assert pan_from_config(load_config()).name == "frying"
     wok_pan = pan_from_config(load_config(overrides={"pan.shape": "wok", "pan.thickness": 0.002}))
     assert wok_pan.name == "wok" and wok_pan.thickness == 0.002
+    thesis = pan_from_config(load_config(overrides={"pan.shape": "thesis", "pan.radius": 0.1}))
+    assert thesis.name == "thesis" and thesis.rim_radius == pytest.approx(0.1)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["PanShape", "frying_pan", "wok", "pan_from_config", "distance", "PARAM_COUNT"]
+__all__ = ["PanShape", "frying_pan", "wok", "thesis_pan", "pan_from_config", "distance", "PARAM_COUNT"]
 
 # params layout (float64 array) read by the kernels
 _BOTTOM, _ARC_R, _WALL_ANGLE, _WALL_LENGTH, _HALF_T, _DEPTH, _RIM_RHO, _SIN, _COS = range(9)
@@ -145,8 +145,18 @@ def wok(thickness: float = 0.002) -> PanShape:
     return PanShape("wok", 0.0, radius, angle, depth, thickness)
 
 
+def thesis_pan(radius: float, wall_height: float, thickness: float = 0.003) -> PanShape:
+    """The thesis's pan (SPEC 1): a flat bottom of ``radius`` [m] and a vertical wall of
+    ``wall_height`` [m], the inner corner rounded by 4 mm (less on a low wall), as drawn."""
+    corner = min(0.004, 0.3 * wall_height, 0.5 * radius)
+    return PanShape("thesis", radius - corner, corner, 0.5 * math.pi, wall_height, thickness)
+
+
 def pan_from_config(config) -> PanShape:
-    """The pan of ``config`` (``pan.shape``, ``pan.thickness``)."""
+    """The pan of ``config`` (``pan.shape``, ``pan.thickness``; the thesis's from ``pan.radius``
+    and ``pan.wall_height``)."""
+    if config["pan.shape"] == "thesis":
+        return thesis_pan(config["pan.radius"], config["pan.wall_height"], config["pan.thickness"])
     maker = {"frying": frying_pan, "wok": wok}[config["pan.shape"]]
     return maker(config["pan.thickness"])
 

@@ -66,12 +66,13 @@ class FrameView:
 
     @classmethod
     def from_simulation(cls, sim, pan_offset=None, overlay: bool = False) -> "FrameView":
-        """Snapshot ``sim``; ``pan_offset`` (3,) [m] shifts the drawn pan (a device's push).
+        """Snapshot ``sim``; ``pan_offset`` (3,) [m] shifts the drawn pan (a device's push) unless
+        the model moves its pan itself (``sim.pan_moves``).
 
         A model that simulates every grain gives them as ``sim.drawn_grains()`` (the ``grains``
-        dict, or None) and its pan as ``sim.pan_shape``; the others have neither."""
+        dict, or None); ``sim.pan_shape`` is the pan drawn (a stand-in without one: the cylinder)."""
         origin = np.asarray(sim.pan_origin, dtype=float)
-        if pan_offset is not None and getattr(sim, "pan_shape", None) is None:  # the grains model moves its own pan
+        if pan_offset is not None and not getattr(sim, "pan_moves", False):
             origin = origin + np.asarray(pan_offset, dtype=float)
         return cls(
             heights=np.asarray(sim.heights, dtype=float),
