@@ -2,6 +2,9 @@
 ingredients it does not have yet, the demo's choice of model."""
 
 import json
+import math
+
+import numpy as np
 
 import pytest
 
@@ -58,3 +61,47 @@ def test_the_demo_shows_the_grains_model_only_where_it_keeps_real_time(monkeypat
 def test_the_demos_probe_measures_a_rate():
     config = load_config(overrides={"rice.volume": 1e-5})
     assert 0.0 < demo.grains_steps_per_s(config, steps=2) < 1e6
+
+
+class _Still:
+    """A stand-in for a Simulation: heights and a grid of three vertices."""
+
+    class grid:
+        vertex_count = 3
+
+    def __init__(self):
+        self.heights = np.zeros(3)
+
+
+def test_the_distance_from_the_reference_is_the_rms_and_the_mean_abs_by_hand():
+    from chahan.commands.compare import _Track, distance_from
+
+    a, b = _Still(), _Still()
+    ta, tb = _Track([], a), _Track([], b)
+    areas = np.array([1.0, 2.0, 1.0])
+    for k, (ca, cb, ha, hb) in enumerate([((0.0, 0.0), (0.003, 0.004), [1e-3, 0, 0], [0, 0, 0]),
+                                          ((0.01, 0.0), (0.01, 0.0), [0, 2e-3, 0], [0, 0, 2e-3])]):
+        a.heights, b.heights = np.array(ha), np.array(hb)
+        ta.append({"centroid": ca})
+        tb.append({"centroid": cb})
+    d = distance_from(ta, tb, areas)
+    # centroid offsets 5 mm and 0 mm: RMS sqrt(25 / 2); |dh| area means: 1e-3 / 4 and (4e-3 + 2e-3) / 4
+    assert d["samples"] == 2
+    assert d["centroid_rms_mm"] == pytest.approx(math.sqrt(12.5))
+    assert d["height_mae_mm"] == pytest.approx((0.25 + 1.5) / 2)
+
+
+def test_compare_scores_the_thesis_models_against_every_grain(run_cli, tmp_path):
+    out = tmp_path / "c.json"
+    code, text, err = run_cli("compare", "--reference", "grains", "--scenario", "tilt-reverse", "--seconds", "0.3",
+                              "--json", out, *SMALL)
+    assert code == 0, err
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["model"] for r in rows] == ["grains", "conventional", "proposed", "proposed+noise"]
+    for r in rows[1:]:
+        d = r["reference"]
+        assert d["samples"] == 4 and d["centroid_rms_mm"] >= 0.0 and d["height_mae_mm"] > 0.0
+        assert d["spilled_cm3"] == pytest.approx(r["spilled_cm3"] - rows[0]["spilled_cm3"])
+    assert "distance from the grains model (in the thesis's pan)" in text
+    code, _, err = run_cli("compare", "--reference", "grains", "--scenario", "rest", "--ingredients", "pea:1", *SMALL)
+    assert code == 2 and "cannot run with --ingredients" in err and err.count("\n") == 1

@@ -1,9 +1,18 @@
 """``chahan compare``: the models on the same input, side by side (thesis 4.4, measured): the
-thesis's three and the grains model, every grain (skipped, and said so, with ingredients: it has none yet)."""
+thesis's three and the grains model, every grain (skipped, and said so, with ingredients: it has none yet).
+
+``--reference grains`` scores the thesis's models against every grain: the grains model runs
+first, in the thesis's own pan (``pan.shape = "thesis"``, so both have the same walls), and each
+thesis model's distance from it is measured sample by sample (docs/model.md, "Scored against
+every grain")."""
 
 from __future__ import annotations
 
 import contextlib
+import math
+import tempfile
+
+import numpy as np
 
 from chahan.commands.common import (add_config_options, add_ingredients_option, add_input_options, config_from_args,
                                     ingredients_setup, is_terminal, require_input)
@@ -19,9 +28,50 @@ def register(sub) -> None:
                        description=__doc__)
     add_input_options(p)
     p.add_argument("--json", metavar="OUT", help="write the reports and the table to this file")
+    p.add_argument("--reference", choices=("grains",), default=None,
+                   help="score the thesis's models against the grains model (run first, in the thesis's pan)")
     add_ingredients_option(p)
     add_config_options(p)
     p.set_defaults(func=run)
+
+
+class _Track:
+    """A sample sink that keeps each sample's centroid [m] and heights (N,) [m] of ``sim``,
+    the heights in a temporary file (a run of any length holds its memory flat)."""
+
+    def __init__(self, inner, sim):
+        self.inner, self.sim = inner, sim
+        self.centroids: list[tuple[float, float]] = []
+        self._file = tempfile.TemporaryFile()
+
+    def append(self, item) -> None:
+        self.centroids.append(tuple(item["centroid"]))
+        self._file.write(np.asarray(self.sim.heights, dtype=np.float64).tobytes())
+        self.inner.append(item)
+
+    def heights(self) -> np.ndarray:
+        """(samples, N) memory-mapped."""
+        self._file.flush()
+        n = self.sim.grid.vertex_count
+        return np.memmap(self._file, dtype=np.float64, mode="r", shape=(len(self.centroids), n))
+
+    @property
+    def last(self):
+        return self.inner.last
+
+
+def distance_from(track: _Track, reference: _Track, areas: np.ndarray) -> dict:
+    """How far a model's run is from the reference's, over the samples both have: the centroid
+    path's RMS distance [mm] and the mean over samples of the area-weighted mean |h - h_ref|
+    over the pan [mm]."""
+    k = min(len(track.centroids), len(reference.centroids))
+    if k == 0:
+        return {"samples": 0, "centroid_rms_mm": math.nan, "height_mae_mm": math.nan}
+    c = np.asarray(track.centroids[:k]) - np.asarray(reference.centroids[:k])
+    h, ref = track.heights(), reference.heights()
+    mae = [float(np.abs(h[i] - ref[i]) @ areas) / float(areas.sum()) for i in range(k)]
+    return {"samples": k, "centroid_rms_mm": float(np.sqrt((c ** 2).sum(axis=1).mean())) * 1e3,
+            "height_mae_mm": float(np.mean(mae)) * 1e3}
 
 
 class _LumpCount:
@@ -40,18 +90,24 @@ class _LumpCount:
         return self.inner.last
 
 
-def compare(config, trace, seconds, input_desc, progress=False, setup=None, out=None, stop=None) -> dict:
+def compare(config, trace, seconds, input_desc, progress=False, setup=None, out=None, stop=None,
+            reference: str | None = None) -> dict:
     """Rows of the comparison table for each model on the same input; with ``out`` (a
     :class:`JsonObjectStream`) each model's report is written into it as it runs, and only
     the rows are returned ("reports" is then empty). ``stop`` (:class:`StopSignals`) ends the
-    run early: the models done so far, and the one interrupted, are reported."""
+    run early: the models done so far, and the one interrupted, are reported. ``reference``
+    ("grains"): that model runs first, in the thesis's pan, and every other row gains its
+    distance from it (``reference``: centroid_rms_mm, height_mae_mm, spilled_cm3, warp_cm3)."""
     rows, reports = [], {}
     seconds = trace.duration if seconds is None else seconds
     streams = out.object("reports") if out is not None else None
-    for model in MODELS:
+    order = MODELS if reference is None else (reference,) + tuple(m for m in MODELS if m != reference)
+    tracks: dict[str, _Track] = {}
+    for model in order:
         if stop is not None and stop.requested:
             break
-        sim = Simulation(config, model=model)
+        same_pan = config.replace({"pan.shape": "thesis"}) if model == reference else config
+        sim = Simulation(same_pan, model=model)
         if setup is not None:
             try:
                 setup(sim)
@@ -60,14 +116,21 @@ def compare(config, trace, seconds, input_desc, progress=False, setup=None, out=
                     raise
                 rows.append({"model": model, "skipped": str(err)})
                 continue
+        def sink(inner):
+            lumps = _LumpCount(inner)
+            if reference is None:
+                return lumps, lumps
+            tracks[model] = _Track(lumps, sim)
+            return lumps, tracks[model]
+
         if streams is not None:
             with ReportStream(streams.object(model), report_head(sim, input_desc, seconds)) as stream:
-                lumps = _LumpCount(stream.samples)
-                report = simulate_report(sim, trace, seconds, input_desc, progress=progress, samples=lumps, stop=stop)
+                lumps, samples = sink(stream.samples)
+                report = simulate_report(sim, trace, seconds, input_desc, progress=progress, samples=samples, stop=stop)
                 stream.finish(report)
         else:
-            lumps = _LumpCount([])
-            report = simulate_report(sim, trace, seconds, input_desc, progress=progress, samples=lumps, stop=stop)
+            lumps, samples = sink([])
+            report = simulate_report(sim, trace, seconds, input_desc, progress=progress, samples=samples, stop=stop)
             report["samples"] = lumps.inner
             reports[model] = report
         totals = report["totals"]
@@ -86,6 +149,11 @@ def compare(config, trace, seconds, input_desc, progress=False, setup=None, out=
         })
         if report["interrupted"]:
             rows[-1]["interrupted"] = True
+        if reference is not None and model != reference and reference in tracks:
+            ref_row = next(r for r in rows if r["model"] == reference)
+            rows[-1]["reference"] = {**distance_from(tracks[model], tracks[reference], sim.grid.areas),
+                                     "spilled_cm3": rows[-1]["spilled_cm3"] - ref_row["spilled_cm3"],
+                                     "warp_cm3": rows[-1]["warp_volume_cm3"] - ref_row["warp_volume_cm3"]}
         if setup is not None and "ingredients" in totals:
             rows[-1]["ingredients_in_pan"] = sum(totals["ingredients"]["in_pan"].values())
             rows[-1]["ingredients_spilled"] = sum(totals["ingredients"]["spilled"].values())
@@ -99,6 +167,9 @@ def run(args) -> int:
     config = config_from_args(args)
     trace = load_input(args.scenario, args.trace)
     out_json = output_file(args.json, "--json") if args.json else None
+    if args.reference and args.ingredients:
+        raise UserError(f"--reference {args.reference} cannot run with --ingredients: the grains model has no "
+                        "ingredients yet (drop one of them)")
     desc = {"scenario": args.scenario} if args.scenario else {"trace": args.trace}
     with StopSignals() as stop, contextlib.ExitStack() as files:
         out = None
@@ -106,7 +177,7 @@ def run(args) -> int:
             out = JsonObjectStream(files.enter_context(out_json.open("w")))
             files.callback(out.close)
         result = compare(config, trace, args.seconds, desc, progress=is_terminal(), setup=ingredients_setup(args),
-                         out=out, stop=stop)
+                         out=out, stop=stop, reference=args.reference)
         if out is not None:
             out.put("rows", result["rows"])
             out.put("interrupted", stop.requested)
@@ -124,6 +195,15 @@ def run(args) -> int:
                  if "ingredients_in_pan" in r else "") + ("   (interrupted)" if r.get("interrupted") else ""))
     print("warp: volume that appeared farther than metrics.warp_distance from all rice of the step before "
           "(summed, and the largest step); jump: largest one-step move of the displayed centroid")
+    scored = [r for r in result["rows"] if "reference" in r]
+    if scored:
+        print(f"\ndistance from the {args.reference} model (in the thesis's pan), over {scored[0]['reference']['samples']} "
+              "samples:")
+        print(f"{'model':15s} {'centroid RMS mm':>15s} {'mean |dh| mm':>12s} {'spilled cm3':>11s} {'warp cm3':>9s}")
+        for r in scored:
+            d = r["reference"]
+            print(f"{r['model']:15s} {d['centroid_rms_mm']:15.2f} {d['height_mae_mm']:12.3f} "
+                  f"{d['spilled_cm3']:+11.2f} {d['warp_cm3']:+9.3f}")
     if out_json is not None:
         print(f"report: {out_json}")
     return stop.exit_status if stop.requested else 0
