@@ -6,12 +6,12 @@ draw known states (a hand-made heightfield, fake lumps) without running a model.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS", "RICE_WHITE", "grain_colours"]
+__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS", "RICE_WHITE", "grain_colours", "ShapedBodies"]
 
 DEFAULT_PARTICLE_RADIUS = 0.006  # [m] until Simulation.particle_radius exists
 # How wet and shiny each kind of ingredient looks (0 matt .. 1 glossy); other kinds get the default.
@@ -28,6 +28,17 @@ def grain_colours(count: int) -> np.ndarray:
     c = np.asarray(RICE_WHITE) * (0.93 + 0.10 * k)[:, None]
     c[:, 2] *= 0.96 + 0.06 * w
     return np.clip(c, 0.0, 1.0)
+
+
+@dataclass
+class ShapedBodies:
+    """The ingredients of one kind drawn in its shape: world pose of each body (positions =
+    cells * r @ rotations.T + centres), its colour and a seed for its own irregularity."""
+
+    rotations: np.ndarray   # (B, 3, 3) body -> world
+    centres: np.ndarray     # (B, 3) world [m]
+    colours: np.ndarray     # (B, 3) 0..1
+    seeds: np.ndarray       # (B,) 0..1, from the body's id
 
 
 @dataclass
@@ -121,6 +132,48 @@ class FrameView:
         if not centres:
             return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
         return np.concatenate(centres), np.concatenate(colours), np.concatenate(gloss)
+
+    def ingredient_shapes(self) -> tuple[dict[str, ShapedBodies], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The ingredients to draw in their shape, by kind (``ingredient_meshes.SHAPES``), and
+        the spheres of the rest (as :meth:`ingredient_particles` gives them) to draw as balls.
+
+        Each body's pose is fitted to its spheres (Kabsch): in the pan to the pan-frame
+        positions, then carried by the drawn pan; spilled to the world positions, lifted whole
+        so that no sphere is below the counter. A body whose spheres do not fit its kind's cells
+        (another catalogue, a hand-made list) is drawn as balls.
+        """
+        from chahan.render.ingredient_meshes import SHAPES, body_cells, fit_poses
+
+        r = self.particle_radius
+        groups: dict[str, list[tuple[np.ndarray, dict]]] = {}
+        rest = []
+        for body in self.ingredients:
+            kind = str(body.get("kind", "")).lower()
+            cells = body_cells(kind) if kind in SHAPES else None
+            spilled = body.get("state") == "spilled"
+            p = np.asarray(body["positions"] if spilled else body["pan_positions"], dtype=float).reshape(-1, 3)
+            if cells is None or len(cells) != len(p):
+                rest.append(body)
+                continue
+            groups.setdefault(kind, []).append((p, body))
+        shapes = {}
+        for kind, members in groups.items():
+            cells = body_cells(kind) * r
+            rot, t, residual = fit_poses(cells, np.stack([p for p, _ in members]))
+            ok = residual <= 0.05 * r
+            spilled = np.array([b.get("state") == "spilled" for _, b in members])
+            world_rot = np.where(spilled[:, None, None], rot, np.einsum("ij,bjk->bik", self.orientation, rot))
+            world_t = np.where(spilled[:, None], t, t @ self.orientation.T + self.pan_origin)
+            low = np.array([p[:, 1].min() for p, _ in members])
+            world_t[:, 1] += np.where(spilled, np.maximum(0.0, r - low), 0.0)
+            rest += [b for (_, b), good in zip(members, ok) if not good]
+            if not ok.any():
+                continue
+            colours = np.array([np.clip(np.asarray(b.get("colour", (0.9, 0.5, 0.3)), dtype=float)[:3], 0, 1)
+                                for _, b in members])
+            ids = np.array([float(b.get("id", k)) for k, (_, b) in enumerate(members)])
+            shapes[kind] = ShapedBodies(world_rot[ok], world_t[ok], colours[ok], ((ids * 0.6180339887 + 0.13) % 1.0)[ok])
+        return shapes, replace(self, ingredients=rest).ingredient_particles()
 
     def lump_particles(self) -> tuple[np.ndarray, np.ndarray]:
         """World centres (P, 3) of every lump particle and whether each is spilled (P,) bool.

@@ -16,7 +16,8 @@ import numpy as np
 
 from chahan.render import shaders
 from chahan.render.camera import OrbitCamera
-from chahan.render.frame import FrameView, grain_colours
+from chahan.render.frame import INGREDIENT_GLOSS, FrameView, grain_colours
+from chahan.render.ingredient_meshes import SHAPES, ingredient_mesh
 from chahan.render.meshes import grain_mesh, indexed, pan_mesh, shape_pan_mesh
 from chahan.render.overlay import (C_ACTIVE, C_CENTROID, C_DEFORMATION, C_GENERATION, C_SCAN, C_SURFACE,
                                    overlay_geometry)
@@ -121,6 +122,10 @@ class Renderer:
         self.ingredient_vao = ctx.vertex_array(self.ingredient, [
             (self.sphere_vbo, "2f", "in_corner"),
             (self.ingredient_vbo, "4f 4f/i", "in_centre", "in_color")], self.sphere_ibo)
+        # Ingredients in their shape (egg, carrot, pea, shrimp): a mesh a kind, instanced, posed
+        # from each body's spheres; built the first time a kind is drawn.
+        self.shaped = prog(vertex_shader=shaders.INGREDIENT_MESH_VS, fragment_shader=shaders.INGREDIENT_MESH_FS)
+        self._shape_meshes: dict = {}   # kind -> (vao, triangles, vbo, ibo, capacity, instance buffer)
         # Overlay: sprites and lines.
         self.sprite = prog(vertex_shader=shaders.SPRITE_VS, fragment_shader=shaders.SPRITE_FS)
         self.sprite_vbo = ctx.buffer(reserve=32 * _MAX_SPRITES, dynamic=True)
@@ -156,7 +161,7 @@ class Renderer:
         self.blit_vao = ctx.vertex_array(self.blit, [])
         self._backgrounds: dict = {}
         self.background_renders = 0
-        for p in (self.counter, self.pan, self.rice, self.sphere, self.ingredient,
+        for p in (self.counter, self.pan, self.rice, self.sphere, self.ingredient, self.shaped,
                   *(style[0] for style in self.grain_styles.values())):
             p["light_dir"].value = tuple(LIGHT_DIR)
         self.last_triangle_count = 0
@@ -212,9 +217,13 @@ class Renderer:
         if len(centres):
             triangles += self._draw_lumps(centres, spilled, frame.particle_radius, vp_t, eye)
         self._pass("lumps")
-        ing_centres, ing_colours, ing_gloss = frame.ingredient_particles()
-        if len(ing_centres):
-            triangles += self._draw_ingredients(ing_centres, ing_colours, ing_gloss, frame.particle_radius, vp_t, eye)
+        if frame.ingredients:
+            shapes, (ing_centres, ing_colours, ing_gloss) = frame.ingredient_shapes()
+            if shapes:
+                triangles += self._draw_shaped(shapes, frame.particle_radius, vp_t, eye)
+            if len(ing_centres):
+                triangles += self._draw_ingredients(ing_centres, ing_colours, ing_gloss, frame.particle_radius,
+                                                    vp_t, eye)
             self._pass("ingredients")
         if frame.grains is not None:
             triangles += self._draw_grains(frame.grains, vp_t, camera.eye)
@@ -422,6 +431,59 @@ class Renderer:
         s["eye"].value = eye
         self.ingredient_vao.render(moderngl.TRIANGLES, instances=count)
         return count * self.sphere_triangles
+
+    # How far each kind's bodies stray from its mesh: stretch, lumps [r], the lumps' waves [1/r].
+    _IRREGULAR = {"egg": (0.09, 0.13, 1.5), "carrot": (0.05, 0.03, 1.0), "pea": (0.04, 0.03, 1.2),
+                  "shrimp": (0.04, 0.0, 1.0)}
+
+    def _shape_mesh(self, kind: str, count: int):
+        """The VAO and triangles of a kind's mesh, with an instance buffer for ``count`` bodies
+        (its own: a kind's draw never waits for another's upload)."""
+        cached = self._shape_meshes.get(kind)
+        if cached is None or cached[4] < count:
+            if cached is None:
+                vertices, indices = indexed(ingredient_mesh(kind))
+                vbo, ibo = self.ctx.buffer(vertices.tobytes()), self.ctx.buffer(indices.tobytes())
+                capacity = max(count, 64)
+            else:
+                vao, _, vbo, ibo, capacity, inst = cached
+                vao.release(); inst.release()
+                capacity = max(count, 2 * capacity)
+            inst = self.ctx.buffer(reserve=68 * capacity, dynamic=True)
+            vao = self.ctx.vertex_array(self.shaped, [
+                (vbo, "3f 3f 1f 1f", "in_position", "in_normal", "in_along", "in_side"),
+                (inst, "3f 3f 3f 4f 4f/i", "in_rot_x", "in_rot_y", "in_rot_z", "in_place", "in_tone")], ibo)
+            cached = self._shape_meshes[kind] = (vao, ibo.size // 12, vbo, ibo, capacity, inst)
+        return cached[0], cached[1], cached[5]
+
+    def _draw_shaped(self, shapes: dict, radius: float, vp_t, eye) -> int:
+        """Each kind's bodies as its mesh, instanced with the poses fitted to their spheres."""
+        p = self.shaped
+        p["view_projection"].value = vp_t
+        p["eye"].value = eye
+        p["segments"].value = 6.0
+        self.ctx.enable(moderngl.CULL_FACE)
+        triangles = 0
+        for kind, bodies in shapes.items():
+            count = len(bodies.centres)
+            inst = np.empty((count, 17), dtype="f4")
+            inst[:, 0:9] = bodies.rotations.transpose(0, 2, 1).reshape(count, 9)  # columns
+            inst[:, 9:12] = bodies.centres
+            inst[:, 12] = radius
+            inst[:, 13:16] = bodies.colours
+            inst[:, 16] = bodies.seeds
+            vao, tris, buffer = self._shape_mesh(kind, count)
+            buffer.write(inst.tobytes())
+            stretch, bumps, freq = self._IRREGULAR[kind]
+            p["shape"].value = SHAPES[kind]
+            p["gloss"].value = INGREDIENT_GLOSS.get(kind, INGREDIENT_GLOSS["default"])
+            p["irregular"].value = stretch
+            p["bumps"].value = bumps
+            p["bump_freq"].value = freq
+            vao.render(moderngl.TRIANGLES, instances=count)
+            triangles += count * tris
+        self.ctx.disable(moderngl.CULL_FACE)
+        return triangles
 
     # --- the model overlay (thesis Figs. 1-2, 13, 14) ----------------------------------
     @staticmethod

@@ -586,3 +586,113 @@ out vec4 color;
 """ + LIGHTING + GRAIN_SHADE + """
 void main() { color = vec4(shade_grain(tone, normalize(normal), world, along), 1.0); }
 """
+
+# Ingredients in their shape (ingredient_meshes): the kind's mesh in its body frame (units of
+# r), posed by the rotation and centre fitted to the body's spheres. Each body strays a little
+# from the mesh by its seed (a stretch per axis, a few low lumps), so no two dice are alike.
+INGREDIENT_MESH_VS = """
+#version 330
+in vec3 in_position;    // body frame, units of r
+in vec3 in_normal;
+in float in_along;
+in float in_side;
+in vec3 in_rot_x;       // body -> world rotation, by columns
+in vec3 in_rot_y;
+in vec3 in_rot_z;
+in vec4 in_place;       // world centre [m], r [m]
+in vec4 in_tone;        // rgb, seed
+uniform mat4 view_projection;
+uniform float irregular;   // the largest stretch of an axis (fraction)
+uniform float bumps;       // the lumps' height, units of r
+uniform float bump_freq;   // their waves' number, per r
+out vec3 world;
+out vec3 normal;
+out vec3 local;
+out float along;
+out float side;
+flat out vec4 tone;
+void main() {
+    float seed = in_tone.w;
+    vec3 h = fract(sin(vec3(seed * 91.7 + 0.3, seed * 47.3 + 1.7, seed * 23.1 + 3.1)) * 43758.5453) - 0.5;
+    vec3 stretch = 1.0 + 2.0 * irregular * h;
+    vec3 p = in_position * stretch;
+    vec3 n = normalize(in_normal / stretch);
+    vec3 k1 = vec3(0.83, 0.45, -0.58) * bump_freq, k2 = vec3(-0.38, 0.77, 0.51) * bump_freq;
+    vec3 k3 = vec3(0.55, -0.62, 0.7) * bump_freq;
+    vec3 ph = 6.2832 * fract(h * 7.13 + 0.5);
+    float w1 = dot(p, k1) + ph.x, w2 = dot(p, k2) + ph.y, w3 = dot(p, k3) + ph.z;
+    float d = (sin(w1) + sin(w2) + sin(w3)) / 3.0;
+    vec3 g = (k1 * cos(w1) + k2 * cos(w2) + k3 * cos(w3)) / 3.0;
+    p += bumps * d * n;
+    n = normalize(n - bumps * (g - dot(g, n) * n));
+    mat3 rot = mat3(in_rot_x, in_rot_y, in_rot_z);
+    world = in_place.xyz + rot * (p * in_place.w);
+    normal = rot * n;
+    local = p;
+    along = in_along;
+    side = in_side;
+    tone = in_tone;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+# What each kind looks like: diced scrambled egg (yolk yellow, paler where the white is, a
+# little browned), carrot (a lighter core), a pea (smooth, glossy), a peeled cooked shrimp
+# (orange-pink back, white belly, whiter bands between its shell segments, a red tail).
+INGREDIENT_MESH_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in vec3 local;
+in float along;
+in float side;
+flat in vec4 tone;
+out vec4 color;
+uniform int shape;        // ingredient_meshes.SHAPES
+uniform float gloss;      // 0 matt .. 1 wet
+uniform float segments;   // a shrimp's shell segments
+""" + LIGHTING + """
+float noise3(vec3 p) {
+    vec3 i = floor(p), f = fract(p);
+    f = f * f * (3.0 - 2.0 * f);
+    return mix(mix(mix(hash31(i), hash31(i + vec3(1, 0, 0)), f.x),
+                   mix(hash31(i + vec3(0, 1, 0)), hash31(i + vec3(1, 1, 0)), f.x), f.y),
+               mix(mix(hash31(i + vec3(0, 0, 1)), hash31(i + vec3(1, 0, 1)), f.x),
+                   mix(hash31(i + vec3(0, 1, 1)), hash31(i + vec3(1, 1, 1)), f.x), f.y), f.z);
+}
+void main() {
+    vec3 n = normalize(normal);
+    vec3 v = normalize(eye - world);
+    if (dot(n, v) < 0.0) n = -n;
+    vec3 q = local + tone.w * 37.0;
+    vec3 albedo = tone.rgb;
+    float sheen = gloss;
+    if (shape == 0) {
+        float m = 0.65 * noise3(q * 0.9) + 0.35 * noise3(q * 2.3 + 11.0);
+        albedo = mix(tone.rgb, vec3(0.99, 0.95, 0.80), smoothstep(0.52, 0.72, m));
+        albedo = mix(albedo, vec3(0.82, 0.56, 0.24), 0.55 * smoothstep(0.72, 0.9, noise3(q * 1.4 + 5.0)));
+        albedo *= 0.9 + 0.14 * noise3(q * 5.0);
+        sheen *= 0.6 + 0.6 * noise3(q * 3.0 + 2.0);
+    } else if (shape == 1) {
+        float rr = length(local.xz - vec2(1.6, 1.6) * (fract(tone.w * 3.7) - 0.5) * 2.0);
+        albedo = mix(tone.rgb, vec3(1.0, 0.66, 0.30), 0.45 * smoothstep(1.6, 0.6, rr));
+        albedo *= 0.93 + 0.07 * sin(rr * 7.0 + noise3(q * 2.0) * 2.0);
+    } else if (shape == 2) {
+        albedo *= 0.9 + 0.16 * noise3(q * 1.5);
+    } else if (shape == 3) {
+        vec3 belly = vec3(0.99, 0.88, 0.80);
+        vec3 back = tone.rgb * vec3(1.0, 0.92, 0.9);
+        albedo = mix(belly, back, smoothstep(-0.7, 0.6, side));
+        float phase = along;
+        float band = smoothstep(0.16, 0.04, abs(phase - floor(phase + 0.5)));
+        band *= step(0.6, phase) * step(phase, segments - 0.4);
+        albedo = mix(albedo, vec3(1.0, 0.93, 0.88), 0.6 * band);
+        albedo = mix(albedo, vec3(0.86, 0.26, 0.16), smoothstep(segments + 0.4, segments + 1.2, phase));
+        albedo = mix(albedo, albedo * 0.78, smoothstep(0.93, 0.99, side) * step(0.3, phase));  // the groove
+    }
+    float fres = pow(1.0 - max(dot(n, v), 0.0), 3.0);
+    vec3 c = shade(albedo, n, world, mix(20.0, 90.0, sheen), mix(0.25, 1.1, sheen), 1.0);
+    c += hemisphere(reflect(-v, n)) * fres * 0.35 * sheen;
+    color = vec4(c, 1.0);
+}
+"""
