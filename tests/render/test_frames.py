@@ -156,16 +156,22 @@ def test_heights_of_the_wrong_size_are_refused(scene):
 
 def test_ingredients_are_drawn_in_their_own_colour_where_they_lie(scene):
     """A fake ingredient list (issue 8's contract): a pea in the pan moves with the pan, a
-    carrot cube spilled on the counter stays put; each shows its own colour at its projected place."""
+    carrot dice spilled on the counter stays put; each shows its own colour at its projected
+    place, drawn in its shape (posed from its spheres), and a kind without one as balls."""
+    from chahan.render.ingredient_meshes import body_cells
+
     grid = scene[0]
     heights = left_mound(grid)
     pea_pan = np.array([0.05, 0.006, -0.03])
     carrot_world = np.array([0.22, 0.006, -0.20])
+    onion_pan = np.array([0.02, 0.006, 0.05])
     ingredients = [
-        {"id": 7, "kind": "pea", "pan_positions": np.array([pea_pan, pea_pan + [0.008, 0, 0]]),
+        {"id": 7, "kind": "pea", "pan_positions": np.array([pea_pan]),
          "positions": None, "state": "in_pan", "colour": (0.20, 0.75, 0.15)},
-        {"id": 8, "kind": "carrot", "positions": np.array([carrot_world, carrot_world + [0.008, 0, 0]]),
+        {"id": 8, "kind": "carrot", "positions": carrot_world + body_cells("carrot") * 0.006,
          "pan_positions": None, "state": "spilled", "colour": (0.95, 0.35, 0.05)},
+        {"id": 9, "kind": "onion", "pan_positions": np.array([onion_pan, onion_pan + [0.008, 0, 0]]),
+         "positions": None, "state": "in_pan", "colour": (0.85, 0.85, 0.95)},
     ]
     tilt = math.radians(12.0)
     from chahan.control import Control
@@ -175,15 +181,20 @@ def test_ingredients_are_drawn_in_their_own_colour_where_they_lie(scene):
     frame = FrameView(heights=heights, orientation=orientation, pan_origin=ORIGIN, particle_radius=0.006,
                       ingredients=ingredients)
     centres, colours, gloss = frame.ingredient_particles()
-    assert centres.shape == (4, 3) and np.allclose(colours[0], (0.20, 0.75, 0.15)) and (gloss > 0).all()
+    assert centres.shape == (7, 3) and np.allclose(colours[0], (0.20, 0.75, 0.15)) and (gloss > 0).all()
     pea_world = frame.pan_to_world(pea_pan)[0]
-    assert np.allclose(centres[0], pea_world) and np.allclose(centres[2], carrot_world)
+    assert np.allclose(centres[0], pea_world) and np.allclose(centres[1:5].mean(axis=0), carrot_world)
+    shapes, (balls, _, _) = frame.ingredient_shapes()
+    assert sorted(shapes) == ["carrot", "pea"] and np.allclose(shapes["pea"].centres[0], pea_world)
+    assert np.allclose(shapes["carrot"].centres[0], carrot_world) and len(balls) == 2  # the onion's
     for cam in (TOP, SIDE):
         without, with_ = draw(scene, plain, cam), draw(scene, frame, cam)
         r, g, b = pixel(with_, cam, pea_world, 1)
         assert g > r + 40 and g > b + 40, (cam, (r, g, b))           # green: the pea
         assert not is_rice(pixel(with_, cam, pea_world, 1))
         assert np.abs(pixel(without, cam, pea_world, 1) - (r, g, b)).max() > 40
+        onion = frame.pan_to_world(onion_pan)[0]
+        assert np.abs(pixel(without, cam, onion, 1) - pixel(with_, cam, onion, 1)).max() > 40  # a ball
     r, g, b = pixel(draw(scene, frame, SIDE), SIDE, carrot_world, 1)
     assert r > 150 and r > g + 60 and g > b, (r, g, b)                  # orange: the carrot
     # A sim without ingredients() (today's models) gives none.

@@ -153,11 +153,12 @@ def chain_tube(cells: np.ndarray, rows: int = 56, around: int = 14, segments: in
     ridge = 1.0 + 0.07 * np.sin(np.pi * (np.clip(phase, 0.0, segments) % 1.0)) - 0.035
     height = body * head_cap * ridge                        # back to belly
     width = 0.86 * height                                   # side to side: a shrimp is flattened
+    # The tail fan, spread in the curl's plane (so a shrimp lying on its side shows it).
     fan = np.clip((s - s_fan) / (1.0 - s_fan), 0.0, 1.0)
-    spread = np.sin(np.pi * np.minimum(fan, 1.0) ** 0.8)
-    height = np.where(fan > 0, height[np.searchsorted(s, s_fan)] * (1 - fan) ** 0.6 * (1 - 0.6 * fan) + 0.12 * spread,
-                      height)
-    width = np.where(fan > 0, width[np.searchsorted(s, s_fan)] * (1 - fan) + 1.05 * spread, width)
+    spread = np.sin(np.pi * fan ** 0.7)
+    k = np.searchsorted(s, s_fan)
+    height = np.where(fan > 0, height[k] * (1 - fan) + 1.0 * spread, height)
+    width = np.where(fan > 0, width[k] * (1 - fan) ** 0.6 * (1 - 0.6 * fan) + 0.12 * spread, width)
     height[-1] = width[-1] = 0.0
     a = np.linspace(0.0, 2.0 * math.pi, around + 1)
     ca, sa = np.cos(a)[None, :, None], np.sin(a)[None, :, None]

@@ -433,7 +433,7 @@ class Renderer:
         return count * self.sphere_triangles
 
     # How far each kind's bodies stray from its mesh: stretch, lumps [r], the lumps' waves [1/r].
-    _IRREGULAR = {"egg": (0.09, 0.13, 1.5), "carrot": (0.05, 0.03, 1.0), "pea": (0.04, 0.03, 1.2),
+    _IRREGULAR = {"egg": (0.09, 0.16, 1.4), "carrot": (0.05, 0.03, 1.0), "pea": (0.04, 0.03, 1.2),
                   "shrimp": (0.04, 0.0, 1.0)}
 
     def _shape_mesh(self, kind: str, count: int):

@@ -668,15 +668,18 @@ void main() {
     vec3 albedo = tone.rgb;
     float sheen = gloss;
     if (shape == 0) {
-        float m = 0.65 * noise3(q * 0.9) + 0.35 * noise3(q * 2.3 + 11.0);
-        albedo = mix(tone.rgb, vec3(0.99, 0.95, 0.80), smoothstep(0.52, 0.72, m));
-        albedo = mix(albedo, vec3(0.82, 0.56, 0.24), 0.55 * smoothstep(0.72, 0.9, noise3(q * 1.4 + 5.0)));
-        albedo *= 0.9 + 0.14 * noise3(q * 5.0);
-        sheen *= 0.6 + 0.6 * noise3(q * 3.0 + 2.0);
+        // yolk and white stirred together: soft paler clouds, a few browned spots, fine curds
+        float m = 0.6 * noise3(q * 0.8) + 0.4 * noise3(q * 2.1 + 11.0);
+        albedo = mix(tone.rgb, vec3(0.99, 0.93, 0.74), 0.75 * smoothstep(0.5, 0.78, m));
+        albedo = mix(albedo, vec3(0.80, 0.55, 0.25), 0.45 * smoothstep(0.74, 0.92, noise3(q * 1.3 + 5.0)));
+        float curd = noise3(q * 4.5);
+        albedo *= 0.88 + 0.16 * curd;
+        n = normalize(n + 0.18 * (vec3(noise3(q * 4.5 + 3.0), noise3(q * 4.5 + 7.0), curd) - 0.5));
+        sheen *= 0.5 + 0.7 * noise3(q * 3.0 + 2.0);
     } else if (shape == 1) {
         float rr = length(local.xz - vec2(1.6, 1.6) * (fract(tone.w * 3.7) - 0.5) * 2.0);
-        albedo = mix(tone.rgb, vec3(1.0, 0.66, 0.30), 0.45 * smoothstep(1.6, 0.6, rr));
-        albedo *= 0.93 + 0.07 * sin(rr * 7.0 + noise3(q * 2.0) * 2.0);
+        albedo = mix(tone.rgb, vec3(1.0, 0.62, 0.26), 0.3 * smoothstep(1.8, 0.7, rr));
+        albedo *= 0.95 + 0.05 * noise3(q * 3.0) + 0.025 * sin(rr * 6.0 + noise3(q * 1.5) * 3.0);
     } else if (shape == 2) {
         albedo *= 0.9 + 0.16 * noise3(q * 1.5);
     } else if (shape == 3) {
@@ -687,7 +690,7 @@ void main() {
         float band = smoothstep(0.16, 0.04, abs(phase - floor(phase + 0.5)));
         band *= step(0.6, phase) * step(phase, segments - 0.4);
         albedo = mix(albedo, vec3(1.0, 0.93, 0.88), 0.6 * band);
-        albedo = mix(albedo, vec3(0.86, 0.26, 0.16), smoothstep(segments + 0.4, segments + 1.2, phase));
+        albedo = mix(albedo, vec3(0.86, 0.26, 0.16), smoothstep(segments + 0.05, segments + 0.6, phase));
         albedo = mix(albedo, albedo * 0.78, smoothstep(0.93, 0.99, side) * step(0.3, phase));  // the groove
     }
     float fres = pow(1.0 - max(dot(n, v), 0.0), 3.0);
