@@ -126,8 +126,9 @@ def hull_mask(points: np.ndarray) -> np.ndarray:
 
 
 def is_egg(image: np.ndarray) -> np.ndarray:
+    """Yolk yellow to the paler yellow of its white (the pan is grey, the rice absent)."""
     r, g, b = image[..., 0], image[..., 1], image[..., 2]
-    return (r > 110) & (g > 0.6 * r) & (b < 0.72 * r)
+    return (r > 110) & (g > 0.6 * r) & (b < 0.85 * r)
 
 
 def test_an_egg_covers_its_cubes_footprint_and_not_much_more(scene):

@@ -15,6 +15,7 @@ and ``side`` (a shrimp's back +1 .. belly -1; else 0).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -26,13 +27,18 @@ __all__ = ["SHAPES", "fit_poses", "body_cells", "ingredient_mesh", "rounded_box"
 SHAPES = {"egg": 0, "carrot": 1, "pea": 2, "shrimp": 3}
 
 
+@lru_cache(maxsize=None)
 def body_cells(kind: str) -> np.ndarray | None:
     """The built-in kind's sphere centres (P, 3) in units of r, recentred (as the solver places
-    them), or None for a kind the catalogue lacks."""
+    them), or None for a kind the catalogue lacks. Read-only: it is shared, every frame."""
     from chahan.hybrid.ingredients import catalogue
 
     spec = catalogue().get(kind)
-    return None if spec is None else spec.offsets(1.0)
+    if spec is None:
+        return None
+    cells = spec.offsets(1.0)
+    cells.flags.writeable = False
+    return cells
 
 
 def fit_poses(cells: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -81,7 +87,7 @@ def _outward(mesh: np.ndarray) -> np.ndarray:
     return tri.reshape(-1, mesh.shape[1])
 
 
-def rounded_box(half, corner: float, band: int = 3, inner: int = 2) -> np.ndarray:
+def rounded_box(half, corner: float, band: int = 2, inner: int = 0) -> np.ndarray:
     """A box of half extents ``half`` (3,) whose edges and corners are rounded with radius
     ``corner``: six face grids pushed onto the rounded surface. ``band`` rows per rounded edge
     (at even angles), ``inner`` rows between (the per-instance bumps need some)."""
@@ -118,7 +124,7 @@ def _catmull_rom(points: np.ndarray, u: np.ndarray) -> np.ndarray:
                   + (3 * p1 - p0 - 3 * p2 + p3) * f ** 3)
 
 
-def chain_tube(cells: np.ndarray, rows: int = 56, around: int = 14, segments: int = 6) -> np.ndarray:
+def chain_tube(cells: np.ndarray, rows: int = 32, around: int = 10, segments: int = 6) -> np.ndarray:
     """A peeled, cooked shrimp along a chain of spheres (cells (P, 3), units of r, head first):
     a tube through every centre, curled as the chain is, tapering from the head to a tail fan,
     flattened side to side and ringed by ``segments`` shell segments."""
@@ -184,7 +190,7 @@ def ingredient_mesh(kind: str) -> np.ndarray:
     if kind == "carrot":    # 2 x 1 x 2 spheres: a slab 4r x 2r x 4r, cut edges barely eased
         return rounded_box((2.0, 1.0, 2.0), 0.4)
     if kind == "pea":
-        s = sphere_mesh(2)
+        s = sphere_mesh(1)  # few triangles (a pea is small); shaded with the exact normal
         return np.c_[s[:, :6], np.zeros((len(s), 2))].astype(np.float32)
     if kind == "shrimp":
         return chain_tube(body_cells("shrimp"))

@@ -669,13 +669,13 @@ void main() {
     float sheen = gloss;
     if (shape == 0) {
         // yolk and white stirred together: soft paler clouds, a few browned spots, fine curds
-        float m = 0.6 * noise3(q * 0.8) + 0.4 * noise3(q * 2.1 + 11.0);
-        albedo = mix(tone.rgb, vec3(0.99, 0.93, 0.74), 0.75 * smoothstep(0.5, 0.78, m));
-        albedo = mix(albedo, vec3(0.80, 0.55, 0.25), 0.45 * smoothstep(0.74, 0.92, noise3(q * 1.3 + 5.0)));
+        float m = noise3(q * 0.9);
         float curd = noise3(q * 4.5);
+        albedo = mix(tone.rgb, vec3(0.99, 0.93, 0.74), 0.75 * smoothstep(0.52, 0.8, m + 0.15 * curd));
+        albedo = mix(albedo, vec3(0.80, 0.55, 0.25), 0.45 * smoothstep(0.16, 0.04, m));
         albedo *= 0.88 + 0.16 * curd;
-        n = normalize(n + 0.18 * (vec3(noise3(q * 4.5 + 3.0), noise3(q * 4.5 + 7.0), curd) - 0.5));
-        sheen *= 0.5 + 0.7 * noise3(q * 3.0 + 2.0);
+        n = normalize(n + 0.25 * (vec3(curd, m, 1.0 - curd) - 0.5));
+        sheen *= 0.5 + 0.7 * curd;
     } else if (shape == 1) {
         float rr = length(local.xz - vec2(1.6, 1.6) * (fract(tone.w * 3.7) - 0.5) * 2.0);
         albedo = mix(tone.rgb, vec3(1.0, 0.62, 0.26), 0.3 * smoothstep(1.8, 0.7, rr));
