@@ -5,7 +5,9 @@
 The ingredients are the built-in kinds in turn (egg, shrimp, pea, carrot), each a rigid body of
 the catalogue's cells at a random pose on the rice of a tilted heightfield (the conventional
 model, n = 10), a quarter of them spilled on the counter. A frame: draw and read the pixels back,
-as ``chahan render`` does. Numbers depend on the machine's load: the load average is printed.
+as ``chahan render`` does. Wall times depend on the machine's load (the load average is
+printed); the CPU time of a frame (this process's threads, llvmpipe's included) is the work a
+frame costs, which other jobs slow less.
 """
 
 from __future__ import annotations
@@ -75,19 +77,22 @@ def main() -> int:
         for count in args.counts:
             view = FrameView.from_simulation(sim)
             view.ingredients = fake_ingredients(count, view.particle_radius, np.random.default_rng(1))
-            times = []
+            times, cpu = [], []
             for k in range(args.frames + 5):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 off.begin()
                 renderer.draw(view, cam, off.viewport)
                 off.read()
                 if k >= 5:
                     times.append(time.perf_counter() - t)
-            ms = np.array(times) * 1e3
+                    cpu.append(time.process_time() - c)
+            ms, cpu_ms = np.array(times) * 1e3, float(np.median(cpu) * 1e3)
             results[count] = {"mean_ms": float(ms.mean()), "median_ms": float(np.median(ms)),
-                              "p95_ms": float(np.percentile(ms, 95)), "triangles": renderer.last_triangle_count}
+                              "p95_ms": float(np.percentile(ms, 95)), "cpu_median_ms": cpu_ms,
+                              "triangles": renderer.last_triangle_count}
             print(f"{count:4d} ingredients: {ms.mean():6.2f} ms mean, {np.median(ms):6.2f} median, "
-                  f"{np.percentile(ms, 95):6.2f} p95, {renderer.last_triangle_count} triangles", flush=True)
+                  f"{np.percentile(ms, 95):6.2f} p95, CPU {cpu_ms:6.2f} median, {renderer.last_triangle_count} triangles",
+                  flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)

@@ -52,7 +52,8 @@ class FrameView:
     lumps: dicts with ``pan_positions`` (P, 3) pan frame, ``positions`` (P, 3) world [m],
         ``state`` ("in_pan" or "spilled") and optionally ``id``, ``tag``, ``volume``.
     ingredients: ``Simulation.ingredients()``: dicts as lumps, plus ``kind`` ("egg", "shrimp",
-        "pea", "carrot", ...) and ``colour`` (r, g, b) in 0..1; made of spheres of ``particle_radius``.
+        "pea", "carrot", ...) and ``colour`` (r, g, b) in 0..1; made of spheres of ``particle_radius``,
+        the built-in kinds' cells (drawn in their shape, :meth:`ingredient_shapes`).
     particle_radius: [m] of a lump particle.
     overlay: :meth:`Simulation.overlay` (pan frame), or None.
     grains: None, or every grain (the grains model): a dict with ``centres`` (G, 3) world [m],

@@ -4,7 +4,8 @@ model overlay.
 One :class:`Renderer` per GL context and grid. Static meshes are uploaded once (a
 :class:`~chahan.grains.pan.PanShape`'s the first time a frame shows it); each frame uploads
 only what changes: the rice heights and normals (one dynamic VBO each, N vertices), or the
-grains (instances), the lump particles (instances) and, when shown, the overlay's points and lines.
+grains (instances), the lump particles and the ingredients' poses (instances) and, when shown,
+the overlay's points and lines.
 """
 
 from __future__ import annotations
@@ -116,7 +117,7 @@ class Renderer:
         self.sphere_vao = ctx.vertex_array(self.sphere, [
             (self.sphere_vbo, "2f", "in_corner"),
             (self.instance_vbo, "4f 4f/i", "in_centre", "in_color")], self.sphere_ibo)
-        # Ingredients (egg, shrimp, peas, carrot): the same spheres, their own colour, glossier.
+        # Ingredients of a kind without a shape: the same spheres, their own colour, glossier.
         self.ingredient = prog(vertex_shader=shaders.SPHERE_VS, fragment_shader=shaders.INGREDIENT_FS)
         self.ingredient_vbo = ctx.buffer(reserve=32 * _MAX_INSTANCES, dynamic=True)
         self.ingredient_vao = ctx.vertex_array(self.ingredient, [

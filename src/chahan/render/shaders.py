@@ -324,8 +324,8 @@ void main() {
 }
 """
 
-# Ingredients (diced egg, shrimp, peas, diced carrot): smooth, glossy and in their own colour,
-# so they stand out from the grainy rice; tone.w is the gloss (0 matt .. 1 wet).
+# Ingredients without a shape of their own (ingredient_meshes.SHAPES), as their spheres: smooth,
+# glossy and in their own colour, so they stand out from the grainy rice; tone.w is the gloss.
 INGREDIENT_FS = """
 #version 330
 out vec4 color;
