@@ -175,3 +175,26 @@ def test_one_description_of_the_pan_for_every_model():
     q = sim.engine.solver.to_pan(sim.grain_positions())
     assert np.hypot(q[:, 0], q[:, 2]).max() < 0.11 - 0.00125  # inside the wall, every grain
     assert (sim.engine.solver.metal_clearance() > -1e-6).all()
+
+
+@pytest.mark.parametrize("shape", ["frying", "wok"])
+def test_the_pan_stops_on_the_hob_however_it_is_pulled_down_or_tilted(shape):
+    """Its lowest point, by a brute-force search over its metal (the mid-curve at 720 azimuths,
+    less half the thickness), never below the hob, and the rice is never crushed into it."""
+    from chahan.grains.model import HOB_CLEARANCE
+    from chahan.grains.pan import pan_from_config
+
+    config = load_config(overrides={"pan.shape": shape})
+    pan = pan_from_config(config)
+    m = PanMotion((0.0, 0.15, 0.0), shape=pan, floor=HOB_CLEARANCE)
+    curve = pan.mid_curve(400)
+    phi = np.linspace(0.0, 2 * np.pi, 720, endpoint=False)
+    ring = np.stack([np.outer(curve[:, 0], np.cos(phi)), np.repeat(curve[:, 1:], 720, axis=1),
+                     np.outer(curve[:, 0], np.sin(phi))], axis=-1).reshape(-1, 3)
+    lows = []
+    for k in range(240):
+        tilt = Control.from_tilt(math.radians(min(95.0, 2.0 * k)), 0.3)
+        m.advance((0.0, -8 * 9.81, 0.0), 1.0 / 60.0, tilt.orientation)  # 8 g down, every step
+        lows.append(float((ring @ tilt.orientation.T + m.position)[:, 1].min()) - 0.5 * pan.thickness)
+    assert min(lows) >= HOB_CLEARANCE - 2e-4  # the outline of 64 points a piece against 400 x 720
+    assert lows[-1] == pytest.approx(HOB_CLEARANCE, abs=2e-4)  # and it rests on the hob

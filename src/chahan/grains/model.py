@@ -31,30 +31,45 @@ __all__ = ["GrainsModel", "PanMotion", "sample_heights"]
 
 IN_PAN, IN_FLIGHT, LANDED, HELD = 0, 1, 2, 3
 YAW_SPREAD = math.radians(90.0)  # [rad] a laid grain's heading: its layer's axis +- this
+HOB_CLEARANCE = 0.01  # [m] the pan's lowest point stays this far above the counter: the hob
 
 
 class PanMotion:
     """Where the pan is: the Control gives its orientation and acceleration, not its place, so
     the place is integrated from the acceleration (semi-implicit Euler, as the keyboard device
-    moves its pan, so a keyboard push moves this pan as it moves the drawn one).
+    moves its drawn pan, so a keyboard push moves this pan as it moves the drawn one).
 
     An accelerometer's bias would integrate to a pan that drifts off the hob; beyond ``free``
     [m] of its home a critically damped spring of ``frequency`` [Hz] on the excess brings it
     back. Within ``free`` the pan has exactly the Control's acceleration (a toss or a shake).
+    And the hob stops it: with ``shape`` given, no part of the pan goes below ``floor`` [m]
+    (world y), pulled down or tilted however far; there it stops falling.
     """
 
-    def __init__(self, home, free: float = 0.10, frequency: float = 2.0):
+    def __init__(self, home, free: float = 0.10, frequency: float = 2.0, shape=None, floor: float = 0.0):
         self.home = np.asarray(home, dtype=float).reshape(3)
         self.offset = np.zeros(3)
         self.velocity = np.zeros(3)
         self.free = float(free)
         self.omega = 2.0 * math.pi * float(frequency)
+        self.floor = float(floor)
+        # the metal's mid-curve (rho, y); the metal reaches half its thickness beyond it
+        self._outline = None if shape is None else shape.mid_curve(64)
+        self._reach = 0.0 if shape is None else 0.5 * shape.thickness
 
     @property
     def position(self) -> np.ndarray:
         return self.home + self.offset
 
-    def advance(self, acceleration, dt: float) -> None:
+    def lowest(self, orientation) -> float:
+        """World y [m] of the pan's lowest point at ``orientation`` (pan -> world) and its place."""
+        r = np.asarray(orientation, dtype=float).reshape(3, 3)
+        rho, y = self._outline[:, 0], self._outline[:, 1]
+        # over the circle of radius rho at height y the lowest world y is R11 y - rho |(R10, R12)|
+        low = r[1, 1] * y - rho * math.hypot(r[1, 0], r[1, 2])
+        return float(self.position[1] + low.min() - self._reach)
+
+    def advance(self, acceleration, dt: float, orientation=None) -> None:
         a = np.asarray(acceleration, dtype=float).reshape(3).copy()
         reach = float(np.linalg.norm(self.offset))
         if reach > self.free:
@@ -63,14 +78,11 @@ class PanMotion:
             a -= (self.omega ** 2 * excess + 2.0 * self.omega * max(0.0, float(self.velocity @ out))) * out
         self.velocity = self.velocity + a * dt
         self.offset = self.offset + self.velocity * dt
-
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        return {"grains.pan_offset": self.offset.copy(), "grains.pan_motion_velocity": self.velocity.copy()}
-
-    def load_state_arrays(self, arrays) -> None:
-        self.offset = np.array(arrays["grains.pan_offset"], dtype=float).reshape(3)
-        self.velocity = np.array(arrays["grains.pan_motion_velocity"], dtype=float).reshape(3)
-
+        if self._outline is not None and orientation is not None:
+            below = self.floor - self.lowest(orientation)
+            if below > 0.0:  # on the hob: lifted onto it, no longer falling
+                self.offset[1] += below
+                self.velocity[1] = max(0.0, self.velocity[1])
 
 def _slots(shape, radius: float, rest_length: float, rng) -> tuple[np.ndarray, np.ndarray]:
     """Places a grain may take in the empty pan (pan frame): loose layers from the bottom up to
@@ -153,7 +165,8 @@ class GrainsModel:
         config = rice.config
         params = GrainParams.from_config(config, _grain_count(config))
         orientation = np.eye(3) if control is None else control.orientation
-        motion = PanMotion((0.0, config.pan.height_above_counter, 0.0))
+        motion = PanMotion((0.0, config.pan.height_above_counter, 0.0), shape=params.pan,
+                           floor=params.counter_height + HOB_CLEARANCE)
         solver = GrainSolver(params, orientation, motion.position)
         n = params.grain_count
         landed = min(n, max(0, int(round(spilled_volume / config.rice.volume * n))))
@@ -176,7 +189,7 @@ class GrainsModel:
     def step(self, control, gravity) -> None:
         """One step: the pan moves to this Control's pose and place; ``gravity`` unused (the
         grains feel the world's gravity and the pan's motion through contact)."""
-        self.motion.advance(control.acceleration, self.solver.params.dt)
+        self.motion.advance(control.acceleration, self.solver.params.dt, control.orientation)
         self.solver.step(control.orientation, self.motion.position, self.motion.velocity)
 
     # --- what the others read ----------------------------------------------------------
