@@ -90,19 +90,22 @@ def test_switching_keeps_the_volume_exact_both_ways():
 
 
 def test_a_saved_run_resumes_bit_for_bit(tmp_path):
+    """Saved after some rice has spilled and landed (grains out of play: the soak found their
+    partner-list rows resumed differently), stepped on together, the two stay the same."""
     sim = _sim()
-    controls = _ramp(25.0, 12) + [Control.from_tilt(math.radians(25.0), 0.5)] * 12
-    for c in controls[:12]:
+    controls = _ramp(100.0, 30) + [Control.from_tilt(math.radians(25.0), 0.5)] * 12
+    for c in controls[:30]:
         sim.step(c)
+    assert sim.counts()["grains_landed"] > 0
     path = tmp_path / "grains.npz"
     sim.save_state(path)
     again = Simulation.load_state(path)
-    for c in controls[12:]:
+    for c in controls[30:]:
         sim.step(c)
         again.step(c)
     assert again.model == "grains"
-    assert np.array_equal(sim.grain_positions(), again.grain_positions())
-    assert np.array_equal(sim.heights, again.heights)
+    x, y = sim.state_arrays(), again.state_arrays()
+    assert [k for k in x if not np.array_equal(x[k], y[k])] == []
 
 
 def _sector_depths(sim, inner: float = 0.05) -> np.ndarray:

@@ -84,6 +84,13 @@ class PanMotion:
                 self.offset[1] += below
                 self.velocity[1] = max(0.0, self.velocity[1])
 
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {"grains.pan_offset": self.offset.copy(), "grains.pan_motion_velocity": self.velocity.copy()}
+
+    def load_state_arrays(self, arrays) -> None:
+        self.offset = np.array(arrays["grains.pan_offset"], dtype=float).reshape(3)
+        self.velocity = np.array(arrays["grains.pan_motion_velocity"], dtype=float).reshape(3)
+
 def _slots(shape, radius: float, rest_length: float, rng) -> tuple[np.ndarray, np.ndarray]:
     """Places a grain may take in the empty pan (pan frame): loose layers from the bottom up to
     the rim, each layer's grains along x or z in turn, clear of the wall, jittered; centres

@@ -289,6 +289,8 @@ class GrainSolver:
             st.particle_velocity[2 * slots + e] = v
             st.particle_active[2 * slots + e] = 1
         st.grain_state[slots] = kernels.MOVING
+        for e in (0, 1):
+            self._scratch.particle_predicted[2 * slots + e] = st.particle_position[2 * slots + e]
         st.counters[0] = 0
 
     def hold(self, ids) -> None:
@@ -476,3 +478,6 @@ class GrainSolver:
             if value.shape != target.shape:
                 raise ValueError(f"grains state '{name}' has shape {value.shape}, expected {target.shape}")
             target[...] = value
+        # between steps every particle's predicted position is its position (the step ends so;
+        # the partner lists read it for particles out of play): so a resumed run steps bit for bit
+        self._scratch.particle_predicted[:] = self.state.particle_position
