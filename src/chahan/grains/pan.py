@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["PanShape", "frying_pan", "wok", "thesis_pan", "pan_from_config", "distance", "PARAM_COUNT"]
+__all__ = ["PanShape", "frying_pan", "wok", "thesis_pan", "pan_from_config", "distance", "distances", "PARAM_COUNT"]
 
 # params layout (float64 array) read by the kernels
 _BOTTOM, _ARC_R, _WALL_ANGLE, _WALL_LENGTH, _HALF_T, _DEPTH, _RIM_RHO, _SIN, _COS = range(9)
@@ -220,3 +220,12 @@ def distance(params, x, y, z):
     else:
         ux, uz = 1.0, 0.0
     return dist - h, nr * ux, ny, nr * uz
+
+
+@njit(cache=True)
+def distances(params, points):
+    """:func:`distance` of every row of ``points`` (K, 3) (pan frame) [m]: (K,) [m]."""
+    out = np.empty(points.shape[0])
+    for k in range(points.shape[0]):
+        out[k] = distance(params, points[k, 0], points[k, 1], points[k, 2])[0]
+    return out

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from chahan.grains import kernels
-from chahan.grains.pan import PanShape, distance, pan_from_config
+from chahan.grains.pan import PanShape, distances, pan_from_config
 
 __all__ = ["GrainParams", "GrainState", "GrainSolver", "grain_count_for", "grain_volume",
            "poses_through_step"]
@@ -440,7 +440,7 @@ class GrainSolver:
         """Each particle's distance [m] to the pan's metal less its radius (P,): negative
         inside the metal."""
         q = self.to_pan(self.state.particle_position)
-        return np.array([distance(self._pan, *row)[0] for row in q]) - self.params.radius
+        return distances(self._pan, np.ascontiguousarray(q)) - self.params.radius
 
     def grain_places(self) -> np.ndarray:
         """Where each grain is (N,) int, by grain id: 0 in the pan (within the rim's radius and below two
