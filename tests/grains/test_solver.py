@@ -187,3 +187,34 @@ def test_ledger_over_violent_input():
     assert landed.any()
     lows = s.grain_positions()[landed, 1]
     assert np.all(lows >= 0.0) and np.all(lows < 0.005)    # on the counter, y = 0
+
+
+def _sloshed(threads, steps, count=1500, resume_at=None):
+    """A portion in the frying pan, settled, then sloshed and jerked sideways (so some
+    grains slide, some fly: list builds and mends both happen) on ``threads`` threads;
+    with ``resume_at``, saved there and resumed in a fresh solver."""
+    s = GrainSolver(_params(count, frying_pan()), position=REST, threads=threads)
+    s.fill_pan(0)
+    s.settle(0.1)
+    for k in range(steps):
+        if k == resume_at:
+            saved = s.state_arrays()
+            s = GrainSolver(_params(count, frying_pan()), position=REST, threads=threads)
+            s.load_state_arrays(saved)
+        tilt = rotation_about((0.0, 0.0, 1.0), math.radians(20.0) * math.sin(0.4 * k))
+        s.step(tilt, (0.01 * math.sin(0.7 * k), 0.15, 0.0), (0.3 * math.cos(0.7 * k), 0.0, 0.0))
+    return s
+
+
+def test_the_same_bit_for_bit_on_one_and_two_threads_and_after_a_resume():
+    # the contact passes run blocks of grains in parallel (two colours); every particle is
+    # written by one thread in a fixed order, so the thread count cannot change a bit; a
+    # run saved and resumed mid-way steps exactly as the unbroken one
+    one = _sloshed(1, 24)
+    two = _sloshed(2, 24)
+    resumed = _sloshed(2, 24, resume_at=12)
+    c = one.counts()
+    assert c["list_builds"] > 2 and c["non_finite_grains"] == 0
+    for name, value in one.state_arrays().items():
+        assert np.array_equal(value, two.state_arrays()[name]), name
+        assert np.array_equal(value, resumed.state_arrays()[name]), name

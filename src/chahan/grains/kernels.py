@@ -37,6 +37,13 @@ LANDED = np.uint8(1)
 HELD = np.uint8(2)
 # the list of partners each particle keeps (12 equal spheres can touch one; a skin adds a few)
 NEIGHBOUR_CAPACITY = 20
+# rounding allowance [m] of the clearance bound in _pan_contact (distances here are ~1e-3 m,
+# their rounding ~1e-18 m): the bound skips a contact only where distance() would find none
+PAN_REF_MARGIN = 1e-9
+# the partner lists are mended, not rebuilt, while at most 1 particle in PATCH_FRACTION has
+# moved half the skin, up to PATCH_LIMIT sub-steps in a row (step_kernel)
+PATCH_FRACTION = 64
+PATCH_LIMIT = 16
 
 
 @njit(cache=True, inline="always")
@@ -70,6 +77,8 @@ def _sweep(pan, radius, px, py, pz, qx, qy, qz):
     the mid-surface, so the normal there still points back to the side it came from. It is
     put back on the surface and goes on along the surface with what is left of its motion
     (a grain sliding along the curved wall is not stopped dead), up to 4 times.
+    Also returns the distance [m] to the metal (not less r) where it stops, when the march
+    found it (-inf when it did not).
     """
     step = 0.25 * (pan[4] + radius)
     for _ in range(4):
@@ -78,7 +87,7 @@ def _sweep(pan, radius, px, py, pz, qx, qy, qz):
         ez = qz - pz
         length = math.sqrt(ex * ex + ey * ey + ez * ez)
         if length <= 0.0:
-            return px, py, pz
+            return px, py, pz, -np.inf
         ux = ex / length
         uy = ey / length
         uz = ez / length
@@ -101,8 +110,8 @@ def _sweep(pan, radius, px, py, pz, qx, qy, qz):
             cz = pz + s * uz
         if not hit:
             if s >= length:
-                return qx, qy, qz
-            return cx, cy, cz  # out of march steps: stay where it is known to be safe
+                return qx, qy, qz, d + radius  # (d found at q, to rounding)
+            return cx, cy, cz, -np.inf  # out of march steps: stay where it is known to be safe
         # back onto the surface, and the rest of the motion along it
         cx -= d * nx
         cy -= d * ny
@@ -117,13 +126,13 @@ def _sweep(pan, radius, px, py, pz, qx, qy, qz):
         qx = cx + rx - rn * nx
         qy = cy + ry - rn * ny
         qz = cz + rz - rn * nz
-    return px, py, pz
+    return px, py, pz, -np.inf
 
 
 @njit(cache=True, parallel=True)
 def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
                    sorted_position, cell_start, grid_shape, grid_origin, inv_cell,
-                   neighbour, neighbour_count, list_position):
+                   neighbour, neighbour_count, list_position, pose):
     cut2 = cutoff * cutoff
     width = neighbour.shape[1]
     overflow = 0
@@ -131,9 +140,7 @@ def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, 
         xi = particle_predicted[i, 0]
         yi = particle_predicted[i, 1]
         zi = particle_predicted[i, 2]
-        list_position[i, 0] = xi
-        list_position[i, 1] = yi
-        list_position[i, 2] = zi
+        list_position[i, 0], list_position[i, 1], list_position[i, 2] = _to_pan(pose, xi, yi, zi)
         n = 0
         if particle_active[i]:
             mate = i ^ 1
@@ -156,6 +163,45 @@ def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, 
                                 else:
                                     overflow += 1
         neighbour_count[i] = n
+    return overflow
+
+
+@njit(cache=True, parallel=True)
+def _partner_lists2(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
+                   sorted_position, cell_start, grid_shape, grid_origin, inv_cell,
+                   neighbour, neighbour_count, list_position, pose):
+    cut2 = cutoff * cutoff
+    width = neighbour.shape[1]
+    overflow = 0
+    for i in prange(particle_count):
+        xi = particle_predicted[i, 0]
+        yi = particle_predicted[i, 1]
+        zi = particle_predicted[i, 2]
+        list_position[i, 0], list_position[i, 1], list_position[i, 2] = _to_pan(pose, xi, yi, zi)
+        n = 0
+        lost = 0
+        if particle_active[i]:
+            mate = i ^ 1
+            cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
+            for ddz in range(-1, 2):
+                for ddy in range(-1, 2):
+                    for seg in range(nseg):
+                        lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
+                        for k in range(lo, hi):
+                            # branch-free: the candidate is written to the next free slot
+                            # and kept only if it is a partner (the tests mispredict often)
+                            j = grid_sorted[k]
+                            dx = sorted_position[k, 0] - xi
+                            dy = sorted_position[k, 1] - yi
+                            dz = sorted_position[k, 2] - zi
+                            ok = (j > i) & (j != mate) & (dx * dx + dy * dy + dz * dz <= cut2)
+                            room = n < width
+                            slot = n if room else width - 1
+                            neighbour[i, slot] = j if room else neighbour[i, slot]
+                            n += ok & room
+                            lost += ok & (not room)
+        neighbour_count[i] = n
+        overflow += lost
     return overflow
 
 
@@ -215,7 +261,7 @@ def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle
                 particle_position, particle_velocity, particle_predicted, particle_pan_start,
                 particle_contact, grid_key, grid_item, cell_start, grid_shape, grid_origin,
                 grid_sorted, sorted_position, grain_order, particle_buffer, grain_buffer,
-                neighbour, neighbour_count, list_position):
+                neighbour, neighbour_count, list_position, pose):
     """Partner lists of every active particle: the other grains' particles within
     ``cutoff`` [m] of it (2r plus a skin), found in a uniform grid of cells ``cutoff`` by
     counting sort (the particle engine's :func:`build_grid`); with ``reorder``, the grains
@@ -239,7 +285,7 @@ def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle
             sorted_position[k, d] = particle_predicted[p, d]
     return _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
                           sorted_position, cell_start, grid_shape, grid_origin, 1.0 / cutoff,
-                          neighbour, neighbour_count, list_position)
+                          neighbour, neighbour_count, list_position, pose)
 
 
 @njit(cache=True, inline="always")
@@ -258,9 +304,10 @@ def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight, particle_
     pen = diameter - dist
     if pen <= 0.0:
         return
-    nx = ex / dist
-    ny = ey / dist
-    nz = ez / dist
+    inv = 1.0 / dist
+    nx = ex * inv
+    ny = ey * inv
+    nz = ez * inv
     rx = (particle_predicted[i, 0] - particle_position[i, 0]) - (particle_predicted[j, 0] - particle_position[j, 0])
     ry = (particle_predicted[i, 1] - particle_position[i, 1]) - (particle_predicted[j, 1] - particle_position[j, 1])
     rz = (particle_predicted[i, 2] - particle_position[i, 2]) - (particle_predicted[j, 2] - particle_position[j, 2])
@@ -268,12 +315,13 @@ def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight, particle_
     tx = rx - rn * nx
     ty = ry - rn * ny
     tz = rz - rn * nz
-    tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+    tl2 = tx * tx + ty * ty + tz * tz
     push = contact_push[i, k] + pen
     contact_push[i, k] = push
     f = 1.0
-    if tl > mu_s * max(push, contact_load[i, k]):
-        f = min(mu_k * pen / tl, 1.0)
+    hold = mu_s * max(push, contact_load[i, k])
+    if tl2 > hold * hold:  # static unless the slip exceeds mu_s times the load (no sqrt)
+        f = min(mu_k * pen / math.sqrt(tl2), 1.0)
     cx = pen * nx - f * tx
     cy = pen * ny - f * ty
     cz = pen * nz - f * tz
@@ -375,9 +423,10 @@ def stack_weights(particle_count, stack_scale, up_x, up_y, up_z, origin, particl
 @njit(cache=True)
 def _block_size(particle_count, neighbour, neighbour_count):
     """Blocks for :func:`grain_contacts_gs`: an eighth of the particles, or the lists'
-    reach if that is longer (then fewer blocks, one if it must)."""
-    return max(list_reach(particle_count, neighbour, neighbour_count) + 1,
+    reach if that is longer (then fewer blocks, one if it must), rounded up to even."""
+    size = max(list_reach(particle_count, neighbour, neighbour_count) + 1,
                (particle_count + 7) // 8, 1)
+    return size + (size & 1)  # even: a grain's two particles in one block (contact_pass)
 
 
 @njit(cache=True)
@@ -413,7 +462,7 @@ def _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity
 
 @njit(cache=True, inline="always")
 def _sweep_particle(i, pan, radius, pose_start, pose_end, particle_position, particle_predicted,
-                    particle_pan_start):
+                    particle_pan_start, particle_pan_ref):
     """The particle's motion over the sub-step, seen from the pan (moving from
     ``pose_start`` to ``pose_end``), swept against the metal (:func:`_sweep`); x* is set to
     where it stops. ``particle_pan_start``: the start, pan frame (its friction's reference)."""
@@ -424,12 +473,40 @@ def _sweep_particle(i, pan, radius, pose_start, pose_end, particle_position, par
     particle_pan_start[i, 2] = pz
     qx, qy, qz = _to_pan(pose_end, particle_predicted[i, 0], particle_predicted[i, 1],
                          particle_predicted[i, 2])
-    sx, sy, sz = _sweep(pan, radius, px, py, pz, qx, qy, qz)
+    # the clearance reference, taken in the last sub-step's passes with the pan at
+    # pose_start, bounds the distance at p; where it clears the whole motion p -> q by more
+    # than r, _sweep would return q itself: not called
+    ex = particle_position[i, 0] - particle_pan_ref[i, 0]
+    ey = particle_position[i, 1] - particle_pan_ref[i, 1]
+    ez = particle_position[i, 2] - particle_pan_ref[i, 2]
+    mx = qx - px
+    my = qy - py
+    mz = qz - pz
+    bound = (particle_pan_ref[i, 3] - math.sqrt(ex * ex + ey * ey + ez * ez)
+             - math.sqrt(mx * mx + my * my + mz * mz))
+    if bound - radius - PAN_REF_MARGIN > 0.0:
+        _clearance_reference(i, bound, particle_predicted, particle_pan_ref)
+        return
+    sx, sy, sz, clear = _sweep(pan, radius, px, py, pz, qx, qy, qz)
     if sx != qx or sy != qy or sz != qz:
         wx, wy, wz = _to_world(pose_end, sx, sy, sz)
         particle_predicted[i, 0] = wx
         particle_predicted[i, 1] = wy
         particle_predicted[i, 2] = wz
+    _clearance_reference(i, clear, particle_predicted, particle_pan_ref)
+
+
+@njit(cache=True, inline="always")
+def _clearance_reference(i, d, particle_predicted, particle_pan_ref):
+    """Particle i's distance d [m] to the metal at x* now, or a lower bound of it
+    (``particle_pan_ref[i]``: the point, world frame, then d): the pan's distance is
+    1-Lipschitz, so while x* stays within d - r of that point the particle cannot touch the
+    metal (:func:`_pan_contact`, :func:`_sweep_particle`). Valid within a step only (the
+    pan's pose is that of the passes): :func:`step_kernel` voids them at its start."""
+    particle_pan_ref[i, 0] = particle_predicted[i, 0]
+    particle_pan_ref[i, 1] = particle_predicted[i, 1]
+    particle_pan_ref[i, 2] = particle_predicted[i, 2]
+    particle_pan_ref[i, 3] = d
 
 
 @njit(cache=True, inline="always")
@@ -457,15 +534,22 @@ def _link(a, rest_length, max_move, particle_predicted):
 
 @njit(cache=True, inline="always")
 def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_predicted,
-                 particle_contact, pan_load, pan_push):
+                 particle_contact, pan_load, pan_push, particle_pan_ref):
     """The particle out of the pan's metal, in the pan's frame (the pan at rest), with
     friction on its displacement along the surface over the sub-step (Macklin et al. 2014
     eq. 24, the pan of infinite mass); ``particle_contact[i]`` set to 1 if it touched. The
     static test uses the overlap pushed out this sub-step (``pan_push``) or the last
     (``pan_load``), as :func:`grain_contacts` does."""
+    ex = particle_predicted[i, 0] - particle_pan_ref[i, 0]
+    ey = particle_predicted[i, 1] - particle_pan_ref[i, 1]
+    ez = particle_predicted[i, 2] - particle_pan_ref[i, 2]
+    if particle_pan_ref[i, 3] - radius - PAN_REF_MARGIN > 0.0 and (
+            (particle_pan_ref[i, 3] - radius - PAN_REF_MARGIN) ** 2 > ex * ex + ey * ey + ez * ez):
+        return  # still farther from the metal than r: no contact, distance() not needed
     qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
                          particle_predicted[i, 2])
     d, nx, ny, nz = distance(pan, qx, qy, qz)
+    _clearance_reference(i, d, particle_predicted, particle_pan_ref)
     pen = radius - d
     if pen <= 0.0:
         return
@@ -540,7 +624,7 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
                rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose,
                grain_state, particle_active, particle_position,
                particle_velocity, particle_predicted, particle_pan_start, particle_contact,
-               neighbour_count, contact_load, contact_push, pan_load, pan_push):
+               neighbour_count, contact_load, contact_push, pan_load, pan_push, particle_pan_ref):
     """Per grain, in one parallel pass (each thread touches its grains only):
 
     - ``settle``: its spheres back to their rest distance (:func:`_link`) and out of the pan at ``pose`` (:func:`_pan_contact`),
@@ -561,7 +645,8 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
             _link(a, rest_length, max_move, particle_predicted)
             for i in range(a, a + 2):
                 _pan_contact(i, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
-                             particle_predicted, particle_contact, pan_load, pan_push)
+                             particle_predicted, particle_contact, pan_load, pan_push,
+                             particle_pan_ref)
         if finish:
             bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
                            particle_position, particle_predicted, particle_velocity)
@@ -578,7 +663,90 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
                 _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
                          particle_predicted)
                 _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
-                                particle_predicted, particle_pan_start)
+                                particle_predicted, particle_pan_start, particle_pan_ref)
+    return bad
+
+
+@njit(cache=True, inline="always")
+def _block_contacts(lo, hi, diameter, mu_s, mu_k, max_move, particle_weight, particle_active,
+                    particle_position, particle_predicted, neighbour, neighbour_count,
+                    contact_load, contact_push):
+    """The contacts of rows lo..hi - 1 in order (Gauss-Seidel), each pair once."""
+    for i in range(lo, hi):
+        if not particle_active[i]:
+            continue
+        for k in range(neighbour_count[i]):
+            j = neighbour[i, k]
+            if j <= i or not particle_active[j]:
+                continue
+            _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight,
+                     particle_position, particle_predicted, contact_load, contact_push)
+
+
+@njit(cache=True, parallel=True)
+def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                 particle_weight, neighbour, h, gravity, speed_limit, radius, rest_length,
+                 pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose, grain_state,
+                 particle_active, particle_position, particle_velocity, particle_predicted,
+                 particle_pan_start, particle_contact, neighbour_count, contact_load,
+                 contact_push, pan_load, pan_push, particle_pan_ref):
+    """One iteration in two parallel regions: the Gauss-Seidel pass of the grain contacts
+    (:func:`grain_contacts_gs`, blocks of ``block_size``, even, so no grain straddles two)
+    and then, per grain, :func:`grain_pass` (settle, and ``finish``, ``predict``), each
+    block's grains as soon as no contact of this pass will touch them again: after the
+    odd block b's contacts, its thread settles blocks b and b + 1 (and block 0 with b = 1),
+    which only blocks b - 1 (even: done) and b write. The same arithmetic in the same
+    order per particle as the two stages apart; one parallel region fewer. Returns the
+    number of grains found not finite."""
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    block_count = (particle_count + block_size - 1) // block_size
+    half = block_size // 2
+    grain_count = particle_count // 2
+    settle = True
+    bad = 0
+    for b in prange((block_count + 1) // 2):
+        lo = 2 * b * block_size
+        _block_contacts(lo, min(particle_count, lo + block_size), diameter, mu_s, mu_k,
+                        max_move, particle_weight, particle_active, particle_position,
+                        particle_predicted, neighbour, neighbour_count, contact_load,
+                        contact_push)
+    # (one block: no odd block, one item that settles them all)
+    for b in prange(max(block_count // 2, 1)):
+        odd = 2 * b + 1
+        lo = odd * block_size
+        if lo < particle_count:
+            _block_contacts(lo, min(particle_count, lo + block_size), diameter, mu_s, mu_k,
+                            max_move, particle_weight, particle_active, particle_position,
+                            particle_predicted, neighbour, neighbour_count, contact_load,
+                            contact_push)
+        first = 0 if odd == 1 else odd * half
+        for g in range(first, min(grain_count, (odd + 2) * half)):
+            a = 2 * g
+            if not particle_active[a]:
+                continue
+            if settle:
+                _link(a, rest_length, max_move, particle_predicted)
+                for i in range(a, a + 2):
+                    _pan_contact(i, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                                 particle_predicted, particle_contact, pan_load, pan_push,
+                                 particle_pan_ref)
+            if finish:
+                bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
+                               particle_position, particle_predicted, particle_velocity)
+                if not particle_active[a]:
+                    continue
+            if predict:
+                for i in range(a, a + 2):
+                    # this sub-step's pushes become the next one's loads
+                    for k in range(neighbour_count[i]):
+                        contact_load[i, k] = contact_push[i, k]
+                        contact_push[i, k] = 0.0
+                    pan_load[i] = pan_push[i]
+                    pan_push[i] = 0.0
+                    _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
+                             particle_predicted)
+                    _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
+                                    particle_predicted, particle_pan_start, particle_pan_ref)
     return bad
 
 
@@ -603,15 +771,133 @@ def carry_loads(carry, particle_count, neighbour, neighbour_count, old_neighbour
 
 
 @njit(cache=True)
-def list_drift(particle_count, particle_active, particle_predicted, list_position):
-    """The farthest [m] an active particle has moved since the lists were built (serial:
-    a pass over P points costs less than starting the threads)."""
+def mark_fast(particle_count, limit, particle_active, particle_predicted, list_position, pose,
+              particle_fast, shift):
+    """``particle_fast[i]`` = 1 for each active particle whose drift since its list position
+    was taken, in the pan's frame, differs from the mean drift ``shift`` (3,) (written) by
+    ``limit`` [m] or more, else 0; returns how many. Two particles' distance changes by at
+    most the sum of their drifts less any common vector, so rice sliding in the pan as one
+    bed does not make every particle fast. Serial: cheaper than starting the threads."""
+    sx = sy = sz = 0.0
+    active = 0
+    for i in range(particle_count):
+        if particle_active[i]:
+            qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                                 particle_predicted[i, 2])
+            sx += qx - list_position[i, 0]
+            sy += qy - list_position[i, 1]
+            sz += qz - list_position[i, 2]
+            active += 1
+    if active > 0:
+        sx /= active
+        sy /= active
+        sz /= active
+    shift[0] = sx
+    shift[1] = sy
+    shift[2] = sz
+    lim2 = limit * limit
+    fast = 0
+    for i in range(particle_count):
+        particle_fast[i] = 0
+        if particle_active[i]:
+            qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                                 particle_predicted[i, 2])
+            dx = qx - list_position[i, 0] - sx
+            dy = qy - list_position[i, 1] - sy
+            dz = qz - list_position[i, 2] - sz
+            if dx * dx + dy * dy + dz * dz >= lim2:
+                particle_fast[i] = 1
+                fast += 1
+    return fast
+
+
+@njit(cache=True)
+def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_predicted,
+                particle_fast, grid_key, grid_item, cell_start, grid_shape, grid_origin,
+                grid_sorted, sorted_position, neighbour, neighbour_count, list_position, pose,
+                shift, contact_load, contact_push):
+    """The partner lists mended for the few particles marked fast (:func:`mark_fast`)
+    instead of rebuilt: each fast particle's partners within ``cutoff`` [m] now (2r + 1.5
+    skin) found in a fresh grid and added to the lower index's row where missing (load and
+    push 0), and its list position taken again. A pair of two slow particles is still
+    covered by the last build (each has moved less than skin / 2); a pair with a fast one
+    was tested now, and its slow member has moved less than skin / 2 since its own list
+    position, so within 1.5 skin + the fast one's next skin / 2 the pair is in the list.
+    Pairs that have moved apart stay (the contact pass rejects them). Serial: a few dozen
+    particles. Returns False (the caller rebuilds) where a row is full or a new pair
+    reaches ``reach_limit`` indices or more (the colouring's blocks: :func:`_block_size`).
+    """
+    grid = Grid(grid_key, grid_item, cell_start, grid_shape, grid_origin, np.empty(1),
+                grid_sorted, sorted_position, sorted_position, grid_sorted, grid_sorted,
+                sorted_position)
+    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid)[0]
+    for k in range(n):
+        p = grid_sorted[k]
+        for d in range(3):
+            sorted_position[k, d] = particle_predicted[p, d]
+    cut2 = cutoff * cutoff
+    width = neighbour.shape[1]
+    inv_cell = 1.0 / cutoff
+    for f in range(particle_count):
+        if not particle_fast[f]:
+            continue
+        xi = particle_predicted[f, 0]
+        yi = particle_predicted[f, 1]
+        zi = particle_predicted[f, 2]
+        mate = f ^ 1
+        cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
+        for ddz in range(-1, 2):
+            for ddy in range(-1, 2):
+                for seg in range(nseg):
+                    lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
+                    for k in range(lo, hi):
+                        j = grid_sorted[k]
+                        if j == f or j == mate or (particle_fast[j] and j < f):
+                            continue  # a pair of two fast ones: from the lower's side
+                        dx = sorted_position[k, 0] - xi
+                        dy = sorted_position[k, 1] - yi
+                        dz = sorted_position[k, 2] - zi
+                        if dx * dx + dy * dy + dz * dz > cut2:
+                            continue
+                        row = min(f, j)
+                        other = max(f, j)
+                        if other - row >= reach_limit:
+                            return False
+                        present = False
+                        for m in range(neighbour_count[row]):
+                            if neighbour[row, m] == other:
+                                present = True
+                                break
+                        if not present:
+                            c = neighbour_count[row]
+                            if c >= width:
+                                return False
+                            neighbour[row, c] = other
+                            contact_load[row, c] = 0.0
+                            contact_push[row, c] = 0.0
+                            neighbour_count[row] = c + 1
+        qx, qy, qz = _to_pan(pose, xi, yi, zi)
+        list_position[f, 0] = qx - shift[0]  # so its drift less the mean is 0 now
+        list_position[f, 1] = qy - shift[1]
+        list_position[f, 2] = qz - shift[2]
+    return True
+
+
+@njit(cache=True)
+def list_drift(particle_count, particle_active, particle_predicted, list_position, pose):
+    """The farthest [m] an active particle has moved *in the pan's frame* since the lists
+    were built (``list_position``: pan frame then; ``pose``: the pan now). Distances are the
+    same in any frame, so two particles' distance has changed by at most twice this since
+    the build, however the pan has moved: rice carried with the pan needs no rebuild.
+    Serial: a pass over P points costs less than starting the threads."""
     worst = 0.0
     for i in range(particle_count):
         if particle_active[i]:
-            dx = particle_predicted[i, 0] - list_position[i, 0]
-            dy = particle_predicted[i, 1] - list_position[i, 1]
-            dz = particle_predicted[i, 2] - list_position[i, 2]
+            qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                                 particle_predicted[i, 2])
+            dx = qx - list_position[i, 0]
+            dy = qy - list_position[i, 1]
+            dz = qz - list_position[i, 2]
             worst = max(worst, dx * dx + dy * dy + dz * dz)
     return math.sqrt(worst)
 
@@ -625,23 +911,32 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                 grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted,
                 sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
                 neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
-                old_neighbour, old_load, particle_weight, counters):
+                old_neighbour, old_load, particle_weight, particle_pan_ref, particle_fast,
+                counters):
     """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
     through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
 
     A sub-step (Macklin et al. 2014, Algorithm 1): predict and sweep against the pan; the
     partner lists if some particle has moved half the skin since they were built;
     ``stabilise_passes`` pre-stabilisation passes (their section 4.4: overlaps at the start
-    positions pushed out of x and x*, making no velocity); then each iteration the grain
-    contacts (:func:`grain_contacts_gs`, Gauss-Seidel, each pair once, in place) and, per
-    grain, its rigid link and the pan (:func:`grain_pass`); velocities from positions. Stages that
-    touch one grain only are fused into one parallel pass: starting the threads costs more
+    positions pushed out of x and x*, making no velocity); then each iteration
+    (:func:`contact_pass`) the grain contacts (Gauss-Seidel, each pair once, in place) and,
+    per grain, its rigid link and the pan; velocities from positions. Stages that touch one
+    grain only are fused into the passes' parallel regions: starting the threads costs more
     than most stages' work (and far more on a loaded machine).
 
     Every ``reorder_interval``-th list build (0: never) renumbers the grains in space first.
-    counters (4,): in/out [lists valid (0 forces a rebuild)], incremented [list builds,
-    list overflows, non-finite grains]."""
+    The lists are mended (:func:`patch_lists`) instead of rebuilt where few particles
+    (1 in ``PATCH_FRACTION`` or fewer) have moved half the skin in the pan's frame, up to
+    ``PATCH_LIMIT`` times between builds (each build renumbers the grains, keeping the
+    pairs' indices close).
+
+    counters (6,): in/out [lists valid (0 forces a rebuild)], incremented [list builds,
+    list overflows, non-finite grains], in/out [patches since the last build], incremented
+    [patches]."""
     particle_count = 2 * grain_count
+    for i in range(particle_count):
+        particle_pan_ref[i, 3] = -np.inf  # the caller may have moved grains since
     diameter = 2.0 * radius
     max_move = 0.5 * radius
     g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
@@ -655,13 +950,32 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                               poses[0], poses[1], grain_state, particle_active,
                               particle_position, particle_velocity, particle_predicted,
                               particle_pan_start, particle_contact, neighbour_count,
-                              contact_load, contact_push, pan_load, pan_push)
+                              contact_load, contact_push, pan_load, pan_push, particle_pan_ref)
+    shift = np.zeros(3)
     block_size = particle_count
     if counters[0] != 0:
         block_size = _block_size(particle_count, neighbour, neighbour_count)
     for sub in range(substeps):
-        if counters[0] == 0 or 2.0 * list_drift(particle_count, particle_active,
-                                                particle_predicted, list_position) >= skin:
+        pose = poses[sub + 1]
+        fast = 0
+        if counters[0] != 0:
+            fast = mark_fast(particle_count, 0.5 * skin, particle_active, particle_predicted,
+                             list_position, pose, particle_fast, shift)
+        rebuild = counters[0] == 0 or fast > particle_count // PATCH_FRACTION or (
+            fast > 0 and counters[4] >= PATCH_LIMIT)
+        if fast > 0 and not rebuild:
+            rebuild = not patch_lists(particle_count, diameter + 1.5 * skin,
+                                      (particle_count + 7) // 8, particle_active,
+                                      particle_predicted, particle_fast, grid_key, grid_item,
+                                      cell_start, grid_shape, grid_origin, grid_sorted,
+                                      sorted_position, neighbour, neighbour_count,
+                                      list_position, pose, shift, contact_load,
+                                      contact_push)
+            if not rebuild:
+                counters[4] += 1
+                counters[5] += 1
+                block_size = _block_size(particle_count, neighbour, neighbour_count)
+        if rebuild:
             reorder = reorder_interval > 0 and counters[1] % reorder_interval == 0
             carry = not reorder  # after renumbering, the old rows name other particles
             if carry:
@@ -677,13 +991,16 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                                        grid_item, cell_start, grid_shape, grid_origin,
                                        grid_sorted, sorted_position, grain_order,
                                        particle_buffer, grain_buffer, neighbour,
-                                       neighbour_count, list_position)
+                                       neighbour_count, list_position, pose)
             carry_loads(carry, particle_count, neighbour, neighbour_count, old_neighbour,
                         old_load, contact_load, contact_push)
+            if reorder:  # the particles renumbered: their clearance references are stale
+                for i in range(particle_count):
+                    particle_pan_ref[i, 3] = -np.inf
             counters[0] = 1
             counters[1] += 1
+            counters[4] = 0
             block_size = _block_size(particle_count, neighbour, neighbour_count)
-        pose = poses[sub + 1]
         stack_weights(particle_count, stack_scale, up_x, up_y, up_z, pose[9:], particle_active,
                       particle_predicted, particle_weight)
         for it in range(stabilise_passes):
@@ -692,17 +1009,15 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                               particle_position, particle_predicted, neighbour,
                               neighbour_count, contact_load, contact_push)
         for it in range(iterations):
-            grain_contacts_gs(False, block_size, particle_count, diameter, mu_s, mu_k, max_move,
-                              particle_weight, particle_active, particle_position,
-                              particle_predicted, neighbour, neighbour_count, contact_load,
-                              contact_push)
             last = it == iterations - 1
             more = last and sub + 1 < substeps
-            counters[3] += grain_pass(True, last, more, grain_count, h, gravity, speed_limit,
-                                      radius, rest_length, max_move, pan_mu_s, pan_mu_k,
-                                      counter_height, pan, pose,
-                                      poses[min(sub + 2, substeps)], grain_state,
-                                      particle_active, particle_position,
-                                      particle_velocity, particle_predicted,
-                                      particle_pan_start, particle_contact, neighbour_count,
-                                      contact_load, contact_push, pan_load, pan_push)
+            counters[3] += contact_pass(last, more, block_size, particle_count, diameter, mu_s,
+                                        mu_k, max_move, particle_weight, neighbour, h, gravity,
+                                        speed_limit, radius, rest_length, pan_mu_s, pan_mu_k,
+                                        counter_height, pan, pose,
+                                        poses[min(sub + 2, substeps)], grain_state,
+                                        particle_active, particle_position,
+                                        particle_velocity, particle_predicted,
+                                        particle_pan_start, particle_contact, neighbour_count,
+                                        contact_load, contact_push, pan_load, pan_push,
+                                        particle_pan_ref)

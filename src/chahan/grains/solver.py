@@ -115,7 +115,8 @@ class GrainState:
     (0 moving, 1 landed); particle_active (P,) uint8 (moving). pan_pose (12,): the pan's
     pose at the end of the last step (R row-major, then its origin [m]); pan_velocity (3,)
     [m/s]. The partner lists and their positions (kept so a resumed run steps bit for bit),
-    counters (4,): [lists valid, list builds, list overflows, non-finite grains]; steps.
+    counters (6,): [lists valid, list builds, list overflows, non-finite grains, list patches
+    since the last build, list patches]; steps.
     """
 
     def __init__(self, grain_count: int, neighbour_capacity: int = kernels.NEIGHBOUR_CAPACITY):
@@ -134,7 +135,7 @@ class GrainState:
         self.contact_push = np.zeros((p, neighbour_capacity))
         self.pan_load = np.zeros(p)
         self.pan_push = np.zeros(p)
-        self.counters = np.zeros(4, dtype=np.int64)
+        self.counters = np.zeros(6, dtype=np.int64)
         self.steps = np.zeros(1, dtype=np.int64)
 
     ARRAYS = ("grain_id", "particle_position", "particle_velocity", "grain_state", "particle_active",
@@ -164,6 +165,8 @@ class _Scratch:
         self.old_neighbour = np.zeros((p, kernels.NEIGHBOUR_CAPACITY), dtype=np.int32)
         self.old_load = np.zeros((p, kernels.NEIGHBOUR_CAPACITY))
         self.particle_weight = np.ones(p)
+        self.particle_pan_ref = np.zeros((p, 4))
+        self.particle_fast = np.zeros(p, dtype=np.uint8)
 
 
 def _pose(rotation, position) -> np.ndarray:
@@ -384,7 +387,8 @@ class GrainSolver:
                 sc.grid_origin, sc.grid_sorted, sc.sorted_position, sc.grain_order,
                 sc.particle_buffer, sc.grain_buffer, st.neighbour,
                 st.neighbour_count, st.list_position, st.contact_load, st.contact_push,
-                st.pan_load, st.pan_push, sc.old_neighbour, sc.old_load, sc.particle_weight, st.counters)
+                st.pan_load, st.pan_push, sc.old_neighbour, sc.old_load, sc.particle_weight,
+                sc.particle_pan_ref, sc.particle_fast, st.counters)
         finally:
             numba.set_num_threads(previous)
         st.pan_pose[:] = end_pose
@@ -454,7 +458,7 @@ class GrainSolver:
                 "grains_in_flight": int((place == 1).sum()),
                 "grains_landed": int((place == 2).sum()),
                 "grains_held": int((place == 3).sum()),
-                "list_builds": int(c[1]), "list_overflows": int(c[2]), "non_finite_grains": int(c[3])}
+                "list_builds": int(c[1]), "list_patches": int(c[5]), "list_overflows": int(c[2]), "non_finite_grains": int(c[3])}
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self.state, name).copy() for name in GrainState.ARRAYS}
