@@ -5,15 +5,13 @@ Reference: long-grain rough rice, 12-21 % moisture, piling angle 29.6-36.9 deg
 
 1000 grains make a cone about 60 mm across and 30 mm (12 grain widths) high at that angle:
 enough for a slope fitted over its middle (a few grains tall is too short; 10 000 would take
-minutes), measured 2 s after the pour (the mean of four pours; the pile still creeps, so
-later it is flatter: the strict xfail below). The slope is fitted to the cone's surface
-(:func:`repose_angle`).
+minutes), measured 2 s and 5 s after the pour (the mean of four pours: at rest, it keeps
+its angle). The slope is fitted to the cone's surface (:func:`repose_angle`).
 """
 
 import math
 
 import numpy as np
-import pytest
 
 from chahan.grains.pan import PanShape
 from chahan.grains.solver import GrainParams, GrainSolver
@@ -98,9 +96,10 @@ def test_poured_grains_make_a_cone_at_rices_angle_of_repose():
     assert min(angles) >= 25.0 and max(angles) <= 45.0, angles
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: the pile creeps, 33 deg at 2 s and 24 deg at 5 s "
-                   "after the pour at 2 x 8 passes (docs/grains.md, 'What is not met')")
 def test_the_cone_keeps_its_angle_at_rest():
-    # a real heap, once poured, does not flow: 5 s later it keeps rice's angle
-    angles = [repose_angle(pour(1000, seed, settle=5.0)) for seed in range(2)]
+    # a real heap, once poured, does not flow: 5 s later it keeps rice's angle (static
+    # contacts are anchored where they stuck, so a pile no longer creeps; the mean of four
+    # pours, as above: measured 33.0, 38.4, 38.7, 35.2 deg, docs/grains.md)
+    angles = [repose_angle(pour(1000, seed, settle=5.0)) for seed in range(4)]
     assert 30.0 <= np.mean(angles) <= 40.0, angles
+    assert min(angles) >= 25.0 and max(angles) <= 45.0, angles

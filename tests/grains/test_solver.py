@@ -216,5 +216,5 @@ def test_the_same_bit_for_bit_on_one_and_two_threads_and_after_a_resume():
     c = one.counts()
     assert c["list_builds"] > 2 and c["non_finite_grains"] == 0
     for name, value in one.state_arrays().items():
-        assert np.array_equal(value, two.state_arrays()[name]), name
-        assert np.array_equal(value, resumed.state_arrays()[name]), name
+        assert np.array_equal(value, two.state_arrays()[name], equal_nan=True), name
+        assert np.array_equal(value, resumed.state_arrays()[name], equal_nan=True), name

@@ -43,6 +43,10 @@ PAN_REF_MARGIN = 1e-9
 # the partner lists are mended, not rebuilt, while at most 1 particle in PATCH_FRACTION has
 # moved half the skin, up to PATCH_LIMIT sub-steps in a row (step_kernel)
 PATCH_FRACTION = 64
+# a static anchor holds while the contact's tangential offset from it is within mu_s times
+# the load and within ANCHOR_SLIP grain widths (_pair_gs): a long spring-like hold would
+# throw grains when it lets go (0.05: 42-49 deg heaps, jittering; docs/grains.md)
+ANCHOR_SLIP = 0.0125
 PATCH_LIMIT = 16
 
 
@@ -208,7 +212,7 @@ def _partner_lists2(particle_count, cutoff, particle_active, particle_predicted,
 @njit(cache=True)
 def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state, particle_active,
                     particle_position, particle_velocity, particle_predicted, particle_pan_start,
-                    particle_contact, grain_order, particle_buffer, grain_buffer):
+                    pan_anchor, particle_contact, grain_order, particle_buffer, grain_buffer):
     """Renumber the grains in the grid's cell order (each at its first sphere's cell; landed
     grains, not in the grid, last): neighbours then lie near each other in memory, which
     made the contact pass 2x faster at 10 000 grains (docs/grains.md). ``grain_id`` (N,)
@@ -245,7 +249,8 @@ def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state,
     for g in range(grain_count):
         particle_contact[2 * g] = seen[g] & 1
         particle_contact[2 * g + 1] = seen[g] >> 1
-    for array in (particle_position, particle_velocity, particle_predicted, particle_pan_start):
+    for array in (particle_position, particle_velocity, particle_predicted, particle_pan_start,
+                  pan_anchor):
         for g in range(grain_count):
             old = grain_order[g]
             for e in range(2):
@@ -259,7 +264,7 @@ def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state,
 @njit(cache=True)
 def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle_active,
                 particle_position, particle_velocity, particle_predicted, particle_pan_start,
-                particle_contact, grid_key, grid_item, cell_start, grid_shape, grid_origin,
+                pan_anchor, particle_contact, grid_key, grid_item, cell_start, grid_shape, grid_origin,
                 grid_sorted, sorted_position, grain_order, particle_buffer, grain_buffer,
                 neighbour, neighbour_count, list_position, pose):
     """Partner lists of every active particle: the other grains' particles within
@@ -275,8 +280,8 @@ def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle
     if reorder:
         _reorder_grains(particle_count // 2, n, grid_sorted, grain_id, grain_state,
                         particle_active, particle_position, particle_velocity,
-                        particle_predicted, particle_pan_start, particle_contact, grain_order,
-                        particle_buffer, grain_buffer)
+                        particle_predicted, particle_pan_start, pan_anchor, particle_contact,
+                        grain_order, particle_buffer, grain_buffer)
         n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff,
                        grid)[0]
     for k in range(n):
@@ -289,20 +294,34 @@ def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle
 
 
 @njit(cache=True, inline="always")
-def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight, particle_position, particle_predicted, contact_load, contact_push):
+def _pair_gs(i, k, j, last, diameter, mu_s, mu_k, max_move, particle_weight,
+             particle_position, particle_predicted, contact_load, contact_push, contact_anchor):
     """One contact (i, j) solved in place (Gauss-Seidel): the overlap pushed out along the
-    normal and friction on the pair's relative tangential displacement over the sub-step
-    (Macklin et al. 2014, eqs. 10 and 24), shared by height (shock propagation, their
-    section 5.2); the pair's push is kept in row i, slot k."""
+    normal and friction on the pair's relative tangential displacement (Macklin et al. 2014,
+    eqs. 10 and 24), shared by height (shock propagation, their section 5.2); the pair's
+    push is kept in row i, slot k.
+
+    Static friction is anchored: a contact that ends a sub-step static (``last``: the
+    sub-step's last pass) keeps the pair's relative position x_i - x_j then
+    (``contact_anchor[i, k]``, world frame; NaN: none), and while the tangential offset
+    from it stays within mu_s times the load (and ``ANCHOR_SLIP`` grain widths) the whole
+    offset is removed, so a static
+    contact stays where it stuck across sub-steps and steps instead of creeping by what
+    each sub-step leaves unconverged. Beyond that (or with no anchor) the displacement over
+    the sub-step is tested as printed; a contact that ends kinetic, or apart, lets go."""
     ex = particle_predicted[i, 0] - particle_predicted[j, 0]
     ey = particle_predicted[i, 1] - particle_predicted[j, 1]
     ez = particle_predicted[i, 2] - particle_predicted[j, 2]
     d2 = ex * ex + ey * ey + ez * ez
     if d2 >= diameter * diameter or d2 <= 0.0:
+        if last:
+            contact_anchor[i, k, 0] = np.nan
         return
     dist = math.sqrt(d2)
     pen = diameter - dist
     if pen <= 0.0:
+        if last:
+            contact_anchor[i, k, 0] = np.nan
         return
     inv = 1.0 / dist
     nx = ex * inv
@@ -320,7 +339,23 @@ def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight, particle_
     contact_push[i, k] = push
     f = 1.0
     hold = mu_s * max(push, contact_load[i, k])
-    if tl2 > hold * hold:  # static unless the slip exceeds mu_s times the load (no sqrt)
+    anchored = False
+    ax = contact_anchor[i, k, 0]
+    if ax == ax:  # an anchor: the tangential offset from it, if within the static cone
+        gx = ex - ax
+        gy = ey - contact_anchor[i, k, 1]
+        gz = ez - contact_anchor[i, k, 2]
+        gn = gx * nx + gy * ny + gz * nz
+        ux = gx - gn * nx
+        uy = gy - gn * ny
+        uz = gz - gn * nz
+        cap = min(hold, ANCHOR_SLIP * diameter)
+        if ux * ux + uy * uy + uz * uz <= cap * cap:
+            anchored = True
+            tx = ux
+            ty = uy
+            tz = uz
+    if not anchored and tl2 > hold * hold:  # static unless the slip exceeds mu_s times the load
         f = min(mu_k * pen / math.sqrt(tl2), 1.0)
     cx = pen * nx - f * tx
     cy = pen * ny - f * ty
@@ -331,6 +366,13 @@ def _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight, particle_
         cx *= s
         cy *= s
         cz *= s
+    if last and not anchored:
+        if f == 1.0:  # static this sub-step: it sticks where the correction leaves it
+            contact_anchor[i, k, 0] = ex + cx
+            contact_anchor[i, k, 1] = ey + cy
+            contact_anchor[i, k, 2] = ez + cz
+        else:
+            contact_anchor[i, k, 0] = np.nan
     share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
     particle_predicted[i, 0] += share * cx
     particle_predicted[i, 1] += share * cy
@@ -376,7 +418,7 @@ def _pair_stabilise(i, j, diameter, max_move, particle_weight, particle_position
 @njit(cache=True, parallel=True)
 def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_k, max_move,
                       particle_weight, particle_active, particle_position, particle_predicted,
-                      neighbour, neighbour_count, contact_load, contact_push):
+                      neighbour, neighbour_count, contact_load, contact_push, contact_anchor):
     """One Gauss-Seidel pass of the grain contacts, each pair once (from its lower index):
     particles in blocks of ``block_size`` consecutive indices, the even blocks in parallel,
     then the odd ones, each block in order. A pair reaches at most ``block_size`` indices
@@ -398,9 +440,9 @@ def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_
                         _pair_stabilise(i, j, diameter, max_move, particle_weight,
                                         particle_position, particle_predicted)
                     else:
-                        _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight,
-                                 particle_position, particle_predicted,
-                                 contact_load, contact_push)
+                        _pair_gs(i, k, j, False, diameter, mu_s, mu_k, max_move,
+                                 particle_weight, particle_position, particle_predicted,
+                                 contact_load, contact_push, contact_anchor)
 
 
 @njit(cache=True)
@@ -533,8 +575,9 @@ def _link(a, rest_length, max_move, particle_predicted):
 
 
 @njit(cache=True, inline="always")
-def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_predicted,
-                 particle_contact, pan_load, pan_push, particle_pan_ref):
+def _pan_contact(i, last, pan, radius, mu_s, mu_k, pose, particle_pan_start,
+                 particle_predicted, particle_contact, pan_load, pan_push, particle_pan_ref,
+                 pan_anchor):
     """The particle out of the pan's metal, in the pan's frame (the pan at rest), with
     friction on its displacement along the surface over the sub-step (Macklin et al. 2014
     eq. 24, the pan of infinite mass); ``particle_contact[i]`` set to 1 if it touched. The
@@ -545,6 +588,8 @@ def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_
     ez = particle_predicted[i, 2] - particle_pan_ref[i, 2]
     if particle_pan_ref[i, 3] - radius - PAN_REF_MARGIN > 0.0 and (
             (particle_pan_ref[i, 3] - radius - PAN_REF_MARGIN) ** 2 > ex * ex + ey * ey + ez * ez):
+        if last:
+            pan_anchor[i, 0] = np.nan
         return  # still farther from the metal than r: no contact, distance() not needed
     qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
                          particle_predicted[i, 2])
@@ -552,6 +597,8 @@ def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_
     _clearance_reference(i, d, particle_predicted, particle_pan_ref)
     pen = radius - d
     if pen <= 0.0:
+        if last:
+            pan_anchor[i, 0] = np.nan
         return
     qx += pen * nx
     qy += pen * ny
@@ -567,7 +614,24 @@ def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_
     push = pan_push[i] + pen
     pan_push[i] = push
     f = 1.0
-    if tl > mu_s * max(push, pan_load[i]):  # (strict: tl > 0 here)
+    hold = mu_s * max(push, pan_load[i])
+    anchored = False
+    ax = pan_anchor[i, 0]
+    if ax == ax:  # anchored (pan frame) where it last ended a sub-step static: as _pair_gs
+        gx = qx - ax
+        gy = qy - pan_anchor[i, 1]
+        gz = qz - pan_anchor[i, 2]
+        gn = gx * nx + gy * ny + gz * nz
+        ux = gx - gn * nx
+        uy = gy - gn * ny
+        uz = gz - gn * nz
+        cap = min(hold, ANCHOR_SLIP * 2.0 * radius)
+        if ux * ux + uy * uy + uz * uz <= cap * cap:
+            anchored = True
+            tx = ux
+            ty = uy
+            tz = uz
+    if not anchored and tl > hold:  # (strict: tl > 0 here)
         f = min(mu_k * pen / tl, 1.0)
     qx -= f * tx
     qy -= f * ty
@@ -579,6 +643,13 @@ def _pan_contact(i, pan, radius, mu_s, mu_k, pose, particle_pan_start, particle_
         qx += pen * nx
         qy += pen * ny
         qz += pen * nz
+    if last and not anchored:
+        if f == 1.0:
+            pan_anchor[i, 0] = qx
+            pan_anchor[i, 1] = qy
+            pan_anchor[i, 2] = qz
+        else:
+            pan_anchor[i, 0] = np.nan
     wx, wy, wz = _to_world(pose, qx, qy, qz)
     particle_predicted[i, 0] = wx
     particle_predicted[i, 1] = wy
@@ -624,7 +695,8 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
                rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose,
                grain_state, particle_active, particle_position,
                particle_velocity, particle_predicted, particle_pan_start, particle_contact,
-               neighbour_count, contact_load, contact_push, pan_load, pan_push, particle_pan_ref):
+               neighbour_count, contact_load, contact_push, pan_load, pan_push, particle_pan_ref,
+               pan_anchor):
     """Per grain, in one parallel pass (each thread touches its grains only):
 
     - ``settle``: its spheres back to their rest distance (:func:`_link`) and out of the pan at ``pose`` (:func:`_pan_contact`),
@@ -644,9 +716,9 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
         if settle:
             _link(a, rest_length, max_move, particle_predicted)
             for i in range(a, a + 2):
-                _pan_contact(i, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
                              particle_predicted, particle_contact, pan_load, pan_push,
-                             particle_pan_ref)
+                             particle_pan_ref, pan_anchor)
         if finish:
             bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
                            particle_position, particle_predicted, particle_velocity)
@@ -668,9 +740,9 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
 
 
 @njit(cache=True, inline="always")
-def _block_contacts(lo, hi, diameter, mu_s, mu_k, max_move, particle_weight, particle_active,
-                    particle_position, particle_predicted, neighbour, neighbour_count,
-                    contact_load, contact_push):
+def _block_contacts(lo, hi, last, diameter, mu_s, mu_k, max_move, particle_weight,
+                    particle_active, particle_position, particle_predicted, neighbour,
+                    neighbour_count, contact_load, contact_push, contact_anchor):
     """The contacts of rows lo..hi - 1 in order (Gauss-Seidel), each pair once."""
     for i in range(lo, hi):
         if not particle_active[i]:
@@ -679,8 +751,9 @@ def _block_contacts(lo, hi, diameter, mu_s, mu_k, max_move, particle_weight, par
             j = neighbour[i, k]
             if j <= i or not particle_active[j]:
                 continue
-            _pair_gs(i, k, j, diameter, mu_s, mu_k, max_move, particle_weight,
-                     particle_position, particle_predicted, contact_load, contact_push)
+            _pair_gs(i, k, j, last, diameter, mu_s, mu_k, max_move, particle_weight,
+                     particle_position, particle_predicted, contact_load, contact_push,
+                     contact_anchor)
 
 
 @njit(cache=True, parallel=True)
@@ -689,7 +762,7 @@ def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu
                  pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose, grain_state,
                  particle_active, particle_position, particle_velocity, particle_predicted,
                  particle_pan_start, particle_contact, neighbour_count, contact_load,
-                 contact_push, pan_load, pan_push, particle_pan_ref):
+                 contact_push, pan_load, pan_push, particle_pan_ref, contact_anchor, pan_anchor):
     """One iteration in two parallel regions: the Gauss-Seidel pass of the grain contacts
     (:func:`grain_contacts_gs`, blocks of ``block_size``, even, so no grain straddles two)
     and then, per grain, :func:`grain_pass` (settle, and ``finish``, ``predict``), each
@@ -706,19 +779,19 @@ def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu
     bad = 0
     for b in prange((block_count + 1) // 2):
         lo = 2 * b * block_size
-        _block_contacts(lo, min(particle_count, lo + block_size), diameter, mu_s, mu_k,
-                        max_move, particle_weight, particle_active, particle_position,
+        _block_contacts(lo, min(particle_count, lo + block_size), finish, diameter, mu_s,
+                        mu_k, max_move, particle_weight, particle_active, particle_position,
                         particle_predicted, neighbour, neighbour_count, contact_load,
-                        contact_push)
+                        contact_push, contact_anchor)
     # (one block: no odd block, one item that settles them all)
     for b in prange(max(block_count // 2, 1)):
         odd = 2 * b + 1
         lo = odd * block_size
         if lo < particle_count:
-            _block_contacts(lo, min(particle_count, lo + block_size), diameter, mu_s, mu_k,
-                            max_move, particle_weight, particle_active, particle_position,
-                            particle_predicted, neighbour, neighbour_count, contact_load,
-                            contact_push)
+            _block_contacts(lo, min(particle_count, lo + block_size), finish, diameter,
+                            mu_s, mu_k, max_move, particle_weight, particle_active,
+                            particle_position, particle_predicted, neighbour,
+                            neighbour_count, contact_load, contact_push, contact_anchor)
         first = 0 if odd == 1 else odd * half
         for g in range(first, min(grain_count, (odd + 2) * half)):
             a = 2 * g
@@ -727,9 +800,9 @@ def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu
             if settle:
                 _link(a, rest_length, max_move, particle_predicted)
                 for i in range(a, a + 2):
-                    _pan_contact(i, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                    _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
                                  particle_predicted, particle_contact, pan_load, pan_push,
-                                 particle_pan_ref)
+                                 particle_pan_ref, pan_anchor)
             if finish:
                 bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
                                particle_position, particle_predicted, particle_velocity)
@@ -751,23 +824,41 @@ def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu
 
 
 @njit(cache=True, parallel=True)
-def carry_loads(carry, particle_count, neighbour, neighbour_count, old_neighbour, old_load,
-                contact_load, contact_push):
-    """After the lists are rebuilt: each pair's load from the old lists where it was there
-    (``carry``; the old row's length is in its last column), else 0; pushes start at 0.
-    Pairs beyond the list width keep no load (none in a pile)."""
+def carry_loads(reorder, grain_order, particle_count, neighbour, neighbour_count, old_neighbour,
+                old_load, old_anchor, contact_load, contact_push, contact_anchor):
+    """After the lists are rebuilt: each pair's load and static anchor from the old lists
+    where it was there (the old row's length is in its last column), else 0 and none;
+    pushes start at 0. With ``reorder`` the grains were renumbered (new grain g was
+    ``grain_order[g]``): the pair is looked up by its old indices, in its old lower index's
+    row, its anchor (x_row - x_other) turned round if that was the other particle. Pairs
+    beyond the list width keep nothing (none in a pile)."""
     width = neighbour.shape[1]
     for i in prange(particle_count):
-        old_count = min(old_neighbour[i, width - 1], width - 1) if carry else 0
+        oi = np.int64(i)
+        if reorder:
+            oi = 2 * grain_order[oi // 2] + (oi & 1)
         for k in range(neighbour_count[i]):
-            j = neighbour[i, k]
+            oj = np.int64(neighbour[i, k])
+            if reorder:
+                oj = 2 * grain_order[oj // 2] + (oj & 1)
+            row = min(oi, oj)
+            other = max(oi, oj)
+            sign = 1.0 if row == oi else -1.0
             load = 0.0
-            for m in range(old_count):
-                if old_neighbour[i, m] == j:
-                    load = old_load[i, m]
+            ax = np.nan
+            ay = az = 0.0
+            for m in range(min(old_neighbour[row, width - 1], width - 1)):
+                if old_neighbour[row, m] == other:
+                    load = old_load[row, m]
+                    ax = sign * old_anchor[row, m, 0]
+                    ay = sign * old_anchor[row, m, 1]
+                    az = sign * old_anchor[row, m, 2]
                     break
             contact_load[i, k] = load
             contact_push[i, k] = 0.0
+            contact_anchor[i, k, 0] = ax
+            contact_anchor[i, k, 1] = ay
+            contact_anchor[i, k, 2] = az
 
 
 @njit(cache=True)
@@ -815,7 +906,7 @@ def mark_fast(particle_count, limit, particle_active, particle_predicted, list_p
 def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_predicted,
                 particle_fast, grid_key, grid_item, cell_start, grid_shape, grid_origin,
                 grid_sorted, sorted_position, neighbour, neighbour_count, list_position, pose,
-                shift, contact_load, contact_push):
+                shift, contact_load, contact_push, contact_anchor):
     """The partner lists mended for the few particles marked fast (:func:`mark_fast`)
     instead of rebuilt: each fast particle's partners within ``cutoff`` [m] now (2r + 1.5
     skin) found in a fresh grid and added to the lower index's row where missing (load and
@@ -875,6 +966,7 @@ def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_p
                             neighbour[row, c] = other
                             contact_load[row, c] = 0.0
                             contact_push[row, c] = 0.0
+                            contact_anchor[row, c, 0] = np.nan
                             neighbour_count[row] = c + 1
         qx, qy, qz = _to_pan(pose, xi, yi, zi)
         list_position[f, 0] = qx - shift[0]  # so its drift less the mean is 0 now
@@ -912,7 +1004,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                 sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
                 neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
                 old_neighbour, old_load, particle_weight, particle_pan_ref, particle_fast,
-                counters):
+                contact_anchor, pan_anchor, old_anchor, counters):
     """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
     through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
 
@@ -950,7 +1042,8 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                               poses[0], poses[1], grain_state, particle_active,
                               particle_position, particle_velocity, particle_predicted,
                               particle_pan_start, particle_contact, neighbour_count,
-                              contact_load, contact_push, pan_load, pan_push, particle_pan_ref)
+                              contact_load, contact_push, pan_load, pan_push, particle_pan_ref,
+                              pan_anchor)
     shift = np.zeros(3)
     block_size = particle_count
     if counters[0] != 0:
@@ -970,30 +1063,31 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                                       cell_start, grid_shape, grid_origin, grid_sorted,
                                       sorted_position, neighbour, neighbour_count,
                                       list_position, pose, shift, contact_load,
-                                      contact_push)
+                                      contact_push, contact_anchor)
             if not rebuild:
                 counters[4] += 1
                 counters[5] += 1
                 block_size = _block_size(particle_count, neighbour, neighbour_count)
         if rebuild:
             reorder = reorder_interval > 0 and counters[1] % reorder_interval == 0
-            carry = not reorder  # after renumbering, the old rows name other particles
-            if carry:
-                for i in range(particle_count):
-                    for k in range(neighbour_count[i]):
-                        old_neighbour[i, k] = neighbour[i, k]
-                        old_load[i, k] = contact_load[i, k]
-                    old_neighbour[i, neighbour.shape[1] - 1] = neighbour_count[i]
+            for i in range(particle_count):
+                for k in range(neighbour_count[i]):
+                    old_neighbour[i, k] = neighbour[i, k]
+                    old_load[i, k] = contact_load[i, k]
+                    for d in range(3):
+                        old_anchor[i, k, d] = contact_anchor[i, k, d]
+                old_neighbour[i, neighbour.shape[1] - 1] = neighbour_count[i]
             counters[2] += build_lists(reorder, particle_count, diameter + skin, grain_id,
                                        grain_state, particle_active, particle_position,
                                        particle_velocity, particle_predicted,
-                                       particle_pan_start, particle_contact, grid_key,
+                                       particle_pan_start, pan_anchor, particle_contact, grid_key,
                                        grid_item, cell_start, grid_shape, grid_origin,
                                        grid_sorted, sorted_position, grain_order,
                                        particle_buffer, grain_buffer, neighbour,
                                        neighbour_count, list_position, pose)
-            carry_loads(carry, particle_count, neighbour, neighbour_count, old_neighbour,
-                        old_load, contact_load, contact_push)
+            carry_loads(reorder, grain_order, particle_count, neighbour, neighbour_count,
+                        old_neighbour, old_load, old_anchor, contact_load, contact_push,
+                        contact_anchor)
             if reorder:  # the particles renumbered: their clearance references are stale
                 for i in range(particle_count):
                     particle_pan_ref[i, 3] = -np.inf
@@ -1007,7 +1101,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
             grain_contacts_gs(True, block_size, particle_count, diameter, mu_s, mu_k, max_move,
                               particle_weight, particle_active,
                               particle_position, particle_predicted, neighbour,
-                              neighbour_count, contact_load, contact_push)
+                              neighbour_count, contact_load, contact_push, contact_anchor)
         for it in range(iterations):
             last = it == iterations - 1
             more = last and sub + 1 < substeps
@@ -1020,4 +1114,4 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                                         particle_velocity, particle_predicted,
                                         particle_pan_start, particle_contact, neighbour_count,
                                         contact_load, contact_push, pan_load, pan_push,
-                                        particle_pan_ref)
+                                        particle_pan_ref, contact_anchor, pan_anchor)

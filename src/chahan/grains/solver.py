@@ -115,7 +115,9 @@ class GrainState:
     (0 moving, 1 landed); particle_active (P,) uint8 (moving). pan_pose (12,): the pan's
     pose at the end of the last step (R row-major, then its origin [m]); pan_velocity (3,)
     [m/s]. The partner lists and their positions (kept so a resumed run steps bit for bit),
-    counters (6,): [lists valid, list builds, list overflows, non-finite grains, list patches
+    each contact's load, push and static anchor (contact_anchor (P, capacity, 3) [m]: the
+    pair's x_i - x_j where it stuck, world frame; pan_anchor (P, 3) [m]: the particle's
+    pan-frame point where it stuck on the pan; NaN: not stuck), counters (6,): [lists valid, list builds, list overflows, non-finite grains, list patches
     since the last build, list patches]; steps.
     """
 
@@ -135,13 +137,15 @@ class GrainState:
         self.contact_push = np.zeros((p, neighbour_capacity))
         self.pan_load = np.zeros(p)
         self.pan_push = np.zeros(p)
+        self.contact_anchor = np.full((p, neighbour_capacity, 3), np.nan, dtype=np.float32)
+        self.pan_anchor = np.full((p, 3), np.nan)
         self.counters = np.zeros(6, dtype=np.int64)
         self.steps = np.zeros(1, dtype=np.int64)
 
     ARRAYS = ("grain_id", "particle_position", "particle_velocity", "grain_state", "particle_active",
               "pan_pose", "pan_velocity", "neighbour", "neighbour_count", "list_position",
-              "contact_load", "contact_push", "pan_load", "pan_push",
-              "counters", "steps")
+              "contact_load", "contact_push", "pan_load", "pan_push", "contact_anchor",
+              "pan_anchor", "counters", "steps")
 
 
 class _Scratch:
@@ -164,6 +168,7 @@ class _Scratch:
         self.grain_buffer = np.zeros(p // 2, dtype=np.int64)
         self.old_neighbour = np.zeros((p, kernels.NEIGHBOUR_CAPACITY), dtype=np.int32)
         self.old_load = np.zeros((p, kernels.NEIGHBOUR_CAPACITY))
+        self.old_anchor = np.zeros((p, kernels.NEIGHBOUR_CAPACITY, 3), dtype=np.float32)
         self.particle_weight = np.ones(p)
         self.particle_pan_ref = np.zeros((p, 4))
         self.particle_fast = np.zeros(p, dtype=np.uint8)
@@ -292,6 +297,8 @@ class GrainSolver:
             st.particle_position[2 * slots + e] = c + sign * half
             st.particle_velocity[2 * slots + e] = v
             st.particle_active[2 * slots + e] = 1
+            st.pan_anchor[2 * slots + e] = np.nan  # moved: no static contact holds it
+            st.contact_anchor[2 * slots + e] = np.nan
         st.grain_state[slots] = kernels.MOVING
         st.counters[0] = 0
 
@@ -388,7 +395,8 @@ class GrainSolver:
                 sc.particle_buffer, sc.grain_buffer, st.neighbour,
                 st.neighbour_count, st.list_position, st.contact_load, st.contact_push,
                 st.pan_load, st.pan_push, sc.old_neighbour, sc.old_load, sc.particle_weight,
-                sc.particle_pan_ref, sc.particle_fast, st.counters)
+                sc.particle_pan_ref, sc.particle_fast, st.contact_anchor, st.pan_anchor,
+                sc.old_anchor, st.counters)
         finally:
             numba.set_num_threads(previous)
         st.pan_pose[:] = end_pose
