@@ -133,8 +133,11 @@ class GrainState:
         self.neighbour = np.zeros((p, neighbour_capacity), dtype=np.int32)
         self.neighbour_count = np.zeros(p, dtype=np.int32)
         self.list_position = np.zeros((p, 3))
-        self.contact_load = np.zeros((p, neighbour_capacity))
-        self.contact_push = np.zeros((p, neighbour_capacity))
+        # a contact's load and push side by side in memory (views of one array): the
+        # contact pass reads both of a row's pairs from one cache line
+        self._contact_slots = np.zeros((p, neighbour_capacity, 2))
+        self.contact_load = self._contact_slots[:, :, 0]
+        self.contact_push = self._contact_slots[:, :, 1]
         self.pan_load = np.zeros(p)
         self.pan_push = np.zeros(p)
         self.contact_anchor = np.full((p, neighbour_capacity, 3), np.nan, dtype=np.float32)
