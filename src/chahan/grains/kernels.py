@@ -35,8 +35,10 @@ from chahan.particles.structs import Grid
 MOVING = np.uint8(0)
 LANDED = np.uint8(1)
 HELD = np.uint8(2)
-# the list of partners each particle keeps (12 equal spheres can touch one; a skin adds a few)
-NEIGHBOUR_CAPACITY = 20
+# the list of partners each particle keeps: pairs are kept once, in the lower index's row,
+# so a row holds about half of the up to 12 touching spheres and the skin's few (at most 11
+# seen, sloshing or in a heap; an overflow is counted); 16 keeps rows cache-line aligned
+NEIGHBOUR_CAPACITY = 16
 # rounding allowance [m] of the clearance bound in _pan_contact (distances here are ~1e-3 m,
 # their rounding ~1e-18 m): the bound skips a contact only where distance() would find none
 PAN_REF_MARGIN = 1e-9
