@@ -172,45 +172,6 @@ def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, 
     return overflow
 
 
-@njit(cache=True, parallel=True)
-def _partner_lists2(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
-                   sorted_position, cell_start, grid_shape, grid_origin, inv_cell,
-                   neighbour, neighbour_count, list_position, pose):
-    cut2 = cutoff * cutoff
-    width = neighbour.shape[1]
-    overflow = 0
-    for i in prange(particle_count):
-        xi = particle_predicted[i, 0]
-        yi = particle_predicted[i, 1]
-        zi = particle_predicted[i, 2]
-        list_position[i, 0], list_position[i, 1], list_position[i, 2] = _to_pan(pose, xi, yi, zi)
-        n = 0
-        lost = 0
-        if particle_active[i]:
-            mate = i ^ 1
-            cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
-            for ddz in range(-1, 2):
-                for ddy in range(-1, 2):
-                    for seg in range(nseg):
-                        lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
-                        for k in range(lo, hi):
-                            # branch-free: the candidate is written to the next free slot
-                            # and kept only if it is a partner (the tests mispredict often)
-                            j = grid_sorted[k]
-                            dx = sorted_position[k, 0] - xi
-                            dy = sorted_position[k, 1] - yi
-                            dz = sorted_position[k, 2] - zi
-                            ok = (j > i) & (j != mate) & (dx * dx + dy * dy + dz * dz <= cut2)
-                            room = n < width
-                            slot = n if room else width - 1
-                            neighbour[i, slot] = j if room else neighbour[i, slot]
-                            n += ok & room
-                            lost += ok & (not room)
-        neighbour_count[i] = n
-        overflow += lost
-    return overflow
-
-
 @njit(cache=True)
 def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state, particle_active,
                     particle_position, particle_velocity, particle_predicted, particle_pan_start,
