@@ -203,7 +203,8 @@ def _same_state(a: Simulation, b: Simulation, when: str) -> None:
     if set(x) != set(y):
         raise SoakFailure("save/load", f"{when}: arrays {sorted(set(x) ^ set(y))} differ in presence")
     for key in x:
-        if not np.array_equal(np.asarray(x[key]), np.asarray(y[key])):
+        a, b = np.asarray(x[key]), np.asarray(y[key])
+        if not np.array_equal(a, b, equal_nan=a.dtype.kind == "f"):  # the grains' NaN: no anchor
             raise SoakFailure("save/load", f"{when}: array {key!r} differs from the saved simulation's")
 
 

@@ -105,7 +105,8 @@ def test_a_saved_run_resumes_bit_for_bit(tmp_path):
         again.step(c)
     assert again.model == "grains"
     x, y = sim.state_arrays(), again.state_arrays()
-    assert [k for k in x if not np.array_equal(x[k], y[k])] == []
+    # NaN marks a contact slot with no anchor: the same NaN in both is the same state
+    assert [k for k in x if not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f")] == []
 
 
 def _sector_depths(sim, inner: float = 0.05) -> np.ndarray:
