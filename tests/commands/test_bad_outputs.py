@@ -36,6 +36,7 @@ OUTPUTS = [
     (("calibrate", "wiimote", "--seconds", "0.1"), "--file", "file", ".toml"),
     (("bench", "table1", "--quick", "--no-draw"), "--out", "folder", ""),
     (("bench", "scale", "--quick"), "--out", "folder", ""),
+    (("bench", "grains", "--quick", "--no-draw"), "--json", "file", ".json"),
 ]
 
 UNWRITABLE = Path("/sys")  # root cannot create files in sysfs either

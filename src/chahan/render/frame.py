@@ -6,34 +6,66 @@ draw known states (a hand-made heightfield, fake lumps) without running a model.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS"]
+__all__ = ["FrameView", "DEFAULT_PARTICLE_RADIUS", "INGREDIENT_GLOSS", "RICE_WHITE", "grain_colours", "ShapedBodies"]
 
 DEFAULT_PARTICLE_RADIUS = 0.006  # [m] until Simulation.particle_radius exists
 # How wet and shiny each kind of ingredient looks (0 matt .. 1 glossy); other kinds get the default.
 INGREDIENT_GLOSS = {"egg": 0.45, "shrimp": 0.85, "pea": 0.95, "peas": 0.95, "carrot": 0.7, "default": 0.7}
+RICE_WHITE = (0.96, 0.94, 0.88)  # cooked short-grain rice: ivory, not paper white
+
+
+def grain_colours(count: int) -> np.ndarray:
+    """Default grain colours (count, 3) in 0..1: :data:`RICE_WHITE`, each grain a little lighter
+    or darker and warmer or cooler, from its index alone, so a grain keeps its shade frame to frame."""
+    i = np.arange(count, dtype=np.float64)
+    k = (i * 0.6180339887) % 1.0
+    w = (i * 0.7548776662 + 0.31) % 1.0
+    c = np.asarray(RICE_WHITE) * (0.93 + 0.10 * k)[:, None]
+    c[:, 2] *= 0.96 + 0.06 * w
+    return np.clip(c, 0.0, 1.0)
+
+
+@dataclass
+class ShapedBodies:
+    """The ingredients of one kind drawn in its shape: world pose of each body (positions =
+    cells * r @ rotations.T + centres), its colour and a seed for its own irregularity."""
+
+    rotations: np.ndarray   # (B, 3, 3) body -> world
+    centres: np.ndarray     # (B, 3) world [m]
+    colours: np.ndarray     # (B, 3) 0..1
+    seeds: np.ndarray       # (B,) 0..1, from the body's id
 
 
 @dataclass
 class FrameView:
     """What to draw.
 
-    heights: (N,) display heights [m] on the grid the renderer was built for.
+    heights: (N,) display heights [m] on the grid the renderer was built for (ignored, and may be
+        None, when ``grains`` is given).
     orientation: (3, 3) pan-local -> world rotation.
     pan_origin: (3,) world position of the pan-bottom centre [m].
     lumps: dicts with ``pan_positions`` (P, 3) pan frame, ``positions`` (P, 3) world [m],
         ``state`` ("in_pan" or "spilled") and optionally ``id``, ``tag``, ``volume``.
     ingredients: ``Simulation.ingredients()``: dicts as lumps, plus ``kind`` ("egg", "shrimp",
-        "pea", "carrot", ...) and ``colour`` (r, g, b) in 0..1; made of spheres of ``particle_radius``.
+        "pea", "carrot", ...) and ``colour`` (r, g, b) in 0..1; made of spheres of ``particle_radius``,
+        the built-in kinds' cells (drawn in their shape, :meth:`ingredient_shapes`).
     particle_radius: [m] of a lump particle.
     overlay: :meth:`Simulation.overlay` (pan frame), or None.
+    grains: None, or every grain (the grains model): a dict with ``centres`` (G, 3) world [m],
+        ``axes`` (G, 3) unit, world, ``length`` and ``width`` [m], optionally ``colours``
+        (G, 3) in 0..1 (default :func:`grain_colours`). Drawn instead of the rice surface;
+        landed grains are in the same arrays.
+    pan_shape: None (the cylindrical pan of ``pan.radius`` and ``pan.wall_height``), or a
+        :class:`chahan.grains.pan.PanShape` to draw instead (pan frame origin: the inner
+        bottom's centre).
     """
 
-    heights: np.ndarray
+    heights: np.ndarray | None = None
     orientation: np.ndarray = field(default_factory=lambda: np.eye(3))
     pan_origin: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.15, 0.0]))
     lumps: list[dict[str, Any]] = field(default_factory=list)
@@ -41,12 +73,18 @@ class FrameView:
     overlay: dict[str, Any] | None = None
     landed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (L, 3) world [m] rice at rest below
     ingredients: list[dict[str, Any]] = field(default_factory=list)
+    grains: dict[str, Any] | None = None
+    pan_shape: Any = None
 
     @classmethod
     def from_simulation(cls, sim, pan_offset=None, overlay: bool = False) -> "FrameView":
-        """Snapshot ``sim``; ``pan_offset`` (3,) [m] shifts the drawn pan (a device's push)."""
+        """Snapshot ``sim``; ``pan_offset`` (3,) [m] shifts the drawn pan (a device's push) unless
+        the model moves its pan itself (``sim.pan_moves``).
+
+        A model that simulates every grain gives them as ``sim.drawn_grains()`` (the ``grains``
+        dict, or None); ``sim.pan_shape`` is the pan drawn (a stand-in without one: the cylinder)."""
         origin = np.asarray(sim.pan_origin, dtype=float)
-        if pan_offset is not None:
+        if pan_offset is not None and not getattr(sim, "pan_moves", False):
             origin = origin + np.asarray(pan_offset, dtype=float)
         return cls(
             heights=np.asarray(sim.heights, dtype=float),
@@ -57,6 +95,8 @@ class FrameView:
             overlay=sim.overlay() if overlay else None,
             landed=np.asarray(sim.landed_rice(), dtype=float).reshape(-1, 3),
             ingredients=sim.ingredients(),
+            grains=sim.drawn_grains() if hasattr(sim, "drawn_grains") else None,
+            pan_shape=getattr(sim, "pan_shape", None),
         )
 
     def model_matrix(self) -> np.ndarray:
@@ -94,6 +134,48 @@ class FrameView:
         if not centres:
             return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
         return np.concatenate(centres), np.concatenate(colours), np.concatenate(gloss)
+
+    def ingredient_shapes(self) -> tuple[dict[str, ShapedBodies], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The ingredients to draw in their shape, by kind (``ingredient_meshes.SHAPES``), and
+        the spheres of the rest (as :meth:`ingredient_particles` gives them) to draw as balls.
+
+        Each body's pose is fitted to its spheres (Kabsch): in the pan to the pan-frame
+        positions, then carried by the drawn pan; spilled to the world positions, lifted whole
+        so that no sphere is below the counter. A body whose spheres do not fit its kind's cells
+        (another catalogue, a hand-made list) is drawn as balls.
+        """
+        from chahan.render.ingredient_meshes import SHAPES, body_cells, fit_poses
+
+        r = self.particle_radius
+        groups: dict[str, list[tuple[np.ndarray, dict]]] = {}
+        rest = []
+        for body in self.ingredients:
+            kind = str(body.get("kind", "")).lower()
+            cells = body_cells(kind) if kind in SHAPES else None
+            spilled = body.get("state") == "spilled"
+            p = np.asarray(body["positions"] if spilled else body["pan_positions"], dtype=float).reshape(-1, 3)
+            if cells is None or len(cells) != len(p):
+                rest.append(body)
+                continue
+            groups.setdefault(kind, []).append((p, body))
+        shapes = {}
+        for kind, members in groups.items():
+            cells = body_cells(kind) * r
+            rot, t, residual = fit_poses(cells, np.stack([p for p, _ in members]))
+            ok = residual <= 0.05 * r
+            spilled = np.array([b.get("state") == "spilled" for _, b in members])
+            world_rot = np.where(spilled[:, None, None], rot, np.einsum("ij,bjk->bik", self.orientation, rot))
+            world_t = np.where(spilled[:, None], t, t @ self.orientation.T + self.pan_origin)
+            low = np.array([p[:, 1].min() for p, _ in members])
+            world_t[:, 1] += np.where(spilled, np.maximum(0.0, r - low), 0.0)
+            rest += [b for (_, b), good in zip(members, ok) if not good]
+            if not ok.any():
+                continue
+            colours = np.array([np.clip(np.asarray(b.get("colour", (0.9, 0.5, 0.3)), dtype=float)[:3], 0, 1)
+                                for _, b in members])
+            ids = np.array([float(b.get("id", k)) for k, (_, b) in enumerate(members)])
+            shapes[kind] = ShapedBodies(world_rot[ok], world_t[ok], colours[ok], ((ids * 0.6180339887 + 0.13) % 1.0)[ok])
+        return shapes, replace(self, ingredients=rest).ingredient_particles()
 
     def lump_particles(self) -> tuple[np.ndarray, np.ndarray]:
         """World centres (P, 3) of every lump particle and whether each is spilled (P,) bool.

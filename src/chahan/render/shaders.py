@@ -324,8 +324,8 @@ void main() {
 }
 """
 
-# Ingredients (diced egg, shrimp, peas, diced carrot): smooth, glossy and in their own colour,
-# so they stand out from the grainy rice; tone.w is the gloss (0 matt .. 1 wet).
+# Ingredients without a shape of their own (ingredient_meshes.SHAPES), as their spheres: smooth,
+# glossy and in their own colour, so they stand out from the grainy rice; tone.w is the gloss.
 INGREDIENT_FS = """
 #version 330
 out vec4 color;
@@ -438,4 +438,264 @@ out vec4 color;
 uniform sampler2D image;
 uniform ivec2 offset;   // the viewport's corner
 void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy) - offset, 0); }
+"""
+
+# Grains (the grains model): each grain an ellipsoid of semi-axes a (along its axis) and b.
+# Cooked rice is ivory, matt with a soft sheen of starch, and lets light through: the
+# terminator is soft (a wide wrap), the side away from the light glows warm instead of going
+# grey, and the edges seen edge-on are a little greyer, as a translucent grain's thin rim is.
+GRAIN_SHADE = """
+vec3 shade_grain(vec3 albedo, vec3 n, vec3 p, float along) {
+    vec3 v = normalize(eye - p);
+    float ndl = dot(n, light_dir);
+    float wrap = max(0.0, (ndl + 0.55) / 1.55);
+    float back = max(0.0, -ndl) * 0.5 + 0.5 * (1.0 - abs(ndl));      // light through the grain
+    vec3 fill_dir = normalize(vec3(0.7, 0.35, -0.6));
+    float fill = max(0.0, dot(n, fill_dir) * 0.8 + 0.2);
+    float nv = max(dot(n, v), 0.0);
+    vec3 h = normalize(light_dir + v);
+    float spec = pow(max(dot(n, h), 0.0), 18.0) * 0.10 + pow(max(dot(n, h), 0.0), 90.0) * 0.10;
+    float ends = 1.0 - 0.10 * along * along;                          // the tips a touch darker
+    vec3 c = albedo * ends * (vec3(1.00, 0.96, 0.89) * wrap * 1.05 + vec3(0.18, 0.21, 0.28) * fill
+                              + 0.40 * hemisphere(n));
+    c += albedo * vec3(0.95, 0.78, 0.55) * back * 0.16;
+    c = mix(c, c * vec3(0.80, 0.82, 0.86), pow(1.0 - nv, 3.0) * 0.6);  // thin, translucent edge
+    return c + vec3(1.0, 0.97, 0.92) * spec;
+}
+"""
+
+# Ray-cast impostors: one quad a grain, the eye's ray intersected with the ellipsoid per pixel
+# (its exact silhouette and normal). The shader writes no depth: llvmpipe then tests depth
+# before shading, and drawn nearest first the grains under the top ones cost no shading (writing
+# gl_FragDepth doubled the pass; llvmpipe ignores conservative depth). The quad lies instead in
+# the plane that touches the grain's side facing the eye (parallel to its axis), spanning the
+# grain's shadow cast onto it along the view: so its depth is never behind the grain's surface,
+# is at most a grain width in front of it, and follows the grain's tilt (a grain tucked under
+# another is behind it at their crossing). A grain seen nearly end-on gets a quad square to the
+# view at its nearest point.
+GRAIN_IMPOSTOR_VS = """
+#version 330
+in vec3 in_centre;      // world [m]
+in vec3 in_axis;        // world, unit
+in vec3 in_color;
+uniform mat4 view_projection;
+uniform vec3 eye;
+uniform vec2 semi;      // a, b [m]
+out vec3 world;         // on the quad
+flat out vec3 centre;
+flat out vec3 axis;
+flat out vec3 tone;
+void main() {
+    vec3 c = in_centre;
+    vec3 ax = in_axis;
+    vec3 to_eye = eye - c;
+    float d = length(to_eye);
+    vec3 f = to_eye / d;
+    float fa = dot(f, ax);
+    vec3 g = f - fa * ax;              // toward the eye, square to the axis
+    float lg = length(g);
+    vec2 corner = vec2(float(gl_VertexID & 1), float((gl_VertexID >> 1) & 1)) * 2.0 - 1.0;
+    float a = semi.x, b = semi.y;
+    float grow = 1.01 * d / max(d - 2.0 * a, 1e-4);   // perspective: nearer parts look bigger
+    if (lg > 0.25) {
+        g /= lg;
+        vec3 across = cross(ax, g);
+        float k = fa / lg;             // a point dz behind the plane shows k dz further along the axis
+        float half_along = sqrt(a * a + b * b * k * k);
+        world = c + g * b + ax * (b * k + corner.x * half_along * grow) + across * (corner.y * b * grow);
+    } else {
+        vec3 e1 = normalize(abs(f.y) < 0.99 ? cross(vec3(0.0, 1.0, 0.0), f) : cross(vec3(1.0, 0.0, 0.0), f));
+        vec3 e2 = cross(f, e1);
+        float front = sqrt(a * a * fa * fa + b * b * lg * lg);
+        float h = sqrt(a * a * lg * lg + b * b * fa * fa);   // at most a: the square holds the grain
+        world = c + f * front + (e1 * corner.x + e2 * corner.y) * max(h, b) * grow;
+    }
+    centre = c;
+    axis = ax;
+    tone = in_color;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+GRAIN_IMPOSTOR_FS = """
+#version 330
+in vec3 world;
+flat in vec3 centre;
+flat in vec3 axis;
+flat in vec3 tone;
+out vec4 color;
+uniform vec2 semi;
+uniform vec2 inv_semi2;  // 1/a^2, 1/b^2
+uniform bool smooth_edges;  // MSAA: the silhouette's coverage as alpha (alpha-to-coverage)
+""" + LIGHTING + GRAIN_SHADE + """
+// The ellipsoid's quadratic form: q(p, p) = 1 on its surface (p from its centre).
+float q(vec3 v, vec3 w) { return dot(v, axis) * dot(w, axis) * (inv_semi2.x - inv_semi2.y) + dot(v, w) * inv_semi2.y; }
+void main() {
+    vec3 d = normalize(world - eye);
+    vec3 o = world - centre;           // the ray from the quad's point: small numbers, float-safe
+    float A = q(d, d), B = q(o, d), C = q(o, o);
+    float m = C - B * B / A;           // the least q along the ray: < 1 where it hits
+    float alpha = 1.0;
+    if (smooth_edges) {       // without MSAA the derivatives cost ~10 % of the pass for nothing
+        float edge = sqrt(max(m, 0.0));
+        alpha = clamp((1.0 - edge) / max(fwidth(edge), 1e-6) + 0.5, 0.0, 1.0);
+    }
+    if (m >= 1.0 || alpha <= 0.0) discard;
+    float t = (-B - sqrt(max(B * B - A * (C - 1.0), 0.0))) / A;
+    vec3 p = o + t * d;
+    vec3 n = normalize(dot(p, axis) * axis * (inv_semi2.x - inv_semi2.y) + p * inv_semi2.y);
+    color = vec4(shade_grain(tone, n, centre + p, dot(p, axis) / semi.x), alpha);
+}
+"""
+
+# The alternative: a low-poly ellipsoid instanced (meshes.grain_mesh), shaded with the exact
+# ellipsoid's normal; no depth written by the shader, so llvmpipe's early depth test works.
+GRAIN_MESH_VS = """
+#version 330
+uniform vec3 unit[MESH_VERTICES];   // meshes.grain_mesh's vertices: a unit sphere, x along the grain
+uniform int mesh_vertices;
+in vec3 in_centre;
+in vec3 in_axis;
+in vec3 in_color;
+uniform mat4 view_projection;
+uniform vec2 semi;
+out vec3 world;
+out vec3 normal;
+out float along;
+flat out vec3 tone;
+void main() {
+    vec3 ax = in_axis;
+    vec3 s1 = normalize(cross(ax, abs(ax.y) < 0.9 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 s2 = cross(ax, s1);
+    vec3 v = unit[gl_VertexID % mesh_vertices];
+    world = in_centre + ax * (v.x * semi.x) + (s1 * v.y + s2 * v.z) * semi.y;
+    normal = ax * (v.x / semi.x) + (s1 * v.y + s2 * v.z) / semi.y;
+    along = v.x;
+    tone = in_color;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+GRAIN_MESH_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in float along;
+flat in vec3 tone;
+out vec4 color;
+""" + LIGHTING + GRAIN_SHADE + """
+void main() { color = vec4(shade_grain(tone, normalize(normal), world, along), 1.0); }
+"""
+
+# Ingredients in their shape (ingredient_meshes): the kind's mesh in its body frame (units of
+# r), posed by the rotation and centre fitted to the body's spheres. Each body strays a little
+# from the mesh by its seed (a stretch per axis, a few low lumps), so no two dice are alike.
+INGREDIENT_MESH_VS = """
+#version 330
+in vec3 in_position;    // body frame, units of r
+in vec3 in_normal;
+in float in_along;
+in float in_side;
+in vec3 in_rot_x;       // body -> world rotation, by columns
+in vec3 in_rot_y;
+in vec3 in_rot_z;
+in vec4 in_place;       // world centre [m], r [m]
+in vec4 in_tone;        // rgb, seed
+uniform mat4 view_projection;
+uniform float irregular;   // the largest stretch of an axis (fraction)
+uniform float bumps;       // the lumps' height, units of r
+uniform float bump_freq;   // their waves' number, per r
+out vec3 world;
+out vec3 normal;
+out vec3 local;
+out float along;
+out float side;
+flat out vec4 tone;
+void main() {
+    float seed = in_tone.w;
+    vec3 h = fract(sin(vec3(seed * 91.7 + 0.3, seed * 47.3 + 1.7, seed * 23.1 + 3.1)) * 43758.5453) - 0.5;
+    vec3 stretch = 1.0 + 2.0 * irregular * h;
+    vec3 p = in_position * stretch;
+    vec3 n = normalize(in_normal / stretch);
+    vec3 k1 = vec3(0.83, 0.45, -0.58) * bump_freq, k2 = vec3(-0.38, 0.77, 0.51) * bump_freq;
+    vec3 k3 = vec3(0.55, -0.62, 0.7) * bump_freq;
+    vec3 ph = 6.2832 * fract(h * 7.13 + 0.5);
+    float w1 = dot(p, k1) + ph.x, w2 = dot(p, k2) + ph.y, w3 = dot(p, k3) + ph.z;
+    float d = (sin(w1) + sin(w2) + sin(w3)) / 3.0;
+    vec3 g = (k1 * cos(w1) + k2 * cos(w2) + k3 * cos(w3)) / 3.0;
+    p += bumps * d * n;
+    n = normalize(n - bumps * (g - dot(g, n) * n));
+    mat3 rot = mat3(in_rot_x, in_rot_y, in_rot_z);
+    world = in_place.xyz + rot * (p * in_place.w);
+    normal = rot * n;
+    local = p;
+    along = in_along;
+    side = in_side;
+    tone = in_tone;
+    gl_Position = view_projection * vec4(world, 1.0);
+}
+"""
+
+# What each kind looks like: diced scrambled egg (yolk yellow, paler where the white is, a
+# little browned), carrot (a lighter core), a pea (smooth, glossy), a peeled cooked shrimp
+# (orange-pink back, white belly, whiter bands between its shell segments, a red tail).
+INGREDIENT_MESH_FS = """
+#version 330
+in vec3 world;
+in vec3 normal;
+in vec3 local;
+in float along;
+in float side;
+flat in vec4 tone;
+out vec4 color;
+uniform int shape;        // ingredient_meshes.SHAPES
+uniform float gloss;      // 0 matt .. 1 wet
+uniform float segments;   // a shrimp's shell segments
+""" + LIGHTING + """
+float noise3(vec3 p) {
+    vec3 i = floor(p), f = fract(p);
+    f = f * f * (3.0 - 2.0 * f);
+    return mix(mix(mix(hash31(i), hash31(i + vec3(1, 0, 0)), f.x),
+                   mix(hash31(i + vec3(0, 1, 0)), hash31(i + vec3(1, 1, 0)), f.x), f.y),
+               mix(mix(hash31(i + vec3(0, 0, 1)), hash31(i + vec3(1, 0, 1)), f.x),
+                   mix(hash31(i + vec3(0, 1, 1)), hash31(i + vec3(1, 1, 1)), f.x), f.y), f.z);
+}
+void main() {
+    vec3 n = normalize(normal);
+    vec3 v = normalize(eye - world);
+    if (dot(n, v) < 0.0) n = -n;
+    vec3 q = local + tone.w * 37.0;
+    vec3 albedo = tone.rgb;
+    float sheen = gloss;
+    if (shape == 0) {
+        // yolk and white stirred together: soft paler clouds, a few browned spots, fine curds
+        float m = noise3(q * 0.9);
+        float curd = noise3(q * 4.5);
+        albedo = mix(tone.rgb, vec3(0.99, 0.93, 0.74), 0.75 * smoothstep(0.52, 0.8, m + 0.15 * curd));
+        albedo = mix(albedo, vec3(0.80, 0.55, 0.25), 0.45 * smoothstep(0.16, 0.04, m));
+        albedo *= 0.88 + 0.16 * curd;
+        n = normalize(n + 0.25 * (vec3(curd, m, 1.0 - curd) - 0.5));
+        sheen *= 0.5 + 0.7 * curd;
+    } else if (shape == 1) {
+        float rr = length(local.xz - vec2(1.6, 1.6) * (fract(tone.w * 3.7) - 0.5) * 2.0);
+        albedo = mix(tone.rgb, vec3(1.0, 0.62, 0.26), 0.3 * smoothstep(1.8, 0.7, rr));
+        albedo *= 0.95 + 0.05 * noise3(q * 3.0) + 0.025 * sin(rr * 6.0 + noise3(q * 1.5) * 3.0);
+    } else if (shape == 2) {
+        albedo *= 0.9 + 0.16 * noise3(q * 1.5);
+    } else if (shape == 3) {
+        vec3 belly = vec3(0.99, 0.88, 0.80);
+        vec3 back = tone.rgb * vec3(1.0, 0.92, 0.9);
+        albedo = mix(belly, back, smoothstep(-0.7, 0.6, side));
+        float phase = along;
+        float band = smoothstep(0.16, 0.04, abs(phase - floor(phase + 0.5)));
+        band *= step(0.6, phase) * step(phase, segments - 0.4);
+        albedo = mix(albedo, vec3(1.0, 0.93, 0.88), 0.6 * band);
+        albedo = mix(albedo, vec3(0.86, 0.26, 0.16), smoothstep(segments + 0.05, segments + 0.6, phase));
+        albedo = mix(albedo, albedo * 0.78, smoothstep(0.93, 0.99, side) * step(0.3, phase));  // the groove
+    }
+    float fres = pow(1.0 - max(dot(n, v), 0.0), 3.0);
+    vec3 c = shade(albedo, n, world, mix(20.0, 90.0, sheen), mix(0.25, 1.1, sheen), 1.0);
+    c += hemisphere(reflect(-v, n)) * fres * 0.35 * sheen;
+    color = vec4(c, 1.0);
+}
 """

@@ -1,0 +1,1080 @@
+"""Numba kernels of the grains solver: position-based granular dynamics.
+
+Macklin, Müller, Chentanez & Kim 2014, "Unified particle physics for real-time applications"
+(SIGGRAPH; NVIDIA FleX), sections 4-6: predict positions, then a few passes that move them
+out of each other and out of the colliders, friction at position level (their eq. 24: the
+relative tangential displacement is removed while under mu_s times the penetration, else cut
+by mu_k times it), then velocities from the change of position. We sub-step it (Macklin et
+al. 2019, "Small steps in physics simulation"), but few sub-steps of several Gauss-Seidel
+passes each hold a heap where many sub-steps of one pass do not (docs/grains.md).
+
+A grain is two spheres of radius r (particles 2g and 2g + 1) held at their rest distance by
+a distance constraint. The pan is analytic (:mod:`chahan.grains.pan`): each sub-step sweeps
+every particle's motion relative to the pan (:func:`_sweep`) so no speed tunnels through the
+metal, and its contacts are solved in the pan's frame, where the pan is at rest.
+
+Flat arrays in, outputs last; no kernel allocates. Every stage is a ``prange`` over particles
+(or grains, or blocks of them: :func:`grain_contacts_gs`) in which each item is written by
+one thread only, so results are the same for any thread count. A pose is a (12,) array: the pan -> world rotation R row-major, then the pan
+frame's origin in the world [m]; a world point x is R q + t for the pan-frame point q.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from chahan.grains.pan import distance
+from chahan.particles.grids import _home_cell, _row_items, build_grid
+from chahan.particles.structs import Grid
+
+# grain_state: in play; landed (a sphere reached the counter: it stays there, out of the
+# solve); held out of play by the caller (GrainSolver.hold)
+MOVING = np.uint8(0)
+LANDED = np.uint8(1)
+HELD = np.uint8(2)
+# the list of partners each particle keeps: pairs are kept once, in the lower index's row,
+# so a row holds about half of the up to 12 touching spheres and the skin's few (at most 11
+# seen, sloshing or in a heap; an overflow is counted); 16 keeps rows cache-line aligned
+NEIGHBOUR_CAPACITY = 16
+# rounding allowance [m] of the clearance bound in _pan_contact (distances here are ~1e-3 m,
+# their rounding ~1e-18 m): the bound skips a contact only where distance() would find none
+PAN_REF_MARGIN = 1e-9
+# the partner lists are mended, not rebuilt, while at most 1 particle in PATCH_FRACTION has
+# moved half the skin, up to PATCH_LIMIT sub-steps in a row (step_kernel)
+PATCH_FRACTION = 64
+# a static anchor holds while the contact's tangential offset from it is within mu_s times
+# the load and within ANCHOR_SLIP grain widths (_pair_gs): a long spring-like hold would
+# throw grains when it lets go (0.05: 42-49 deg heaps, jittering; docs/grains.md)
+ANCHOR_SLIP = 0.0125
+PATCH_LIMIT = 16
+
+
+@njit(cache=True, inline="always")
+def _to_pan(pose, x, y, z):
+    """World point -> pan frame: R^T (x - t)."""
+    dx = x - pose[9]
+    dy = y - pose[10]
+    dz = z - pose[11]
+    return (pose[0] * dx + pose[3] * dy + pose[6] * dz,
+            pose[1] * dx + pose[4] * dy + pose[7] * dz,
+            pose[2] * dx + pose[5] * dy + pose[8] * dz)
+
+
+@njit(cache=True, inline="always")
+def _to_world(pose, x, y, z):
+    """Pan-frame point -> world: R q + t."""
+    return (pose[0] * x + pose[1] * y + pose[2] * z + pose[9],
+            pose[3] * x + pose[4] * y + pose[5] * z + pose[10],
+            pose[6] * x + pose[7] * y + pose[8] * z + pose[11])
+
+
+@njit(cache=True, inline="always")
+def _sweep(pan, radius, px, py, pz, qx, qy, qz):
+    """Move a sphere of ``radius`` from pan-frame p (outside the metal, or in it by less than
+    half the way to its mid-surface) toward q without passing through the metal; returns
+    where it stops (pan frame).
+
+    Conservative advancement: a step as long as the clearance, at least ``step`` (a quarter
+    of the way from the metal's surface to its mid-surface, grown by r), stopping once the
+    sphere is in by more than ``step``: then it is in by at most two steps, half the way to
+    the mid-surface, so the normal there still points back to the side it came from. It is
+    put back on the surface and goes on along the surface with what is left of its motion
+    (a grain sliding along the curved wall is not stopped dead), up to 4 times.
+    Also returns the distance [m] to the metal (not less r) where it stops, when the march
+    found it (-inf when it did not).
+    """
+    step = 0.25 * (pan[4] + radius)
+    for _ in range(4):
+        ex = qx - px
+        ey = qy - py
+        ez = qz - pz
+        length = math.sqrt(ex * ex + ey * ey + ez * ez)
+        if length <= 0.0:
+            return px, py, pz, -np.inf
+        ux = ex / length
+        uy = ey / length
+        uz = ez / length
+        s = 0.0
+        cx, cy, cz = px, py, pz
+        hit = False
+        d = 0.0
+        nx = ny = nz = 0.0
+        for _k in range(64):
+            d, nx, ny, nz = distance(pan, cx, cy, cz)
+            d -= radius
+            if d < -step:
+                hit = True
+                break
+            if s >= length:
+                break
+            s = min(length, s + max(d, step))
+            cx = px + s * ux
+            cy = py + s * uy
+            cz = pz + s * uz
+        if not hit:
+            if s >= length:
+                return qx, qy, qz, d + radius  # (d found at q, to rounding)
+            return cx, cy, cz, -np.inf  # out of march steps: stay where it is known to be safe
+        # back onto the surface, and the rest of the motion along it
+        cx -= d * nx
+        cy -= d * ny
+        cz -= d * nz
+        rx = qx - cx
+        ry = qy - cy
+        rz = qz - cz
+        rn = rx * nx + ry * ny + rz * nz
+        if rn > 0.0:
+            rn = 0.0  # moving away from the metal: keep all of it
+        px, py, pz = cx, cy, cz
+        qx = cx + rx - rn * nx
+        qy = cy + ry - rn * ny
+        qz = cz + rz - rn * nz
+    return px, py, pz, -np.inf
+
+
+@njit(cache=True, parallel=True)
+def _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
+                   sorted_position, cell_start, grid_shape, grid_origin, inv_cell,
+                   neighbour, neighbour_count, list_position, pose):
+    cut2 = cutoff * cutoff
+    width = neighbour.shape[1]
+    overflow = 0
+    for i in prange(particle_count):
+        xi = particle_predicted[i, 0]
+        yi = particle_predicted[i, 1]
+        zi = particle_predicted[i, 2]
+        list_position[i, 0], list_position[i, 1], list_position[i, 2] = _to_pan(pose, xi, yi, zi)
+        n = 0
+        if particle_active[i]:
+            mate = i ^ 1
+            cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
+            for ddz in range(-1, 2):
+                for ddy in range(-1, 2):
+                    for seg in range(nseg):
+                        lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
+                        for k in range(lo, hi):
+                            j = grid_sorted[k]
+                            if j <= i or j == mate:
+                                continue  # each pair once, in the row of its lower index
+                            dx = sorted_position[k, 0] - xi
+                            dy = sorted_position[k, 1] - yi
+                            dz = sorted_position[k, 2] - zi
+                            if dx * dx + dy * dy + dz * dz <= cut2:
+                                if n < width:
+                                    neighbour[i, n] = j
+                                    n += 1
+                                else:
+                                    overflow += 1
+        neighbour_count[i] = n
+    return overflow
+
+
+@njit(cache=True)
+def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state, particle_active,
+                    particle_position, particle_velocity, particle_predicted, particle_pan_start,
+                    pan_anchor, particle_contact, grain_order, particle_buffer, grain_buffer):
+    """Renumber the grains in the grid's cell order (each at its first sphere's cell; landed
+    grains, not in the grid, last): neighbours then lie near each other in memory, which
+    made the contact pass 2x faster at 10 000 grains (docs/grains.md). ``grain_id`` (N,)
+    follows, so a grain keeps its id."""
+    seen = grain_buffer  # (N,) int64: 1 once a grain has its place
+    for g in range(grain_count):
+        seen[g] = 0
+    n = 0
+    for k in range(grid_count):
+        g = grid_sorted[k] // 2
+        if seen[g] == 0:
+            seen[g] = 1
+            grain_order[n] = g
+            n += 1
+    for g in range(grain_count):
+        if seen[g] == 0:
+            grain_order[n] = g
+            n += 1
+    for g in range(grain_count):
+        seen[g] = grain_id[grain_order[g]]
+    for g in range(grain_count):
+        grain_id[g] = seen[g]
+    for g in range(grain_count):
+        seen[g] = grain_state[grain_order[g]]
+    for g in range(grain_count):
+        grain_state[g] = seen[g]
+    for g in range(grain_count):
+        seen[g] = particle_active[2 * grain_order[g]]
+    for g in range(grain_count):
+        particle_active[2 * g] = seen[g]
+        particle_active[2 * g + 1] = seen[g]
+    for g in range(grain_count):
+        seen[g] = particle_contact[2 * grain_order[g]] + 2 * particle_contact[2 * grain_order[g] + 1]
+    for g in range(grain_count):
+        particle_contact[2 * g] = seen[g] & 1
+        particle_contact[2 * g + 1] = seen[g] >> 1
+    for array in (particle_position, particle_velocity, particle_predicted, particle_pan_start,
+                  pan_anchor):
+        for g in range(grain_count):
+            old = grain_order[g]
+            for e in range(2):
+                for d in range(3):
+                    particle_buffer[2 * g + e, d] = array[2 * old + e, d]
+        for i in range(2 * grain_count):
+            for d in range(3):
+                array[i, d] = particle_buffer[i, d]
+
+
+@njit(cache=True)
+def build_lists(reorder, particle_count, cutoff, grain_id, grain_state, particle_active,
+                particle_position, particle_velocity, particle_predicted, particle_pan_start,
+                pan_anchor, particle_contact, grid_key, grid_item, cell_start, grid_shape, grid_origin,
+                grid_sorted, sorted_position, grain_order, particle_buffer, grain_buffer,
+                neighbour, neighbour_count, list_position, pose):
+    """Partner lists of every active particle: the other grains' particles within
+    ``cutoff`` [m] of it (2r plus a skin), found in a uniform grid of cells ``cutoff`` by
+    counting sort (the particle engine's :func:`build_grid`); with ``reorder``, the grains
+    are first renumbered in cell order (:func:`_reorder_grains`). Returns partners that did
+    not fit in a list (0 in any pile: at most 12 equal spheres touch one)."""
+    # the particle engine's grid tuple; its fields past ``source`` are the engine's own
+    grid = Grid(grid_key, grid_item, cell_start, grid_shape, grid_origin, np.empty(1),
+                grid_sorted, sorted_position, sorted_position, grid_sorted, grid_sorted,
+                sorted_position)
+    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid)[0]
+    if reorder:
+        _reorder_grains(particle_count // 2, n, grid_sorted, grain_id, grain_state,
+                        particle_active, particle_position, particle_velocity,
+                        particle_predicted, particle_pan_start, pan_anchor, particle_contact,
+                        grain_order, particle_buffer, grain_buffer)
+        n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff,
+                       grid)[0]
+    for k in range(n):
+        p = grid_sorted[k]
+        for d in range(3):
+            sorted_position[k, d] = particle_predicted[p, d]
+    return _partner_lists(particle_count, cutoff, particle_active, particle_predicted, grid_sorted,
+                          sorted_position, cell_start, grid_shape, grid_origin, 1.0 / cutoff,
+                          neighbour, neighbour_count, list_position, pose)
+
+
+@njit(cache=True, inline="always")
+def _pair_gs(i, k, j, last, diameter, mu_s, mu_k, max_move, particle_weight,
+             particle_position, particle_predicted, contact_load, contact_push, contact_anchor):
+    """One contact (i, j) solved in place (Gauss-Seidel): the overlap pushed out along the
+    normal and friction on the pair's relative tangential displacement (Macklin et al. 2014,
+    eqs. 10 and 24), shared by height (shock propagation, their section 5.2); the pair's
+    push is kept in row i, slot k.
+
+    Static friction is anchored: a contact that ends a sub-step static (``last``: the
+    sub-step's last pass) keeps the pair's relative position x_i - x_j then
+    (``contact_anchor[i, k]``, world frame; NaN: none), and while the tangential offset
+    from it stays within mu_s times the load (and ``ANCHOR_SLIP`` grain widths) the whole
+    offset is removed, so a static
+    contact stays where it stuck across sub-steps and steps instead of creeping by what
+    each sub-step leaves unconverged. Beyond that (or with no anchor) the displacement over
+    the sub-step is tested as printed; a contact that ends kinetic, or apart, lets go."""
+    ex = particle_predicted[i, 0] - particle_predicted[j, 0]
+    ey = particle_predicted[i, 1] - particle_predicted[j, 1]
+    ez = particle_predicted[i, 2] - particle_predicted[j, 2]
+    d2 = ex * ex + ey * ey + ez * ez
+    if d2 >= diameter * diameter or d2 <= 0.0:
+        if last:
+            contact_anchor[i, k, 0] = np.nan
+        return
+    dist = math.sqrt(d2)
+    pen = diameter - dist
+    if pen <= 0.0:
+        if last:
+            contact_anchor[i, k, 0] = np.nan
+        return
+    inv = 1.0 / dist
+    nx = ex * inv
+    ny = ey * inv
+    nz = ez * inv
+    rx = (particle_predicted[i, 0] - particle_position[i, 0]) - (particle_predicted[j, 0] - particle_position[j, 0])
+    ry = (particle_predicted[i, 1] - particle_position[i, 1]) - (particle_predicted[j, 1] - particle_position[j, 1])
+    rz = (particle_predicted[i, 2] - particle_position[i, 2]) - (particle_predicted[j, 2] - particle_position[j, 2])
+    rn = rx * nx + ry * ny + rz * nz
+    tx = rx - rn * nx
+    ty = ry - rn * ny
+    tz = rz - rn * nz
+    tl2 = tx * tx + ty * ty + tz * tz
+    push = contact_push[i, k] + pen
+    contact_push[i, k] = push
+    f = 1.0
+    hold = mu_s * max(push, contact_load[i, k])
+    anchored = False
+    ax = contact_anchor[i, k, 0]
+    if ax == ax:  # an anchor: the tangential offset from it, if within the static cone
+        gx = ex - ax
+        gy = ey - contact_anchor[i, k, 1]
+        gz = ez - contact_anchor[i, k, 2]
+        gn = gx * nx + gy * ny + gz * nz
+        ux = gx - gn * nx
+        uy = gy - gn * ny
+        uz = gz - gn * nz
+        cap = min(hold, ANCHOR_SLIP * diameter)
+        if ux * ux + uy * uy + uz * uz <= cap * cap:
+            anchored = True
+            tx = ux
+            ty = uy
+            tz = uz
+    if not anchored and tl2 > hold * hold:  # static unless the slip exceeds mu_s times the load
+        f = min(mu_k * pen / math.sqrt(tl2), 1.0)
+    cx = pen * nx - f * tx
+    cy = pen * ny - f * ty
+    cz = pen * nz - f * tz
+    m2 = cx * cx + cy * cy + cz * cz
+    if m2 > max_move * max_move:
+        s = max_move / math.sqrt(m2)
+        cx *= s
+        cy *= s
+        cz *= s
+    if last and not anchored:
+        if f == 1.0:  # static this sub-step: it sticks where the correction leaves it
+            contact_anchor[i, k, 0] = ex + cx
+            contact_anchor[i, k, 1] = ey + cy
+            contact_anchor[i, k, 2] = ez + cz
+        else:
+            contact_anchor[i, k, 0] = np.nan
+    share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
+    particle_predicted[i, 0] += share * cx
+    particle_predicted[i, 1] += share * cy
+    particle_predicted[i, 2] += share * cz
+    rest = 1.0 - share
+    particle_predicted[j, 0] -= rest * cx
+    particle_predicted[j, 1] -= rest * cy
+    particle_predicted[j, 2] -= rest * cz
+
+
+@njit(cache=True, inline="always")
+def _pair_stabilise(i, j, diameter, max_move, particle_weight, particle_position,
+                    particle_predicted):
+    """Pre-stabilisation (Macklin et al. 2014, section 4.4): the overlap of the pair at the
+    sub-step's start positions pushed out of both x and x*, so it makes no velocity."""
+    ex = particle_position[i, 0] - particle_position[j, 0]
+    ey = particle_position[i, 1] - particle_position[j, 1]
+    ez = particle_position[i, 2] - particle_position[j, 2]
+    d2 = ex * ex + ey * ey + ez * ez
+    if d2 >= diameter * diameter or d2 <= 0.0:
+        return
+    dist = math.sqrt(d2)
+    pen = min(diameter - dist, max_move)
+    if pen <= 0.0:
+        return
+    share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
+    a = share * pen / dist
+    b = (1.0 - share) * pen / dist
+    particle_position[i, 0] += a * ex
+    particle_position[i, 1] += a * ey
+    particle_position[i, 2] += a * ez
+    particle_predicted[i, 0] += a * ex
+    particle_predicted[i, 1] += a * ey
+    particle_predicted[i, 2] += a * ez
+    particle_position[j, 0] -= b * ex
+    particle_position[j, 1] -= b * ey
+    particle_position[j, 2] -= b * ez
+    particle_predicted[j, 0] -= b * ex
+    particle_predicted[j, 1] -= b * ey
+    particle_predicted[j, 2] -= b * ez
+
+
+@njit(cache=True, parallel=True)
+def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                      particle_weight, particle_active, particle_position, particle_predicted,
+                      neighbour, neighbour_count, contact_load, contact_push, contact_anchor):
+    """One Gauss-Seidel pass of the grain contacts, each pair once (from its lower index):
+    particles in blocks of ``block_size`` consecutive indices, the even blocks in parallel,
+    then the odd ones, each block in order. A pair reaches at most ``block_size`` indices
+    up (the caller checks: the grains are numbered in cell order), so two blocks of one
+    colour never write the same particle, and the result is the same for any thread count."""
+    block_count = (particle_count + block_size - 1) // block_size
+    for colour in range(2):
+        for b in prange((block_count + 1 - colour) // 2):
+            lo = (2 * b + colour) * block_size
+            hi = min(particle_count, lo + block_size)
+            for i in range(lo, hi):
+                if not particle_active[i]:
+                    continue
+                for k in range(neighbour_count[i]):
+                    j = neighbour[i, k]
+                    if j <= i or not particle_active[j]:
+                        continue
+                    if stabilise:
+                        _pair_stabilise(i, j, diameter, max_move, particle_weight,
+                                        particle_position, particle_predicted)
+                    else:
+                        _pair_gs(i, k, j, False, diameter, mu_s, mu_k, max_move,
+                                 particle_weight, particle_position, particle_predicted,
+                                 contact_load, contact_push, contact_anchor)
+
+
+@njit(cache=True)
+def stack_weights(particle_count, stack_scale, up_x, up_y, up_z, origin, particle_active,
+                  particle_predicted, particle_weight):
+    """Each particle's inverse mass for the contact solve, exp(k h) with h its height [m]
+    over ``origin`` (3,) along up (Macklin et al. 2014 section 5.2, shock propagation: the
+    lower a particle, the heavier), from x* at the sub-step's start and kept through its
+    passes; in a pair the upper takes w_i / (w_i + w_j) of the correction, the logistic of
+    k (h_i - h_j), at one exp a particle a sub-step instead of one a pair a pass. Heights
+    are clamped to +-0.4 m (exp(640) is finite)."""
+    for i in range(particle_count):
+        if particle_active[i]:
+            h = ((particle_predicted[i, 0] - origin[0]) * up_x
+                 + (particle_predicted[i, 1] - origin[1]) * up_y
+                 + (particle_predicted[i, 2] - origin[2]) * up_z)
+            particle_weight[i] = math.exp(stack_scale * max(-0.4, min(0.4, h)))
+
+
+@njit(cache=True)
+def _block_size(particle_count, neighbour, neighbour_count):
+    """Blocks for :func:`grain_contacts_gs`: an eighth of the particles, or the lists'
+    reach if that is longer (then fewer blocks, one if it must), rounded up to even."""
+    size = max(list_reach(particle_count, neighbour, neighbour_count) + 1,
+               (particle_count + 7) // 8, 1)
+    return size + (size & 1)  # even: a grain's two particles in one block (contact_pass)
+
+
+@njit(cache=True)
+def list_reach(particle_count, neighbour, neighbour_count):
+    """The largest j - i over the partner lists [indices]."""
+    worst = 0
+    for i in range(particle_count):
+        for k in range(neighbour_count[i]):
+            worst = max(worst, neighbour[i, k] - i)
+    return worst
+
+
+@njit(cache=True, inline="always")
+def _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
+             particle_predicted):
+    """v += g h (capped at ``speed_limit`` [m/s]); x* = x + v h."""
+    vx = particle_velocity[i, 0] + h * gx
+    vy = particle_velocity[i, 1] + h * gy
+    vz = particle_velocity[i, 2] + h * gz
+    s2 = vx * vx + vy * vy + vz * vz
+    if s2 > speed_limit * speed_limit:
+        f = speed_limit / math.sqrt(s2)
+        vx *= f
+        vy *= f
+        vz *= f
+    particle_velocity[i, 0] = vx
+    particle_velocity[i, 1] = vy
+    particle_velocity[i, 2] = vz
+    particle_predicted[i, 0] = particle_position[i, 0] + h * vx
+    particle_predicted[i, 1] = particle_position[i, 1] + h * vy
+    particle_predicted[i, 2] = particle_position[i, 2] + h * vz
+
+
+@njit(cache=True, inline="always")
+def _sweep_particle(i, pan, radius, pose_start, pose_end, particle_position, particle_predicted,
+                    particle_pan_start, particle_pan_ref):
+    """The particle's motion over the sub-step, seen from the pan (moving from
+    ``pose_start`` to ``pose_end``), swept against the metal (:func:`_sweep`); x* is set to
+    where it stops. ``particle_pan_start``: the start, pan frame (its friction's reference)."""
+    px, py, pz = _to_pan(pose_start, particle_position[i, 0], particle_position[i, 1],
+                         particle_position[i, 2])
+    particle_pan_start[i, 0] = px
+    particle_pan_start[i, 1] = py
+    particle_pan_start[i, 2] = pz
+    qx, qy, qz = _to_pan(pose_end, particle_predicted[i, 0], particle_predicted[i, 1],
+                         particle_predicted[i, 2])
+    # the clearance reference, taken in the last sub-step's passes with the pan at
+    # pose_start, bounds the distance at p; where it clears the whole motion p -> q by more
+    # than r, _sweep would return q itself: not called
+    ex = particle_position[i, 0] - particle_pan_ref[i, 0]
+    ey = particle_position[i, 1] - particle_pan_ref[i, 1]
+    ez = particle_position[i, 2] - particle_pan_ref[i, 2]
+    mx = qx - px
+    my = qy - py
+    mz = qz - pz
+    bound = (particle_pan_ref[i, 3] - math.sqrt(ex * ex + ey * ey + ez * ez)
+             - math.sqrt(mx * mx + my * my + mz * mz))
+    if bound - radius - PAN_REF_MARGIN > 0.0:
+        _clearance_reference(i, bound, particle_predicted, particle_pan_ref)
+        return
+    sx, sy, sz, clear = _sweep(pan, radius, px, py, pz, qx, qy, qz)
+    if sx != qx or sy != qy or sz != qz:
+        wx, wy, wz = _to_world(pose_end, sx, sy, sz)
+        particle_predicted[i, 0] = wx
+        particle_predicted[i, 1] = wy
+        particle_predicted[i, 2] = wz
+    _clearance_reference(i, clear, particle_predicted, particle_pan_ref)
+
+
+@njit(cache=True, inline="always")
+def _clearance_reference(i, d, particle_predicted, particle_pan_ref):
+    """Particle i's distance d [m] to the metal at x* now, or a lower bound of it
+    (``particle_pan_ref[i]``: the point, world frame, then d): the pan's distance is
+    1-Lipschitz, so while x* stays within d - r of that point the particle cannot touch the
+    metal (:func:`_pan_contact`, :func:`_sweep_particle`). Valid within a step only (the
+    pan's pose is that of the passes): :func:`step_kernel` voids them at its start."""
+    particle_pan_ref[i, 0] = particle_predicted[i, 0]
+    particle_pan_ref[i, 1] = particle_predicted[i, 1]
+    particle_pan_ref[i, 2] = particle_predicted[i, 2]
+    particle_pan_ref[i, 3] = d
+
+
+@njit(cache=True, inline="always")
+def _link(a, rest_length, max_move, particle_predicted):
+    """The grain's two spheres (a, a + 1) back to their rest distance [m] (a stiff distance
+    constraint: the grain is rigid), each moved half the error, at most ``max_move`` [m]."""
+    b = a + 1
+    ex = particle_predicted[a, 0] - particle_predicted[b, 0]
+    ey = particle_predicted[a, 1] - particle_predicted[b, 1]
+    ez = particle_predicted[a, 2] - particle_predicted[b, 2]
+    length = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if length <= 0.0:
+        return
+    s = 0.5 * (length - rest_length) / length
+    m = abs(s) * length
+    if m > max_move:
+        s *= max_move / m
+    particle_predicted[a, 0] -= s * ex
+    particle_predicted[a, 1] -= s * ey
+    particle_predicted[a, 2] -= s * ez
+    particle_predicted[b, 0] += s * ex
+    particle_predicted[b, 1] += s * ey
+    particle_predicted[b, 2] += s * ez
+
+
+@njit(cache=True, inline="always")
+def _pan_contact(i, last, pan, radius, mu_s, mu_k, pose, particle_pan_start,
+                 particle_predicted, particle_contact, pan_load, pan_push, particle_pan_ref,
+                 pan_anchor):
+    """The particle out of the pan's metal, in the pan's frame (the pan at rest), with
+    friction on its displacement along the surface over the sub-step (Macklin et al. 2014
+    eq. 24, the pan of infinite mass); ``particle_contact[i]`` set to 1 if it touched. The
+    static test uses the overlap pushed out this sub-step (``pan_push``) or the last
+    (``pan_load``), as :func:`grain_contacts` does."""
+    ex = particle_predicted[i, 0] - particle_pan_ref[i, 0]
+    ey = particle_predicted[i, 1] - particle_pan_ref[i, 1]
+    ez = particle_predicted[i, 2] - particle_pan_ref[i, 2]
+    if particle_pan_ref[i, 3] - radius - PAN_REF_MARGIN > 0.0 and (
+            (particle_pan_ref[i, 3] - radius - PAN_REF_MARGIN) ** 2 > ex * ex + ey * ey + ez * ez):
+        if last:
+            pan_anchor[i, 0] = np.nan
+        return  # still farther from the metal than r: no contact, distance() not needed
+    qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                         particle_predicted[i, 2])
+    d, nx, ny, nz = distance(pan, qx, qy, qz)
+    _clearance_reference(i, d, particle_predicted, particle_pan_ref)
+    pen = radius - d
+    if pen <= 0.0:
+        if last:
+            pan_anchor[i, 0] = np.nan
+        return
+    qx += pen * nx
+    qy += pen * ny
+    qz += pen * nz
+    rx = qx - particle_pan_start[i, 0]
+    ry = qy - particle_pan_start[i, 1]
+    rz = qz - particle_pan_start[i, 2]
+    rn = rx * nx + ry * ny + rz * nz
+    tx = rx - rn * nx
+    ty = ry - rn * ny
+    tz = rz - rn * nz
+    tl = math.sqrt(tx * tx + ty * ty + tz * tz)
+    push = pan_push[i] + pen
+    pan_push[i] = push
+    f = 1.0
+    hold = mu_s * max(push, pan_load[i])
+    anchored = False
+    ax = pan_anchor[i, 0]
+    if ax == ax:  # anchored (pan frame) where it last ended a sub-step static: as _pair_gs
+        gx = qx - ax
+        gy = qy - pan_anchor[i, 1]
+        gz = qz - pan_anchor[i, 2]
+        gn = gx * nx + gy * ny + gz * nz
+        ux = gx - gn * nx
+        uy = gy - gn * ny
+        uz = gz - gn * nz
+        cap = min(hold, ANCHOR_SLIP * 2.0 * radius)
+        if ux * ux + uy * uy + uz * uz <= cap * cap:
+            anchored = True
+            tx = ux
+            ty = uy
+            tz = uz
+    if not anchored and tl > hold:  # (strict: tl > 0 here)
+        f = min(mu_k * pen / tl, 1.0)
+    qx -= f * tx
+    qy -= f * ty
+    qz -= f * tz
+    # friction moves it along the surface; where the surface curves, back onto it
+    d, nx, ny, nz = distance(pan, qx, qy, qz)
+    if d < radius:
+        pen = radius - d
+        qx += pen * nx
+        qy += pen * ny
+        qz += pen * nz
+    if last and not anchored:
+        if f == 1.0:
+            pan_anchor[i, 0] = qx
+            pan_anchor[i, 1] = qy
+            pan_anchor[i, 2] = qz
+        else:
+            pan_anchor[i, 0] = np.nan
+    wx, wy, wz = _to_world(pose, qx, qy, qz)
+    particle_predicted[i, 0] = wx
+    particle_predicted[i, 1] = wy
+    particle_predicted[i, 2] = wz
+    particle_contact[i] = 1
+
+
+@njit(cache=True, inline="always")
+def _finish(a, h, radius, counter_height, grain_state, particle_active, particle_position,
+            particle_predicted, particle_velocity):
+    """v = (x* - x)/h, x = x* for grain (a, a + 1) (Macklin et al. 2014, Algorithm 1); a
+    grain that reaches the counter (y = counter_height [m]) is put on it at rest and marked
+    landed: it stays. Returns 1 if it was not finite (then left where it was, at rest)."""
+    for i in range(a, a + 2):
+        for d in range(3):
+            if not math.isfinite(particle_predicted[i, d]):
+                for k in range(a, a + 2):
+                    for e in range(3):
+                        particle_predicted[k, e] = particle_position[k, e]
+                        particle_velocity[k, e] = 0.0
+                return 1
+    low = min(particle_predicted[a, 1], particle_predicted[a + 1, 1]) - radius
+    landed = low <= counter_height
+    for i in range(a, a + 2):
+        if landed:
+            particle_predicted[i, 1] += counter_height - low
+            for d in range(3):
+                particle_velocity[i, d] = 0.0
+        else:
+            for d in range(3):
+                particle_velocity[i, d] = (particle_predicted[i, d] - particle_position[i, d]) / h
+        for d in range(3):
+            particle_position[i, d] = particle_predicted[i, d]
+    if landed:
+        grain_state[a // 2] = LANDED
+        particle_active[a] = 0
+        particle_active[a + 1] = 0
+    return 0
+
+
+@njit(cache=True, parallel=True)
+def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, radius,
+               rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose,
+               grain_state, particle_active, particle_position,
+               particle_velocity, particle_predicted, particle_pan_start, particle_contact,
+               neighbour_count, contact_load, contact_push, pan_load, pan_push, particle_pan_ref,
+               pan_anchor):
+    """Per grain, in one parallel pass (each thread touches its grains only):
+
+    - ``settle``: its spheres back to their rest distance (:func:`_link`) and out of the pan at ``pose`` (:func:`_pan_contact`),
+      last, so every iteration ends with no particle in the metal;
+    - ``finish``: the sub-step closed, velocities from positions (:func:`_finish`);
+    - ``predict``: the next sub-step begun: the pushes of its contacts become their loads,
+      gravity, x* (:func:`_predict`), and the motion
+      to x* swept against the pan moving from ``pose`` to ``next_pose`` (:func:`_sweep`).
+
+    Returns the number of grains found not finite."""
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    bad = 0
+    for g in prange(grain_count):
+        a = 2 * g
+        if not particle_active[a]:
+            continue
+        if settle:
+            _link(a, rest_length, max_move, particle_predicted)
+            for i in range(a, a + 2):
+                _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                             particle_predicted, particle_contact, pan_load, pan_push,
+                             particle_pan_ref, pan_anchor)
+        if finish:
+            bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
+                           particle_position, particle_predicted, particle_velocity)
+            if not particle_active[a]:
+                continue
+        if predict:
+            for i in range(a, a + 2):
+                # this sub-step's pushes become the next one's loads
+                for k in range(neighbour_count[i]):
+                    contact_load[i, k] = contact_push[i, k]
+                    contact_push[i, k] = 0.0
+                pan_load[i] = pan_push[i]
+                pan_push[i] = 0.0
+                _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
+                         particle_predicted)
+                _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
+                                particle_predicted, particle_pan_start, particle_pan_ref)
+    return bad
+
+
+@njit(cache=True, inline="always")
+def _block_contacts(lo, hi, last, diameter, mu_s, mu_k, max_move, particle_weight,
+                    particle_active, particle_position, particle_predicted, neighbour,
+                    neighbour_count, contact_load, contact_push, contact_anchor):
+    """The contacts of rows lo..hi - 1 in order (Gauss-Seidel), each pair once."""
+    for i in range(lo, hi):
+        if not particle_active[i]:
+            continue
+        for k in range(neighbour_count[i]):
+            j = neighbour[i, k]
+            if j <= i or not particle_active[j]:
+                continue
+            _pair_gs(i, k, j, last, diameter, mu_s, mu_k, max_move, particle_weight,
+                     particle_position, particle_predicted, contact_load, contact_push,
+                     contact_anchor)
+
+
+@njit(cache=True, parallel=True)
+def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                 particle_weight, neighbour, h, gravity, speed_limit, radius, rest_length,
+                 pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose, grain_state,
+                 particle_active, particle_position, particle_velocity, particle_predicted,
+                 particle_pan_start, particle_contact, neighbour_count, contact_load,
+                 contact_push, pan_load, pan_push, particle_pan_ref, contact_anchor, pan_anchor):
+    """One iteration in two parallel regions: the Gauss-Seidel pass of the grain contacts
+    (:func:`grain_contacts_gs`, blocks of ``block_size``, even, so no grain straddles two)
+    and then, per grain, :func:`grain_pass` (settle, and ``finish``, ``predict``), each
+    block's grains as soon as no contact of this pass will touch them again: after the
+    odd block b's contacts, its thread settles blocks b and b + 1 (and block 0 with b = 1),
+    which only blocks b - 1 (even: done) and b write. The same arithmetic in the same
+    order per particle as the two stages apart; one parallel region fewer. Returns the
+    number of grains found not finite."""
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    block_count = (particle_count + block_size - 1) // block_size
+    half = block_size // 2
+    grain_count = particle_count // 2
+    settle = True
+    bad = 0
+    for b in prange((block_count + 1) // 2):
+        lo = 2 * b * block_size
+        _block_contacts(lo, min(particle_count, lo + block_size), finish, diameter, mu_s,
+                        mu_k, max_move, particle_weight, particle_active, particle_position,
+                        particle_predicted, neighbour, neighbour_count, contact_load,
+                        contact_push, contact_anchor)
+    # (one block: no odd block, one item that settles them all)
+    for b in prange(max(block_count // 2, 1)):
+        odd = 2 * b + 1
+        lo = odd * block_size
+        if lo < particle_count:
+            _block_contacts(lo, min(particle_count, lo + block_size), finish, diameter,
+                            mu_s, mu_k, max_move, particle_weight, particle_active,
+                            particle_position, particle_predicted, neighbour,
+                            neighbour_count, contact_load, contact_push, contact_anchor)
+        first = 0 if odd == 1 else odd * half
+        for g in range(first, min(grain_count, (odd + 2) * half)):
+            a = 2 * g
+            if not particle_active[a]:
+                continue
+            if settle:
+                _link(a, rest_length, max_move, particle_predicted)
+                for i in range(a, a + 2):
+                    _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                                 particle_predicted, particle_contact, pan_load, pan_push,
+                                 particle_pan_ref, pan_anchor)
+            if finish:
+                bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
+                               particle_position, particle_predicted, particle_velocity)
+                if not particle_active[a]:
+                    continue
+            if predict:
+                for i in range(a, a + 2):
+                    # this sub-step's pushes become the next one's loads
+                    for k in range(neighbour_count[i]):
+                        contact_load[i, k] = contact_push[i, k]
+                        contact_push[i, k] = 0.0
+                    pan_load[i] = pan_push[i]
+                    pan_push[i] = 0.0
+                    _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
+                             particle_predicted)
+                    _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
+                                    particle_predicted, particle_pan_start, particle_pan_ref)
+    return bad
+
+
+@njit(cache=True, parallel=True)
+def carry_loads(reorder, grain_order, particle_count, neighbour, neighbour_count, old_neighbour,
+                old_load, old_anchor, contact_load, contact_push, contact_anchor):
+    """After the lists are rebuilt: each pair's load and static anchor from the old lists
+    where it was there (the old row's length is in its last column), else 0 and none;
+    pushes start at 0. With ``reorder`` the grains were renumbered (new grain g was
+    ``grain_order[g]``): the pair is looked up by its old indices, in its old lower index's
+    row, its anchor (x_row - x_other) turned round if that was the other particle. Pairs
+    beyond the list width keep nothing (none in a pile)."""
+    width = neighbour.shape[1]
+    for i in prange(particle_count):
+        oi = np.int64(i)
+        if reorder:
+            oi = 2 * grain_order[oi // 2] + (oi & 1)
+        for k in range(neighbour_count[i]):
+            oj = np.int64(neighbour[i, k])
+            if reorder:
+                oj = 2 * grain_order[oj // 2] + (oj & 1)
+            row = min(oi, oj)
+            other = max(oi, oj)
+            sign = 1.0 if row == oi else -1.0
+            load = 0.0
+            ax = np.nan
+            ay = az = 0.0
+            for m in range(min(old_neighbour[row, width - 1], width - 1)):
+                if old_neighbour[row, m] == other:
+                    load = old_load[row, m]
+                    ax = sign * old_anchor[row, m, 0]
+                    ay = sign * old_anchor[row, m, 1]
+                    az = sign * old_anchor[row, m, 2]
+                    break
+            contact_load[i, k] = load
+            contact_push[i, k] = 0.0
+            contact_anchor[i, k, 0] = ax
+            contact_anchor[i, k, 1] = ay
+            contact_anchor[i, k, 2] = az
+
+
+@njit(cache=True)
+def mark_fast(particle_count, limit, particle_active, particle_predicted, list_position, pose,
+              particle_fast, shift):
+    """``particle_fast[i]`` = 1 for each active particle whose drift since its list position
+    was taken, in the pan's frame, differs from the mean drift ``shift`` (3,) (written) by
+    ``limit`` [m] or more, else 0; returns how many. Two particles' distance changes by at
+    most the sum of their drifts less any common vector, so rice sliding in the pan as one
+    bed does not make every particle fast. Serial: cheaper than starting the threads."""
+    sx = sy = sz = 0.0
+    active = 0
+    for i in range(particle_count):
+        if particle_active[i]:
+            qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                                 particle_predicted[i, 2])
+            sx += qx - list_position[i, 0]
+            sy += qy - list_position[i, 1]
+            sz += qz - list_position[i, 2]
+            active += 1
+    if active > 0:
+        sx /= active
+        sy /= active
+        sz /= active
+    shift[0] = sx
+    shift[1] = sy
+    shift[2] = sz
+    lim2 = limit * limit
+    fast = 0
+    for i in range(particle_count):
+        particle_fast[i] = 0
+        if particle_active[i]:
+            qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                                 particle_predicted[i, 2])
+            dx = qx - list_position[i, 0] - sx
+            dy = qy - list_position[i, 1] - sy
+            dz = qz - list_position[i, 2] - sz
+            if dx * dx + dy * dy + dz * dz >= lim2:
+                particle_fast[i] = 1
+                fast += 1
+    return fast
+
+
+@njit(cache=True)
+def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_predicted,
+                particle_fast, grid_key, grid_item, cell_start, grid_shape, grid_origin,
+                grid_sorted, sorted_position, neighbour, neighbour_count, list_position, pose,
+                shift, contact_load, contact_push, contact_anchor):
+    """The partner lists mended for the few particles marked fast (:func:`mark_fast`)
+    instead of rebuilt: each fast particle's partners within ``cutoff`` [m] now (2r + 1.5
+    skin) found in a fresh grid and added to the lower index's row where missing (load and
+    push 0), and its list position taken again. A pair of two slow particles is still
+    covered by the last build (each has moved less than skin / 2); a pair with a fast one
+    was tested now, and its slow member has moved less than skin / 2 since its own list
+    position, so within 1.5 skin + the fast one's next skin / 2 the pair is in the list.
+    Pairs that have moved apart stay (the contact pass rejects them). Serial: a few dozen
+    particles. Returns False (the caller rebuilds) where a row is full or a new pair
+    reaches ``reach_limit`` indices or more (the colouring's blocks: :func:`_block_size`).
+    """
+    grid = Grid(grid_key, grid_item, cell_start, grid_shape, grid_origin, np.empty(1),
+                grid_sorted, sorted_position, sorted_position, grid_sorted, grid_sorted,
+                sorted_position)
+    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid)[0]
+    for k in range(n):
+        p = grid_sorted[k]
+        for d in range(3):
+            sorted_position[k, d] = particle_predicted[p, d]
+    cut2 = cutoff * cutoff
+    width = neighbour.shape[1]
+    inv_cell = 1.0 / cutoff
+    for f in range(particle_count):
+        if not particle_fast[f]:
+            continue
+        xi = particle_predicted[f, 0]
+        yi = particle_predicted[f, 1]
+        zi = particle_predicted[f, 2]
+        mate = f ^ 1
+        cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
+        for ddz in range(-1, 2):
+            for ddy in range(-1, 2):
+                for seg in range(nseg):
+                    lo, hi = _row_items(cell_start, grid_shape, cx, cy, cz, ddz, ddy, seg, nseg)
+                    for k in range(lo, hi):
+                        j = grid_sorted[k]
+                        if j == f or j == mate or (particle_fast[j] and j < f):
+                            continue  # a pair of two fast ones: from the lower's side
+                        dx = sorted_position[k, 0] - xi
+                        dy = sorted_position[k, 1] - yi
+                        dz = sorted_position[k, 2] - zi
+                        if dx * dx + dy * dy + dz * dz > cut2:
+                            continue
+                        row = min(f, j)
+                        other = max(f, j)
+                        if other - row >= reach_limit:
+                            return False
+                        present = False
+                        for m in range(neighbour_count[row]):
+                            if neighbour[row, m] == other:
+                                present = True
+                                break
+                        if not present:
+                            c = neighbour_count[row]
+                            if c >= width:
+                                return False
+                            neighbour[row, c] = other
+                            contact_load[row, c] = 0.0
+                            contact_push[row, c] = 0.0
+                            contact_anchor[row, c, 0] = np.nan
+                            neighbour_count[row] = c + 1
+        qx, qy, qz = _to_pan(pose, xi, yi, zi)
+        list_position[f, 0] = qx - shift[0]  # so its drift less the mean is 0 now
+        list_position[f, 1] = qy - shift[1]
+        list_position[f, 2] = qz - shift[2]
+    return True
+
+
+@njit(cache=True)
+def list_drift(particle_count, particle_active, particle_predicted, list_position, pose):
+    """The farthest [m] an active particle has moved *in the pan's frame* since the lists
+    were built (``list_position``: pan frame then; ``pose``: the pan now). Distances are the
+    same in any frame, so two particles' distance has changed by at most twice this since
+    the build, however the pan has moved: rice carried with the pan needs no rebuild.
+    Serial: a pass over P points costs less than starting the threads."""
+    worst = 0.0
+    for i in range(particle_count):
+        if particle_active[i]:
+            qx, qy, qz = _to_pan(pose, particle_predicted[i, 0], particle_predicted[i, 1],
+                                 particle_predicted[i, 2])
+            dx = qx - list_position[i, 0]
+            dy = qy - list_position[i, 1]
+            dz = qz - list_position[i, 2]
+            worst = max(worst, dx * dx + dy * dy + dz * dz)
+    return math.sqrt(worst)
+
+
+@njit(cache=True)
+def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_length, skin,
+                mu_s, mu_k, pan_mu_s, pan_mu_k, stack_scale, counter_height,
+                reorder_interval, stabilise_passes,
+                pan, poses, grain_count, grain_id, grain_state, particle_active, particle_position, particle_velocity,
+                particle_predicted, particle_pan_start, particle_contact,
+                grid_key, grid_item, cell_start, grid_shape, grid_origin, grid_sorted,
+                sorted_position, grain_order, particle_buffer, grain_buffer, neighbour,
+                neighbour_count, list_position, contact_load, contact_push, pan_load, pan_push,
+                old_neighbour, old_load, particle_weight, particle_pan_ref, particle_fast,
+                contact_anchor, pan_anchor, old_anchor, counters):
+    """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
+    through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
+
+    A sub-step (Macklin et al. 2014, Algorithm 1): predict and sweep against the pan; the
+    partner lists if some particle has moved half the skin since they were built;
+    ``stabilise_passes`` pre-stabilisation passes (their section 4.4: overlaps at the start
+    positions pushed out of x and x*, making no velocity); then each iteration
+    (:func:`contact_pass`) the grain contacts (Gauss-Seidel, each pair once, in place) and,
+    per grain, its rigid link and the pan; velocities from positions. Stages that touch one
+    grain only are fused into the passes' parallel regions: starting the threads costs more
+    than most stages' work (and far more on a loaded machine).
+
+    Every ``reorder_interval``-th list build (0: never) renumbers the grains in space first.
+    The lists are mended (:func:`patch_lists`) instead of rebuilt where few particles
+    (1 in ``PATCH_FRACTION`` or fewer) have moved half the skin in the pan's frame, up to
+    ``PATCH_LIMIT`` times between builds (each build renumbers the grains, keeping the
+    pairs' indices close).
+
+    counters (6,): in/out [lists valid (0 forces a rebuild)], incremented [list builds,
+    list overflows, non-finite grains], in/out [patches since the last build], incremented
+    [patches]."""
+    particle_count = 2 * grain_count
+    for i in range(particle_count):
+        particle_pan_ref[i, 3] = -np.inf  # the caller may have moved grains since
+    diameter = 2.0 * radius
+    max_move = 0.5 * radius
+    g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
+    up_x = up_y = up_z = 0.0
+    if g > 0.0:
+        up_x = -gravity[0] / g
+        up_y = -gravity[1] / g
+        up_z = -gravity[2] / g
+    counters[3] += grain_pass(False, False, True, grain_count, h, gravity, speed_limit, radius,
+                              rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan,
+                              poses[0], poses[1], grain_state, particle_active,
+                              particle_position, particle_velocity, particle_predicted,
+                              particle_pan_start, particle_contact, neighbour_count,
+                              contact_load, contact_push, pan_load, pan_push, particle_pan_ref,
+                              pan_anchor)
+    shift = np.zeros(3)
+    block_size = particle_count
+    if counters[0] != 0:
+        block_size = _block_size(particle_count, neighbour, neighbour_count)
+    for sub in range(substeps):
+        pose = poses[sub + 1]
+        fast = 0
+        if counters[0] != 0:
+            fast = mark_fast(particle_count, 0.5 * skin, particle_active, particle_predicted,
+                             list_position, pose, particle_fast, shift)
+        rebuild = counters[0] == 0 or fast > particle_count // PATCH_FRACTION or (
+            fast > 0 and counters[4] >= PATCH_LIMIT)
+        if fast > 0 and not rebuild:
+            rebuild = not patch_lists(particle_count, diameter + 1.5 * skin,
+                                      (particle_count + 7) // 8, particle_active,
+                                      particle_predicted, particle_fast, grid_key, grid_item,
+                                      cell_start, grid_shape, grid_origin, grid_sorted,
+                                      sorted_position, neighbour, neighbour_count,
+                                      list_position, pose, shift, contact_load,
+                                      contact_push, contact_anchor)
+            if not rebuild:
+                counters[4] += 1
+                counters[5] += 1
+                block_size = _block_size(particle_count, neighbour, neighbour_count)
+        if rebuild:
+            reorder = reorder_interval > 0 and counters[1] % reorder_interval == 0
+            for i in range(particle_count):
+                for k in range(neighbour_count[i]):
+                    old_neighbour[i, k] = neighbour[i, k]
+                    old_load[i, k] = contact_load[i, k]
+                    for d in range(3):
+                        old_anchor[i, k, d] = contact_anchor[i, k, d]
+                old_neighbour[i, neighbour.shape[1] - 1] = neighbour_count[i]
+            counters[2] += build_lists(reorder, particle_count, diameter + skin, grain_id,
+                                       grain_state, particle_active, particle_position,
+                                       particle_velocity, particle_predicted,
+                                       particle_pan_start, pan_anchor, particle_contact, grid_key,
+                                       grid_item, cell_start, grid_shape, grid_origin,
+                                       grid_sorted, sorted_position, grain_order,
+                                       particle_buffer, grain_buffer, neighbour,
+                                       neighbour_count, list_position, pose)
+            carry_loads(reorder, grain_order, particle_count, neighbour, neighbour_count,
+                        old_neighbour, old_load, old_anchor, contact_load, contact_push,
+                        contact_anchor)
+            if reorder:  # the particles renumbered: their clearance references are stale
+                for i in range(particle_count):
+                    particle_pan_ref[i, 3] = -np.inf
+            counters[0] = 1
+            counters[1] += 1
+            counters[4] = 0
+            block_size = _block_size(particle_count, neighbour, neighbour_count)
+        stack_weights(particle_count, stack_scale, up_x, up_y, up_z, pose[9:], particle_active,
+                      particle_predicted, particle_weight)
+        for it in range(stabilise_passes):
+            grain_contacts_gs(True, block_size, particle_count, diameter, mu_s, mu_k, max_move,
+                              particle_weight, particle_active,
+                              particle_position, particle_predicted, neighbour,
+                              neighbour_count, contact_load, contact_push, contact_anchor)
+        for it in range(iterations):
+            last = it == iterations - 1
+            more = last and sub + 1 < substeps
+            counters[3] += contact_pass(last, more, block_size, particle_count, diameter, mu_s,
+                                        mu_k, max_move, particle_weight, neighbour, h, gravity,
+                                        speed_limit, radius, rest_length, pan_mu_s, pan_mu_k,
+                                        counter_height, pan, pose,
+                                        poses[min(sub + 2, substeps)], grain_state,
+                                        particle_active, particle_position,
+                                        particle_velocity, particle_predicted,
+                                        particle_pan_start, particle_contact, neighbour_count,
+                                        contact_load, contact_push, pan_load, pan_push,
+                                        particle_pan_ref, contact_anchor, pan_anchor)
