@@ -121,7 +121,7 @@ def _sector_depths(sim, inner: float = 0.05) -> np.ndarray:
 
 
 @pytest.mark.xfail(strict=True, reason="not met yet: at 25 deg with the oiled pan's mu = 0.3 the portion, "
-                   "spread to the wall, stays a block (centroid 0.4 mm after 2 s at 150 cm^3; 18 mm at 35 deg, "
+                   "spread to the wall, stays a block (centroid 0.3 mm after 2 s at 150 cm^3; 18 mm at 35 deg, "
                    "36 mm at 45 deg; docs/grains.md)")
 def test_after_two_seconds_at_25_degrees_the_deepest_rice_is_downhill():
     """The issue's pile shape: deepest at the downhill point of the wall, not at the sides."""
