@@ -19,7 +19,8 @@ After every step it checks (``check_step``):
   below the wall's top inside the wall, radius <= R - r; above the top it may hang over the rim),
   or accounted as spilled;
 - for the grains model (run without ingredients, ``--ingredients ''``): every grain counted once,
-  in the pan, flying or landed; finite; none more than 0.1 mm into the pan's metal;
+  in the pan, flying or landed; finite; none more than 0.1 mm into the pan's metal; a landed
+  grain lying on the counter;
 
 and every second or so the process's resident memory, which after the warm-up (the first
 third of the run) must not grow by more than ``--rss-growth-mib``. A failed check is recorded,
@@ -175,6 +176,12 @@ def _check_grains(sim: Simulation) -> None:
                           f"{c['grains_landed']} != the portion's {c['grains']}")
     if not np.isfinite(sim.grain_positions()).all():
         raise SoakFailure("finite", "a grain's position is not finite")
+    st = sim.engine.solver.state
+    landed = np.repeat(st.grain_state == 1, 2).reshape(-1, 2)
+    low = st.particle_position[:, 1].reshape(-1, 2).min(axis=1) - sim.engine.solver.params.radius
+    off = np.abs(low[landed[:, 0]] - sim.engine.solver.params.counter_height)
+    if off.size and off.max() > 1e-6:
+        raise SoakFailure("grains", f"a grain counted as landed is {off.max() * 1e3:.2f} mm off the counter", off.max())
     clearance = float(sim.engine.solver.metal_clearance().min())
     if clearance < -METAL_TOLERANCE:
         raise SoakFailure("grains", f"a grain is {-clearance * 1e3:.2f} mm inside the pan's metal "

@@ -202,3 +202,17 @@ def test_the_pan_stops_on_the_hob_however_it_is_pulled_down_or_tilted(shape):
         lows.append(float((ring @ tilt.orientation.T + m.position)[:, 1].min()) - 0.5 * pan.thickness)
     assert min(lows) >= HOB_CLEARANCE - 2e-4  # the outline of 64 points a piece against 400 x 720
     assert lows[-1] == pytest.approx(HOB_CLEARANCE, abs=2e-4)  # and it rests on the hob
+
+
+def test_a_grain_torn_across_the_metal_is_put_back_together():
+    """One sphere inside the pan, the other 5 cm away below its bottom (as a fast pan tears a
+    grain over its rim): after a step the grain is whole again and out of the metal."""
+    sim = _sim()
+    s = sim.engine.solver
+    st = s.state
+    g = 7
+    st.particle_position[2 * g + 1] = st.particle_position[2 * g] + [0.0, -0.05, 0.01]
+    sim.step(Control.rest())
+    a, b = st.particle_position[2 * g], st.particle_position[2 * g + 1]
+    assert np.linalg.norm(a - b) == pytest.approx(s.params.rest_length, abs=2e-4)  # one step's solve after
+    assert (s.metal_clearance()[[2 * g, 2 * g + 1]] > -1e-6).all()

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from chahan.grains import kernels
-from chahan.grains.pan import PanShape, distances, pan_from_config
+from chahan.grains.pan import PanShape, distance, distances, pan_from_config
 
 __all__ = ["GrainParams", "GrainState", "GrainSolver", "grain_count_for", "grain_volume",
            "poses_through_step"]
@@ -417,6 +417,39 @@ class GrainSolver:
         st.pan_pose[:] = end_pose
         st.pan_velocity[:] = end_velocity
         st.steps[0] += 1
+        self._mend_torn()
+
+    def _mend_torn(self) -> None:
+        """Put back together a grain the pan has torn apart: one sphere swept over the rim by a
+        fast pan, the other held behind the metal, which neither can pass (the soak found such
+        grains stretched to 10 cm, one sphere landed, the other hanging in the pan's wall). The
+        sphere clear of the metal stays; the other goes along the metal's normal there (on
+        the counter, beside it). Rare: one vectorised test a step."""
+        p, st = self.params, self.state
+        x = st.particle_position
+        sep = np.einsum("ij,ij->i", x[0::2] - x[1::2], x[0::2] - x[1::2])
+        torn = np.flatnonzero(sep > (p.rest_length + 2.0 * p.radius) ** 2)
+        if torn.size == 0:
+            return
+        r = st.pan_pose[:9].reshape(3, 3)
+        for g in torn:
+            pair = np.array([2 * g, 2 * g + 1])
+            clear = distances(self._pan, np.ascontiguousarray(self.to_pan(x[pair])))
+            keep, other = (pair if clear[0] >= clear[1] else pair[::-1])
+            if st.grain_state[g] == kernels.LANDED:
+                along = x[other] - x[keep]
+                along[1] = 0.0
+                norm = float(np.linalg.norm(along))
+                along = np.array([1.0, 0.0, 0.0]) if norm == 0.0 else along / norm
+                x[keep, 1] = x[other, 1] = p.counter_height + p.radius
+                x[other] = x[keep] + p.rest_length * along
+            else:
+                q = self.to_pan(x[keep:keep + 1])[0]
+                _, nx, ny, nz = distance(self._pan, q[0], q[1], q[2])
+                x[other] = x[keep] + p.rest_length * (r @ np.array([nx, ny, nz]))
+                st.particle_velocity[other] = st.particle_velocity[keep]
+            self._scratch.particle_predicted[pair] = x[pair]
+        st.counters[0] = 0  # the lists were built for where the spheres were
 
     # ------------------------------------------------------------------ reading
 
