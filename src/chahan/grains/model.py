@@ -164,11 +164,11 @@ class GrainsModel:
     # --- making one ------------------------------------------------------------------
     @classmethod
     def from_heightfield(cls, rice, heights: np.ndarray, spilled_volume: float, control=None,
-                         settle: float = 0.0, landed_at=None) -> "GrainsModel":
-        """The grains of ``rice``'s portion laid under ``heights`` (the displayed rice, pan frame),
-        the pan where ``control`` holds it; ``spilled_volume`` [m^3] of it already spilled lies on
-        the counter (at ``landed_at`` (K, 3) world points if given, else around the pan).
-        ``settle`` [s]: steps with the pan held still before the model is handed over."""
+                         landed_at=None) -> "GrainsModel":
+        """The grains of ``rice``'s portion laid under ``heights`` (N,) [m] on its grid (the rice
+        in the pan), the pan where ``control`` holds it; ``spilled_volume`` [m^3] of it already
+        spilled lies on the counter (at ``landed_at`` (K, 3) world points if given, else around
+        the pan). The laid grains are loose: ``solver.settle`` lets them fall together."""
         config = rice.config
         params = GrainParams.from_config(config, _grain_count(config))
         orientation = np.eye(3) if control is None else control.orientation
@@ -187,10 +187,7 @@ class GrainsModel:
         solver.place(world_c, world_a)
         if landed:
             solver.land(np.arange(n - landed, n))
-        model = cls(rice, solver, motion)
-        if settle > 0.0:
-            solver.settle(settle)
-        return model
+        return cls(rice, solver, motion)
 
     # --- the step ----------------------------------------------------------------------
     def step(self, control, gravity) -> None:
