@@ -19,16 +19,7 @@ import math
 import numpy as np
 
 from chahan import Control, Simulation, load_config
-
-
-def sector_depths(sim, inner: float = 0.05) -> np.ndarray:
-    """Mean depth [m] outside ``inner`` [m] in 12 sectors centred on 0, 30, ..., 330 deg."""
-    g, h = sim.grid, sim.heights
-    angle = np.degrees(np.arctan2(g.positions[:, 1], g.positions[:, 0])) % 360.0
-    sector = np.round(angle / 30.0).astype(int) % 12
-    band = np.hypot(g.positions[:, 0], g.positions[:, 1]) > inner
-    vol = np.bincount(sector[band], weights=(h * g.areas)[band], minlength=12)
-    return vol / np.bincount(sector[band], weights=g.areas[band], minlength=12)
+from chahan.metrics import sector_depths
 
 
 def run(model: str, volume: float, tilt_deg: float, seconds: float, stack_scale: float | None) -> dict:
@@ -39,7 +30,7 @@ def run(model: str, volume: float, tilt_deg: float, seconds: float, stack_scale:
     ramp = int(round(0.5 / sim.config.sim.dt))
     for k in range(int(round(seconds / sim.config.sim.dt))):
         sim.step(Control.from_tilt(math.radians(tilt_deg) * min(1.0, (k + 1) / ramp), 0.0))
-    depth = sector_depths(sim)
+    depth = sector_depths(sim.grid, sim.heights)
     return {"centroid_mm": [v * 1e3 for v in sim.centroid()], "downhill_mm": depth[0] * 1e3,
             "sides_mm": 0.5 * (depth[3] + depth[9]) * 1e3, "deepest_sector_deg": int(np.argmax(depth)) * 30}
 

@@ -349,21 +349,13 @@ def _build(base: Mapping[str, Any], sources: list[tuple[str, Mapping[str, Any]]]
 
 def _check_together(values: Mapping[str, Any]) -> None:
     """Constraints that tie keys together, and the machine's memory."""
-    if values["rice.mu_kinetic"] > values["rice.mu_static"]:
-        raise ConfigError(
-            f"config key 'rice.mu_kinetic': {values['rice.mu_kinetic']!r} is not allowed; "
-            f"kinetic friction must be <= rice.mu_static ({values['rice.mu_static']!r})"
-        )
-    if values["particles.mu_kinetic"] > values["particles.mu_static"]:
-        raise ConfigError(
-            f"config key 'particles.mu_kinetic': {values['particles.mu_kinetic']!r} is not allowed; "
-            f"kinetic friction must be <= particles.mu_static ({values['particles.mu_static']!r})"
-        )
-    if values["grains.mu_kinetic"] > values["grains.mu_static"]:
-        raise ConfigError(
-            f"config key 'grains.mu_kinetic': {values['grains.mu_kinetic']!r} is not allowed; "
-            f"kinetic friction must be <= grains.mu_static ({values['grains.mu_static']!r})"
-        )
+    for section in ("rice", "particles", "grains"):
+        kinetic, static = values[f"{section}.mu_kinetic"], values[f"{section}.mu_static"]
+        if kinetic > static:
+            raise ConfigError(
+                f"config key '{section}.mu_kinetic': {kinetic!r} is not allowed; "
+                f"kinetic friction must be <= {section}.mu_static ({static!r})"
+            )
     if values["grains.width"] > values["grains.length"]:
         raise ConfigError(
             f"config key 'grains.width': {values['grains.width']!r} is not allowed; "

@@ -6,6 +6,9 @@ passing in between. :class:`WarpMeter`, fed the displayed heights after every st
 - the warped volume: volume that appeared at vertices farther than ``metrics.warp_distance``
   from every vertex that held rice (height > ``metrics.occupied_height``) the step before;
 - the centroid jump: how far the displayed rice's centroid moved in one step.
+
+:func:`sector_depths` tells where along the wall a tilted pan's rice lies (a pile downhill, or
+a crescent with horns at the sides).
 """
 
 from __future__ import annotations
@@ -56,3 +59,13 @@ class WarpMeter:
     def totals(self) -> dict[str, float]:
         return {"volume": self.total_volume, "max_step_volume": self.max_step_volume,
                 "centroid_jump_max": self.max_jump}
+
+
+def sector_depths(grid, heights, inner: float = 0.05) -> np.ndarray:
+    """Mean depth [m] of the rice outside radius ``inner`` [m] in 12 sectors of 30 deg centred on
+    0, 30, ..., 330 deg from +x toward +z (pan frame): (12,)."""
+    angle = np.degrees(np.arctan2(grid.positions[:, 1], grid.positions[:, 0])) % 360.0
+    sector = np.round(angle / 30.0).astype(int) % 12
+    band = np.hypot(grid.positions[:, 0], grid.positions[:, 1]) > inner
+    volume = np.bincount(sector[band], weights=(np.asarray(heights) * grid.areas)[band], minlength=12)
+    return volume / np.bincount(sector[band], weights=grid.areas[band], minlength=12)

@@ -65,6 +65,8 @@ class Model(Protocol):
     def base_heights(self) -> np.ndarray: ...
     @property
     def pan_origin(self) -> np.ndarray | None: ...
+    @property
+    def pan_shape(self) -> Any: ...
     def diagnostics(self) -> heightfield.Diagnostics: ...
     @property
     def particle_radius(self) -> float: ...
@@ -142,6 +144,14 @@ class _HeightfieldModel:
         return self.rice.base.heights
 
     pan_origin = None  # the pan stays where the config puts it
+
+    @property
+    def pan_shape(self):
+        """The thesis's cylinder of ``pan.radius`` and ``pan.wall_height`` (SPEC 1), as drawn."""
+        from chahan.grains.pan import thesis_pan
+
+        c = self.rice.config.pan
+        return thesis_pan(c.radius, c.wall_height, c.thickness)
 
     def diagnostics(self) -> heightfield.Diagnostics:
         return self.rice.base.diagnostics()

@@ -131,12 +131,7 @@ class Simulation:
         """The pan (a :class:`chahan.grains.pan.PanShape`), the one description the collider and
         the renderer share: the grains model's (``pan.shape``), and for the thesis's models their
         cylinder of ``pan.radius`` and ``pan.wall_height``."""
-        if self.model == "grains":
-            return self.engine.solver.params.pan
-        from chahan.grains.pan import thesis_pan
-
-        c = self.config.pan
-        return thesis_pan(c.radius, c.wall_height, c.thickness)
+        return self.engine.pan_shape
 
     @property
     def pan_moves(self) -> bool:

@@ -14,6 +14,7 @@ from chahan.config import load_config
 from chahan.grains.model import PanMotion, sample_heights
 from chahan.grains.pan import frying_pan
 from chahan.geometry import RingGrid
+from chahan.metrics import sector_depths
 from chahan.runner import ledger_error
 
 SMALL = {"rice.volume": 5e-5}
@@ -109,17 +110,6 @@ def test_a_saved_run_resumes_bit_for_bit(tmp_path):
     assert [k for k in x if not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f")] == []
 
 
-def _sector_depths(sim, inner: float = 0.05) -> np.ndarray:
-    """Mean depth [m] of the rice in the band outside ``inner`` [m], in 12 sectors of 30 deg
-    centred on 0, 30, ..., 330 deg from +x toward +z (pan frame)."""
-    g, h = sim.grid, sim.heights
-    angle = np.degrees(np.arctan2(g.positions[:, 1], g.positions[:, 0])) % 360.0
-    sector = np.round(angle / 30.0).astype(int) % 12
-    band = np.hypot(g.positions[:, 0], g.positions[:, 1]) > inner
-    vol = np.bincount(sector[band], weights=(h * g.areas)[band], minlength=12)
-    return vol / np.bincount(sector[band], weights=g.areas[band], minlength=12)
-
-
 @pytest.mark.xfail(strict=True, reason="not met yet: at 25 deg with the oiled pan's mu = 0.3 the portion, "
                    "spread to the wall, stays a block (centroid 0.3 mm after 2 s at 150 cm^3; 18 mm at 35 deg, "
                    "36 mm at 45 deg; docs/grains.md)")
@@ -128,7 +118,7 @@ def test_after_two_seconds_at_25_degrees_the_deepest_rice_is_downhill():
     sim = _sim(**{"rice.volume": 1.5e-4})
     for control in _ramp(25.0, 30) + [Control.from_tilt(math.radians(25.0), 0.0)] * 90:
         sim.step(control)
-    depth = _sector_depths(sim)
+    depth = sector_depths(sim.grid, sim.heights)
     assert int(np.argmax(depth)) == 0  # downhill is +x (alpha = 0)
     assert depth[0] > 1.5 * max(depth[3], depth[9])  # and well above the side walls'
 

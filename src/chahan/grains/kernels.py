@@ -670,35 +670,49 @@ def grain_pass(settle, finish, predict, grain_count, h, gravity, speed_limit, ra
       to x* swept against the pan moving from ``pose`` to ``next_pose`` (:func:`_sweep`).
 
     Returns the number of grains found not finite."""
-    gx, gy, gz = gravity[0], gravity[1], gravity[2]
     bad = 0
     for g in prange(grain_count):
-        a = 2 * g
+        bad += _grain(2 * g, settle, finish, predict, h, gravity, speed_limit, radius, rest_length,
+                      max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose,
+                      grain_state, particle_active, particle_position, particle_velocity,
+                      particle_predicted, particle_pan_start, particle_contact, neighbour_count,
+                      contact_load, contact_push, pan_load, pan_push, particle_pan_ref, pan_anchor)
+    return bad
+
+
+@njit(cache=True, inline="always")
+def _grain(a, settle, finish, predict, h, gravity, speed_limit, radius, rest_length, max_move,
+           pan_mu_s, pan_mu_k, counter_height, pan, pose, next_pose, grain_state, particle_active,
+           particle_position, particle_velocity, particle_predicted, particle_pan_start,
+           particle_contact, neighbour_count, contact_load, contact_push, pan_load, pan_push,
+           particle_pan_ref, pan_anchor):
+    """What :func:`grain_pass` does to grain (a, a + 1); returns 1 if it was not finite."""
+    if not particle_active[a]:
+        return 0
+    bad = 0
+    if settle:
+        _link(a, rest_length, max_move, particle_predicted)
+        for i in range(a, a + 2):
+            _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
+                         particle_predicted, particle_contact, pan_load, pan_push,
+                         particle_pan_ref, pan_anchor)
+    if finish:
+        bad = _finish(a, h, radius, counter_height, grain_state, particle_active,
+                      particle_position, particle_predicted, particle_velocity)
         if not particle_active[a]:
-            continue
-        if settle:
-            _link(a, rest_length, max_move, particle_predicted)
-            for i in range(a, a + 2):
-                _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
-                             particle_predicted, particle_contact, pan_load, pan_push,
-                             particle_pan_ref, pan_anchor)
-        if finish:
-            bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
-                           particle_position, particle_predicted, particle_velocity)
-            if not particle_active[a]:
-                continue
-        if predict:
-            for i in range(a, a + 2):
-                # this sub-step's pushes become the next one's loads
-                for k in range(neighbour_count[i]):
-                    contact_load[i, k] = contact_push[i, k]
-                    contact_push[i, k] = 0.0
-                pan_load[i] = pan_push[i]
-                pan_push[i] = 0.0
-                _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
-                         particle_predicted)
-                _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
-                                particle_predicted, particle_pan_start, particle_pan_ref)
+            return bad
+    if predict:
+        for i in range(a, a + 2):
+            # this sub-step's pushes become the next one's loads
+            for k in range(neighbour_count[i]):
+                contact_load[i, k] = contact_push[i, k]
+                contact_push[i, k] = 0.0
+            pan_load[i] = pan_push[i]
+            pan_push[i] = 0.0
+            _predict(i, h, gravity[0], gravity[1], gravity[2], speed_limit, particle_position,
+                     particle_velocity, particle_predicted)
+            _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
+                            particle_predicted, particle_pan_start, particle_pan_ref)
     return bad
 
 
@@ -734,11 +748,9 @@ def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu
     which only blocks b - 1 (even: done) and b write. The same arithmetic in the same
     order per particle as the two stages apart; one parallel region fewer. Returns the
     number of grains found not finite."""
-    gx, gy, gz = gravity[0], gravity[1], gravity[2]
     block_count = (particle_count + block_size - 1) // block_size
     half = block_size // 2
     grain_count = particle_count // 2
-    settle = True
     bad = 0
     for b in prange((block_count + 1) // 2):
         lo = 2 * b * block_size
@@ -757,32 +769,12 @@ def contact_pass(finish, predict, block_size, particle_count, diameter, mu_s, mu
                             neighbour_count, contact_load, contact_push, contact_anchor)
         first = 0 if odd == 1 else odd * half
         for g in range(first, min(grain_count, (odd + 2) * half)):
-            a = 2 * g
-            if not particle_active[a]:
-                continue
-            if settle:
-                _link(a, rest_length, max_move, particle_predicted)
-                for i in range(a, a + 2):
-                    _pan_contact(i, finish, pan, radius, pan_mu_s, pan_mu_k, pose, particle_pan_start,
-                                 particle_predicted, particle_contact, pan_load, pan_push,
-                                 particle_pan_ref, pan_anchor)
-            if finish:
-                bad += _finish(a, h, radius, counter_height, grain_state, particle_active,
-                               particle_position, particle_predicted, particle_velocity)
-                if not particle_active[a]:
-                    continue
-            if predict:
-                for i in range(a, a + 2):
-                    # this sub-step's pushes become the next one's loads
-                    for k in range(neighbour_count[i]):
-                        contact_load[i, k] = contact_push[i, k]
-                        contact_push[i, k] = 0.0
-                    pan_load[i] = pan_push[i]
-                    pan_push[i] = 0.0
-                    _predict(i, h, gx, gy, gz, speed_limit, particle_position, particle_velocity,
-                             particle_predicted)
-                    _sweep_particle(i, pan, radius, pose, next_pose, particle_position,
-                                    particle_predicted, particle_pan_start, particle_pan_ref)
+            bad += _grain(2 * g, True, finish, predict, h, gravity, speed_limit, radius,
+                          rest_length, max_move, pan_mu_s, pan_mu_k, counter_height, pan, pose,
+                          next_pose, grain_state, particle_active, particle_position,
+                          particle_velocity, particle_predicted, particle_pan_start,
+                          particle_contact, neighbour_count, contact_load, contact_push, pan_load,
+                          pan_push, particle_pan_ref, pan_anchor)
     return bad
 
 

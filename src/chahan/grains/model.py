@@ -203,6 +203,10 @@ class GrainsModel:
         return self.solver.state.pan_pose[9:].copy()
 
     @property
+    def pan_shape(self):
+        return self.solver.params.pan
+
+    @property
     def pan_rotation(self) -> np.ndarray:
         return self.solver.state.pan_pose[:9].reshape(3, 3).copy()
 
