@@ -225,14 +225,16 @@ void main() {
     if (height < min_height) discard;
     vec3 n_pan = normalize(normal) * pan_rotation;   // pan frame: the heightfield's slope
     // The grains are laid on the plane the surface faces most (triplanar, one plane a pixel):
-    // on the bottom's plane alone a steep face stretched them into streaks (issue 21 point 9).
+    // on the bottom's plane alone a steep face stretched them into streaks (issue 21 point 9),
+    // and on no plane sheared by the height (x + 0.7 y, as they once were: a face rising toward
+    // -x at 40-60 deg was streaked 3-8 times; tests/render/test_texture_streaks.py).
     // offset: from the grain's centre [grain lengths], in the pan frame.
     vec3 a = abs(n_pan);
     vec4 g;
     vec3 offset;
     float centre_height;
     if (a.y >= a.x && a.y >= a.z) {
-        g = texture(grain_map, (local.xz + vec2(local.y * 0.7, 0.0)) / grain_tile);
+        g = texture(grain_map, local.xz / grain_tile);
         vec2 d = g.ba * 4.0 - 2.0;
         offset = vec3(d.x, 0.0, d.y);
         // Rice thinner than a grain is not a sheet but loose grains on the pan: each grain has its
