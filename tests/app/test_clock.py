@@ -31,3 +31,11 @@ def test_pause_forgets_the_time_owed():
 def test_bad_clock_is_refused():
     with pytest.raises(ValueError):
         StepClock(0.0)
+
+
+def test_a_limit_takes_fewer_steps_and_drops_the_rest():
+    clock = StepClock(DT)
+    assert clock.advance(4 * DT + 1e-9, limit=1) == 1
+    assert clock.behind and clock.dropped == pytest.approx(3 * DT)
+    assert clock.advance(DT + 1e-9, limit=1) == 1  # nothing owed from before: no spiral
+    assert StepClock(DT).advance(2 * DT + 1e-9, limit=20) == 2  # a limit above the steps owed changes nothing

@@ -26,15 +26,18 @@ class StepClock:
         self._window = window
         self._recent: deque[tuple[float, float, float]] = deque()  # (wall, simulated, dropped)
 
-    def advance(self, elapsed: float) -> int:
-        """Add ``elapsed`` [s] of wall time; return how many steps to take now."""
+    def advance(self, elapsed: float, limit: int | None = None) -> int:
+        """Add ``elapsed`` [s] of wall time; return how many steps to take now: at most
+        ``max_steps``, or ``limit`` (>= 1) where that is fewer (chahan.app.pipeline: the steps
+        that fit in a frame's drawing)."""
         elapsed = max(0.0, float(elapsed))
         self.accumulator += elapsed
         steps = int(self.accumulator / self.dt + 1e-9)
         dropped = 0.0
-        if steps > self.max_steps:
-            dropped = (steps - self.max_steps) * self.dt
-            steps = self.max_steps
+        most = self.max_steps if limit is None else max(1, min(self.max_steps, int(limit)))
+        if steps > most:
+            dropped = (steps - most) * self.dt
+            steps = most
         self.accumulator -= steps * self.dt + dropped
         self.dropped += dropped
         self._recent.append((elapsed, steps * self.dt, dropped))

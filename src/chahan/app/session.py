@@ -287,9 +287,10 @@ class Session:
             self.say(f"{lost.name} lost ({err}); the keyboard has the pan", 8.0)
             return self.keyboard.poll(dt)
 
-    def update(self, elapsed: float, drawn: bool = True) -> int:
+    def update(self, elapsed: float, drawn: bool = True, limit: int | None = None) -> int:
         """Advance by ``elapsed`` [s] of wall time; returns the steps taken. ``drawn``: a frame
-        was drawn since the last call (False for the closing call, which only times the last)."""
+        was drawn since the last call (False for the closing call, which only times the last).
+        ``limit``: at most this many steps (StepClock.advance), the rest of the time dropped."""
         now = time.perf_counter()
         if self._last_frame is not None:
             self._frame_times.append(now - self._last_frame)
@@ -297,7 +298,7 @@ class Session:
         self._last_frame = now
         self.frame_count += int(drawn)
         self._maybe_hand_over()
-        steps = 0 if (self.paused or self.quit) else self.clock.advance(elapsed)
+        steps = 0 if (self.paused or self.quit) else self.clock.advance(elapsed, limit)
         taken = 0
         for _ in range(steps):
             if self.exit_at_end and getattr(self.device, "ended", False):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import time
 
+from chahan.app.pipeline import FramePipeline
 from chahan.app.session import Session
 from chahan.app.threads import on_one_thread
 from chahan.errors import UserError
@@ -75,11 +76,13 @@ def refresh_rate(window, default: float = 60.0) -> float:
 
 @on_one_thread  # the models share the cores with the drawing (app/threads.py)
 def run_window(session: Session, settings: RenderSettings | None = None, frames: int | None = None,
-               fps: float | None = None, caption: str = "chahan") -> Session:
+               fps: float | None = None, caption: str = "chahan", overlap: bool = True) -> Session:
     """Open the window and run until it is closed, Escape, or ``frames`` frames.
 
     ``fps``: frame-rate cap (None: the display's refresh rate; 0: uncapped). Vsync caps it
     too where the display has one (Xvfb has none, so the cap keeps the CPU for the model).
+    ``overlap``: the model steps while the frame is drawn (app/pipeline.py); False: one
+    after the other (as before it; for comparison).
     """
     import moderngl
     import pyglet
@@ -147,6 +150,10 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
     next_deadline = last
     hud_due = 0.0
     count = 0
+    # The steps the wall clock owes for the next frame run on a worker while this frame is
+    # drawn from a snapshot (app/pipeline.py): the picture is one frame behind the model, and a
+    # frame costs the longer of the two instead of their sum (2 cores).
+    pipeline = FramePipeline(session, overlap=overlap)
     try:
         while not session.quit and (frames is None or count < frames):
             window.dispatch_events()
@@ -157,21 +164,22 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
                 renderer = Renderer(ctx, session.sim.grid, sim.config.pan.radius, sim.config.pan.wall_height,
                                     settings)
             fw, fh = window.get_framebuffer_size()
-            ctx.screen.use()
             viewport = (0, 0, fw, fh)
-            renderer.draw(session.frame_view(), session.camera, viewport, overlay=session.overlay)
-            if settings.hud:
-                hud.draw("hud", viewport, "top-left")
-                if session.overlay:
-                    hud.draw("legend", viewport, "bottom-right")  # the HUD's lines reach the top right
-            # llvmpipe rasterises on its own threads from the flush on; meanwhile this thread
-            # lays out the HUD text (a few times a second, ~5 ms each), shown from the next frame.
-            pyglet.gl.glFlush()
-            # ... and the model steps the wall clock owes for the next frame run now too: the
-            # picture is one frame behind the model, and llvmpipe's threads and the model
-            # overlap instead of taking turns (2 cores).
-            session.update(now - last)
+
+            def draw(view):
+                ctx.screen.use()
+                renderer.draw(view, session.camera, viewport, overlay=session.overlay)
+                if settings.hud:
+                    hud.draw("hud", viewport, "top-left")
+                    if session.overlay:
+                        hud.draw("legend", viewport, "bottom-right")  # the HUD's lines reach the top right
+                # llvmpipe rasterises on its own threads from the flush on.
+                pyglet.gl.glFlush()
+
+            pipeline.frame(now - last, draw)
             last = now
+            # Meanwhile this thread lays out the HUD text (a few times a second, ~5 ms each),
+            # shown from the next frame.
             if now >= hud_due or count == 0:
                 hud.set("hud", session.hud_lines())
                 if session.overlay:
@@ -185,6 +193,7 @@ def run_window(session: Session, settings: RenderSettings | None = None, frames:
                 if pause > 0:
                     time.sleep(pause)
     finally:
+        pipeline.close()
         session.update(time.perf_counter() - last, drawn=False)  # the last frame's time, for the summary
         window.close()
         if session.recorder is not None:

@@ -5,8 +5,9 @@ follows from it, ``grains.packing`` and the grain's size): a fresh Simulation on
 ``warmup`` untimed steps, then a timed window of model steps without drawing (workloads.step_window),
 repeated. Real time is 1/dt steps a second (60). The largest portion that keeps it is read off
 a power-law fit of a step's cost against the grain count through the measured portions. The
-drawn FPS is one step and one 1280x720 frame (drawn and read back) at a time, as ``chahan play``
-runs (the model on one thread).
+drawn FPS is one step and one 1280x720 frame (drawn and read back) a frame, as ``chahan play``
+runs them (the model on one thread, its step on a worker while the frame is drawn,
+app/pipeline.py); and the same one after the other (``drawn_sequential``).
 """
 
 from __future__ import annotations
@@ -66,7 +67,9 @@ def run(plan: GrainsPlan, progress: bool = False, base: tuple | None = None) -> 
                                                          int(round(plan.draw_window_s / config.sim.dt)))
             fps, median_ms = drawn_window(config, "grains", frames, warm, drawing)
             row["drawn"] = {"fps": fps, "median_frame_ms": median_ms, "size": [1280, 720],
-                            "gl_renderer": drawing.gl_renderer}
+                            "gl_renderer": drawing.gl_renderer, "overlap": True}
+            fps, median_ms = drawn_window(config, "grains", frames, warm, drawing, overlap=False)
+            row["drawn_sequential"] = {"fps": fps, "median_frame_ms": median_ms}
         rows.append(row)
         if progress:
             print(text_row(row), flush=True)
@@ -87,7 +90,11 @@ def text_row(row: dict) -> str:
             f"{s['median']:7.1f} steps/s ({s['min']:.1f}-{s['max']:.1f})  "
             + ("real time" if row["real_time"] else "slower than real time"))
     if "drawn" in row:
-        line += f"; drawn {row['drawn']['fps']:.1f} FPS ({row['drawn']['median_frame_ms']:.1f} ms a frame)"
+        line += f"; drawn {row['drawn']['fps']:.1f} FPS ({row['drawn']['median_frame_ms']:.1f} ms a frame"
+        if "drawn_sequential" in row:
+            seq = row["drawn_sequential"]
+            line += f"; step then draw {seq['fps']:.1f} FPS, {seq['median_frame_ms']:.1f} ms"
+        line += ")"
     return line
 
 

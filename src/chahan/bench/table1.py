@@ -84,7 +84,7 @@ def run(plan: Table1Plan, progress: bool = False, base: tuple | None = None) -> 
                 bar.set_description(f"table1 n={n} drawn")
                 fps, frame_ms = [], []
                 for _ in range(plan.draw_repeats):
-                    f, ms = drawn_window(config, plan.model, controls, warm, drawing)
+                    f, ms = drawn_window(config, plan.model, controls, warm, drawing, overlap=False)
                     fps.append(f)
                     frame_ms.append(ms)
                     bar.update(1)

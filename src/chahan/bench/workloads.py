@@ -111,9 +111,13 @@ class Drawing:
     def frame(self, sim, renderer) -> None:
         from chahan.render.frame import FrameView
 
+        self.draw(FrameView.from_simulation(sim), renderer)
+
+    def draw(self, view, renderer) -> None:
+        """One frame of ``view`` drawn and read back."""
         self.off.begin()
         self.off.ctx.clear(0.0, 0.0, 0.0, 1.0)
-        renderer.draw(FrameView.from_simulation(sim), self.camera, self.off.viewport)
+        renderer.draw(view, self.camera, self.off.viewport)
         self.off.read()
 
     def close(self) -> None:
@@ -122,30 +126,50 @@ class Drawing:
 
 
 def drawn_window(config, model: str, controls: list, warmup_steps: int, drawing: Drawing,
-                 warmup_frames: int = 10) -> tuple[float, float]:
-    """One model run with drawing: each timed frame is one model step (dt) plus one frame drawn
+                 warmup_frames: int = 10, overlap: bool = True, sim=None) -> tuple[float, float]:
+    """One model run with drawing: each timed frame is one model step (dt) and one frame drawn
     and read back, the models on one thread as ``chahan play`` runs them (app/threads.py).
+    ``overlap``: the step runs on a worker while the state before it is drawn
+    (app/pipeline.py: a frame costs the longer of the two); False: one after the other.
+    ``sim``: go on from this Simulation (already past ``warmup_steps``) instead of a fresh one.
     Returns (frames per wall second, median frame time [ms])."""
     with one_thread():
-        return _drawn_window(config, model, controls, warmup_steps, drawing, warmup_frames)
+        return _drawn_window(config, model, controls, warmup_steps, drawing, warmup_frames, overlap, sim)
 
 
-def _drawn_window(config, model, controls, warmup_steps, drawing, warmup_frames):
-    sim = Simulation(config, model)
-    for c in controls[:warmup_steps]:
-        sim.step(c)
+def _drawn_window(config, model, controls, warmup_steps, drawing, warmup_frames, overlap, sim):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from chahan.render.frame import FrameView
+
+    if sim is None:
+        sim = Simulation(config, model)
+        for c in controls[:warmup_steps]:
+            sim.step(c)
     renderer = drawing.renderer(sim)
     for _ in range(warmup_frames):  # shaders, buffers and the baked background
         drawing.frame(sim, renderer)
+
+    def step(control):
+        with one_thread():  # numba's thread count is the calling thread's own
+            sim.step(control)
+
     clock = time.perf_counter
     frame_times = []
-    start = clock()
-    for c in controls[warmup_steps:]:
-        t = clock()
-        sim.step(c)
-        drawing.frame(sim, renderer)
-        frame_times.append(clock() - t)
-    wall = clock() - start
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        start = clock()
+        for c in controls[warmup_steps:]:
+            t = clock()
+            if overlap:
+                view = FrameView.from_simulation(sim).detached()
+                pending = pool.submit(step, c)
+                drawing.draw(view, renderer)
+                pending.result()
+            else:
+                sim.step(c)
+                drawing.frame(sim, renderer)
+            frame_times.append(clock() - t)
+        wall = clock() - start
     return len(frame_times) / wall, float(np.median(frame_times) * 1e3)
 
 

@@ -138,7 +138,7 @@ def boil_and_brown(t, before, capacity, free_water, browning, burn, browning_tim
     return t, boiled, browning, burn
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # chahan play steps it on a worker while a frame is drawn
 def heat_step(p, pan, pan_pose, position, grain_id, neighbour, neighbour_start, neighbour_count, active,
               temperature, moisture, browning, burn, energy, power, contacts, dt,
               sphere_body, body_temperature, body_water, body_capacity, body_patch, body_power, sphere_touch):

@@ -1062,7 +1062,7 @@ def list_drift(particle_count, particle_active, particle_predicted, list_positio
     return math.sqrt(worst)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # chahan play steps it on a worker while a frame is drawn
 def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_length, skin,
                 mu_s, mu_k, pan_mu_s, pan_mu_k, stack_scale, counter_height,
                 reorder_interval, stabilise_passes,

@@ -147,8 +147,12 @@ class FrameView:
         landed_volumes = sim.landed_volumes() if hasattr(sim, "landed_volumes") else None
         if pan_offset is not None and not getattr(sim, "pan_moves", False):
             origin = origin + np.asarray(pan_offset, dtype=float)
+        grains = sim.drawn_grains() if hasattr(sim, "drawn_grains") else None
+        # Every grain drawn: no rice surface, so no heights to bin (3 ms at 11 000 grains),
+        # unless the overlay stands its marks on them.
+        heights = None if grains is not None and not overlay else np.asarray(sim.heights, dtype=float)
         return cls(
-            heights=np.asarray(sim.heights, dtype=float),
+            heights=heights,
             orientation=np.asarray(sim.control.orientation, dtype=float),
             pan_origin=origin,
             lumps=sim.lumps(),
@@ -156,11 +160,25 @@ class FrameView:
             overlay=sim.overlay() if overlay else None,
             landed=np.asarray(sim.landed_rice(), dtype=float).reshape(-1, 3),
             ingredients=sim.ingredients(),
-            grains=sim.drawn_grains() if hasattr(sim, "drawn_grains") else None,
+            grains=grains,
             pan_shape=getattr(sim, "pan_shape", None),
             landed_volumes=None if landed_volumes is None else np.asarray(landed_volumes, dtype=float),
             grain_length=float(g.length), grain_width=float(g.width), packing=float(g.packing),
         )
+
+    def detached(self) -> "FrameView":
+        """A copy that shares no array with the simulation it was taken from, so the
+        simulation may step while it is drawn (chahan.app.pipeline)."""
+        def copy(value):
+            if isinstance(value, np.ndarray):
+                return value.copy()
+            if isinstance(value, dict):
+                return {k: copy(v) for k, v in value.items()}
+            if isinstance(value, (list, tuple)):
+                return type(value)(copy(v) for v in value)
+            return value
+
+        return replace(self, **{f: copy(getattr(self, f)) for f in self.__dataclass_fields__})
 
     def model_matrix(self) -> np.ndarray:
         m = np.eye(4)

@@ -18,6 +18,7 @@ import numpy as np
 from chahan.render import shaders
 from chahan.render.camera import OrbitCamera
 from chahan.render.frame import INGREDIENT_GLOSS, FrameView, doneness_colours, grain_colours
+from chahan.render.grain_cull import buried_grains
 from chahan.render.ingredient_meshes import SHAPES, ingredient_mesh
 from chahan.render.meshes import grain_mesh, indexed, pan_mesh, shape_pan_mesh
 from chahan.render.overlay import (C_ACTIVE, C_CENTROID, C_DEFORMATION, C_GENERATION, C_SCAN, C_SURFACE,
@@ -167,6 +168,7 @@ class Renderer:
                   *(style[0] for style in self.grain_styles.values())):
             p["light_dir"].value = tuple(LIGHT_DIR)
         self.last_triangle_count = 0
+        self.last_grain_count = 0   # grains the last frame drew (the buried left out)
         self.pass_hook = None  # profiling: called with each pass's name after it is issued
 
     def _pass(self, name: str) -> None:
@@ -229,7 +231,7 @@ class Renderer:
             self._pass("ingredients")
         grains = frame.drawn_grains()  # the grains model's and the lumps' rice (issue 21 point 8)
         if grains is not None:
-            triangles += self._draw_grains(grains, vp_t, camera.eye)
+            triangles += self._draw_grains(grains, vp_t, camera, vp, (w, h))
             self._pass("grains")
         if target.samples > 1:
             ctx.disable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
@@ -314,10 +316,11 @@ class Renderer:
             cached = self._pan_shapes[shape] = (vao, len(indices) // 3, vbo, ibo)
         return cached[0], cached[1]
 
-    def _draw_grains(self, grains: dict, vp_t, eye: np.ndarray) -> int:
+    def _draw_grains(self, grains: dict, vp_t, camera: OrbitCamera, vp: np.ndarray, size) -> int:
         """Every grain an ellipsoid of length x width x width, nearest the eye first (so
-        llvmpipe's early depth test spares the shading of the grains under them); returns the
-        triangles."""
+        llvmpipe's early depth test spares the shading of the grains under them), less those
+        buried under nearer ones (render/grain_cull.py); returns the triangles."""
+        eye = camera.eye
         centres = np.asarray(grains["centres"], dtype="f4").reshape(-1, 3)
         count = len(centres)
         if count == 0:
@@ -331,7 +334,11 @@ class Renderer:
                 self._grain_colours = grain_colours(max(count, 2 * len(self._grain_colours))).astype("f4")
             colours = self._grain_colours[:count]
         d = centres - np.asarray(eye, dtype="f4")
-        order = np.argsort(np.einsum("ij,ij->i", d, d))
+        distance = np.sqrt(np.einsum("ij,ij->i", d, d))
+        order = np.argsort(distance)
+        if self.settings.grain_cull and count > 1:
+            order = order[~self._buried(centres[order], distance[order], width, camera, vp, size)]
+        count = self.last_grain_count = len(order)
         inst = np.empty((count, 9), dtype="f4")
         inst[:, 0:3] = centres[order]
         inst[:, 3:6] = np.asarray(grains["axes"], dtype="f4").reshape(-1, 3)[order]
@@ -358,6 +365,23 @@ class Renderer:
             prog["smooth_edges"].value = self.ctx.fbo.samples > 1
         vao.render(moderngl.TRIANGLES, vertices=count * len(tris))
         return count * len(tris) // 3
+
+    def _buried(self, centres, distance, width: float, camera: OrbitCamera, vp: np.ndarray, size) -> np.ndarray:
+        """(G,) bool: the grains (nearest first) buried under nearer ones (grain_cull), on
+        cells a grain's width on the screen at the nearest grain's distance, so no farther than
+        its own."""
+        w, h = size
+        clip = centres.astype(np.float64) @ vp[:, :3].T + vp[:, 3]
+        ahead = clip[:, 3] > 1e-6
+        buried = np.zeros(len(centres), dtype=bool)
+        if not ahead.any():
+            return buried
+        pixels = (clip[ahead, :2] / clip[ahead, 3:4] + 1.0) * (0.5 * w, 0.5 * h)
+        focal = 0.5 * h / math.tan(math.radians(camera.settings.fov_deg) / 2)
+        cell = max(1.0, width * focal / max(float(distance[ahead].min()), 1e-3))
+        buried[ahead] = buried_grains(pixels, distance[ahead], cell, self.settings.grain_cull_depth,
+                                      self.settings.grain_cull_margin * width)
+        return buried
 
     def _bake_grains(self, cells: int, texels: int):
         """The rice grains as a tileable texture (shaders.GRAIN_BAKE_FS), drawn once."""

@@ -28,6 +28,9 @@ class RenderSettings:
     pan_segments: int = 96
     sphere_subdivisions: int = 1          # icosphere level of a lump particle (80 triangles)
     grain_draw: str = "impostor"          # every grain as "impostor" (ray-cast) or "mesh" (36 triangles)
+    grain_cull: bool = True               # skip the grains buried under nearer ones (render/grain_cull.py)
+    grain_cull_depth: int = 2             # ... under this many in each of the 3 x 3 cells about them
+    grain_cull_margin: float = 1.0        # ... each nearer by this many grain widths
     overlay_bump_scale: float = 3.0       # the deformation surface's height b drawn this many times
     hud_font_size: int = 15               # [px]
     hud: bool = True
