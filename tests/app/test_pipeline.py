@@ -67,9 +67,11 @@ def test_a_slow_model_takes_the_steps_that_fit_in_a_frames_drawing():
     session = Session(Simulation(), ScriptedDevice(scenario("tilt-left-right"), DT))
     pipeline = FramePipeline(session, overlap=False)
     assert pipeline.step_limit() is None  # not measured yet: the clock's own cap
-    pipeline.draw_s, pipeline.step_s = 0.030, 0.057   # a step longer than the drawing: one
+    pipeline.draw_s, pipeline.step_s = 0.030, 0.057   # a step longer than a 30 FPS frame: one
     assert pipeline.step_limit() == 1
-    pipeline.draw_s, pipeline.step_s = 0.030, 0.007
-    assert pipeline.step_limit() == 4
+    pipeline.draw_s, pipeline.step_s = 0.025, 0.014   # two fit in 1/30 s: 60 steps/s at 30 FPS
+    assert pipeline.step_limit() == 2
+    pipeline.draw_s, pipeline.step_s = 0.050, 0.007   # those hidden behind a longer drawing
+    assert pipeline.step_limit() == 7
     session.update(0.0)
     assert session.update(0.5, limit=1) == 1 and session.clock.behind

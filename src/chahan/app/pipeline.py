@@ -12,9 +12,11 @@ next frame), and every frame shows the state after all the steps of the frames b
 order: frame k is drawn from the state after the steps frames 0..k-1 took.
 
 When the model is slower than real time, a frame takes at most as many steps as fit in the
-time its drawing takes (at least one): more would only make frames longer, since the model
-cannot go faster than one step after another; the time owed beyond is dropped (the HUD says
-the machine cannot keep up), instead of each frame taking the clock's six steps.
+longer of its drawing's time and :data:`FRAME_BUDGET` (1/30 s), and at least one: steps hidden
+behind the drawing cost nothing, and up to 30 FPS the frames may stretch for the model's sake;
+beyond that more steps a frame would only make the frames longer without simulating faster
+(they run one after another). The time owed beyond is dropped (the HUD says the machine cannot
+keep up), instead of each frame taking the clock's six steps.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from chahan.app.threads import one_thread
 __all__ = ["FramePipeline"]
 
 _SMOOTH = 0.2  # weight of the newest sample in the running step and draw times
+FRAME_BUDGET = 1.0 / 30.0  # [s] a frame may stretch to this for the steps owed (>= 30 FPS)
 
 
 class FramePipeline:
@@ -46,11 +49,11 @@ class FramePipeline:
         self.drawn_steps: list[int] = []   # the step count of the state each frame showed
 
     def step_limit(self) -> int | None:
-        """Most steps the next frame takes: those that fit in the drawing's time, at least
-        one; None (the clock's own cap) before both times are known."""
+        """Most steps the next frame takes: those that fit in the longer of the drawing's time
+        and FRAME_BUDGET, at least one; None (the clock's own cap) before both times are known."""
         if self.draw_s <= 0.0 or self.step_s <= 0.0:
             return None
-        return max(1, int(self.draw_s / self.step_s))
+        return max(1, int(max(self.draw_s, FRAME_BUDGET) / self.step_s))
 
     def _update(self, elapsed: float, limit: int | None) -> tuple[int, float]:
         with one_thread():
