@@ -45,7 +45,7 @@ class FramePipeline:
         self.overlap = overlap
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="chahan-model") if overlap else None
         self.draw_s = 0.0        # [s] running time of drawing a frame (this thread)
-        self.step_s = 0.0        # [s] running time of one model step (the worker)
+        self.step_s = 0.0        # [s] running CPU time of one model step (the worker's thread)
         self.drawn_steps: list[int] = []   # the step count of the state each frame showed
 
     def step_limit(self) -> int | None:
@@ -57,9 +57,12 @@ class FramePipeline:
 
     def _update(self, elapsed: float, limit: int | None) -> tuple[int, float]:
         with one_thread():
-            t = time.perf_counter()
+            # The steps' CPU time (this thread's, where numba runs them on one thread), not their
+            # wall time: on a loaded machine a step drawn beside stretches, and the frames would
+            # take ever fewer steps than the machine can do in a drawing's time.
+            t = time.thread_time()
             steps = self.session.update(elapsed, limit=limit)
-            return steps, time.perf_counter() - t
+            return steps, time.thread_time() - t
 
     def frame(self, elapsed: float, draw) -> int:
         """One frame: ``draw(view)`` the state now while the steps ``elapsed`` [s] of wall time
