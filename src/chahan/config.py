@@ -183,14 +183,17 @@ FIELDS: tuple[Field, ...] = (
        "r: radius of lump and surface particles as a fraction of the grid spacing h (finer grid, smaller particles)",
        0.05, 2.0),
     _f("particles.stiffness", 20.0, "",
-       "k_n = stiffness * m g / r (or the impact rule's, if larger): a particle at rest sinks 1/stiffness of its radius", 1.0, 1.0e5),
-    _f("particles.impact_speed", 0.0, "m/s",
-       "ours, off by default (docs/model.md): k_n is at least what stops a lump (its whole mass, end on) "
-       "meeting a still particle at this speed within particles.impact_overlap radii, k_n >= M (v / (f r))^2 "
-       "(3 holds flying rice); 0: the rule is off", 0.0, 100.0),
-    _f("particles.impact_overlap", 1.8, "",
-       "f: the deepest overlap, in radii, of a lump meeting a still particle at particles.impact_speed",
-       0.05, 2.0),
+       "k_n = stiffness * m g / r: a particle at rest sinks 1/stiffness of its radius", 1.0, 1.0e5),
+    _f("particles.impact_speed", 3.0, "m/s",
+       "ours (docs/model.md): a contact that begins closing faster than particles.impact_trigger is stiffer while "
+       "it closes, so that a lump (its whole mass, end on) meeting a still particle at this speed overlaps it by "
+       "at most particles.impact_overlap radii (3: a 46 cm fall); 0: off, the soft spring alone", 0.0, 100.0),
+    _f("particles.impact_overlap", 1.0, "",
+       "f: the deepest overlap, in radii, of a lump meeting a still particle at particles.impact_speed "
+       "(undamped, from contact)", 0.05, 2.0),
+    _f("particles.impact_trigger", 1.0, "m/s",
+       "a contact that begins closing faster than this is an impact (stiff until its deepest, then soft); "
+       "slower ones, every resting and rolling contact, are the soft spring throughout", 0.0, 100.0),
     _f("particles.shear_stiffness_ratio", 0.25, "", "k_s / k_n of the tangential spring (32)-(34)", 0.0, 10.0),
     _f("particles.damping_ratio", 0.3, "",
        "zeta of the contact dashpot (38)(39): eta = 2 zeta sqrt(k_n m/2)", 0.0, 2.0),

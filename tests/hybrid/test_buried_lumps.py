@@ -5,9 +5,9 @@ surface particles off; before the fix the lumps cut there fell through the rice 
 (tilt-reverse at n = 10: 34.9 mm, 5.8 r, under the surface). The surface is the composite grid C
 (40), linearly interpolated on the mesh triangle under the lump's lowest sphere. A sphere resting
 in the hollow of three surface particles (spacing 2r, tops on C) lies 0.37 r into the surface, and
-the contact springs add their overlap: with the default soft ones (a lump carried into the pile
-at the bulk's 0.3-0.5 m/s overlaps it by 0.3-0.5 r) the bound is 1.5 r, with the impact rule's
-stiff ones (docs/model.md) one radius, the lowest sphere's centre above the rice surface.
+the contact springs add their overlap: with the soft ones (a lump carried into the pile at the
+bulk's 0.3-0.5 m/s overlaps it by 0.3-0.5 r; the default, whose impacts stiffen only contacts that
+begin faster than 0.8 m/s, docs/model.md, and particles.impact_speed = 0) the bound is 1.5 r.
 """
 
 import numpy as np
@@ -36,7 +36,7 @@ def surface_under(grid, heights, x, z):
 
 @pytest.mark.parametrize("overrides,bound", [
     ({}, 1.5),
-    ({"particles.impact_speed": 3.0, "particles.impact_overlap": 1.8}, 1.0),
+    ({"particles.impact_speed": 0.0}, 1.5),
 ])
 def test_no_lump_sinks_under_the_rice_over_tilt_reverse(overrides, bound):
     sim = Simulation(load_config(overrides={"grid.rings": 10, **overrides}), model="proposed")

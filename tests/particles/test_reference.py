@@ -207,3 +207,44 @@ def test_overflowing_contact_histories_are_counted():
         assert counts["history"] == w.contact_overflow_count()
         missed += counts["history"]
     assert missed > 20
+
+
+def _dense_impacts(w):
+    """(P, P+S) int: 1 a latched impact, 0 a contact that is not, -1 no contact (the engine's raw
+    history byte, bit 2)."""
+    P, S = w.particle_count, w.static_count
+    count, partner, _, flags, _ = w._history_by_particle()
+    out = np.full((P, P + S), -1, dtype=np.int64)
+    for i in range(P):
+        for h in range(count[i]):
+            q = partner[i, h]
+            out[i, q if q >= 0 else P + (-q - 1)] = 1 if flags[i, h] & 2 else 0
+    return out
+
+
+def test_impacts_match_reference():
+    """The impact spring (contacts._pair_force) against the brute-force reference: forces, shear
+    springs, sliding and which contacts are impacts, sub-step by sub-step, in a tangle where many
+    contacts begin faster than the trigger."""
+    w = random_world(4, impact=(0.2, 6000.0))
+    p = w.params
+    assert p.dt <= p.impact_dt
+    latched = 0
+    for _ in range(8):
+        shear, sliding, roll = reference.dense_history(w)
+        st = w.state
+        P, S = st.particle_count, st.static_count
+        body = st.particle_body[:P]
+        f_ref, t_ref, shear_ref, slide_ref, contact_ref, roll_ref, impact_ref = reference.contact_forces(
+            p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.dt, st.particle_position[:P],
+            st.particle_velocity[:P], st.body_angular_velocity[body], body, st.static_position[:S],
+            st.static_velocity[:S], st.static_active[:S], shear, sliding, st.body_mu_s[body],
+            st.body_mu_k[body], p.mu_r, roll, _dense_impacts(w), p.impact_speed, p.k_impact)
+        w.step(1)
+        f, t = w.particle_forces()
+        assert np.abs(f - f_ref).max() <= 1e-10 * np.abs(f_ref).max()
+        assert np.abs(t - t_ref).max() <= 1e-10 * np.abs(t_ref).max()
+        impacts = _dense_impacts(w)
+        assert np.array_equal(np.where(contact_ref, impact_ref, -1), impacts)
+        latched += int((impacts > 0).sum())
+    assert latched > 10  # the check can fail: impacts latched and their stiffer springs were compared

@@ -647,3 +647,55 @@ def min_distance(a, b):
             if d < best:
                 best = d
     return best
+
+
+
+@njit(cache=True, inline="always")
+def _closing(xi, vi, xj, vj, reach, horizon, trigger, kick):
+    """Whether spheres at xi, xj (3,) [m] moving at vi, vj (3,) [m/s] may touch (centres ``reach``
+    apart) within ``horizon`` [s] closing faster than ``trigger`` [m/s], ``kick`` [m/s] the most the
+    step may add to their closing speed: their closing speed along the line of centres now, plus
+    ``kick``, above the trigger, and the gap within what the relative speed plus ``kick`` covers."""
+    dx, dy, dz = xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]
+    ux, uy, uz = vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    u = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if d - reach > (u + kick) * horizon or d == 0.0:
+        return False
+    return (ux * dx + uy * dy + uz * dz) / d + kick > trigger
+
+
+@njit(cache=True)
+def impact_ahead(particle_position, particle_velocity, particle_body, particle_count, static_position,
+                 static_velocity, static_active, static_count, radius, horizon, trigger, kick):
+    """Whether some body particle may meet a partner (another body's particle, or an active static)
+    within ``horizon`` [s] closing faster than ``trigger`` [m/s] (:func:`_closing`; ``kick`` [m/s]:
+    gravity's |g| dt, which a body gains against a static; between bodies it cancels, but the
+    contacts' pushes do not, so it is added to both). A World's state arrays (the first
+    ``particle_count`` and ``static_count`` rows live). Brute force over the pairs of a sphere that
+    is fast enough at all (its speed plus the fastest partner's plus ``kick`` above the trigger)."""
+    vb = 0.0
+    for i in range(particle_count):
+        vb = max(vb, math.sqrt(particle_velocity[i, 0] ** 2 + particle_velocity[i, 1] ** 2
+                               + particle_velocity[i, 2] ** 2))
+    vs = 0.0
+    for j in range(static_count):
+        if static_active[j]:
+            vs = max(vs, math.sqrt(static_velocity[j, 0] ** 2 + static_velocity[j, 1] ** 2
+                                   + static_velocity[j, 2] ** 2))
+    reach = 2.0 * radius
+    for i in range(particle_count):
+        xi, vi = particle_position[i], particle_velocity[i]
+        speed = math.sqrt(vi[0] ** 2 + vi[1] ** 2 + vi[2] ** 2)
+        if speed + max(vb, vs) + kick <= trigger:
+            continue
+        if speed + vs + kick > trigger:
+            for j in range(static_count):
+                if static_active[j] and _closing(xi, vi, static_position[j], static_velocity[j], reach, horizon,
+                                                 trigger, kick):
+                    return True
+        for j in range(particle_count):
+            if particle_body[j] != particle_body[i] and _closing(xi, vi, particle_position[j], particle_velocity[j],
+                                                                 reach, horizon, trigger, kick):
+                return True
+    return False

@@ -462,11 +462,26 @@ def lump_motion(p: HybridParams, s: HybridState, gravity, d) -> None:
     s.world.set_body_velocities(None, velocities)  # every body, in slot order
     if p.proposed.surface_near_lumps and s.lumps.count:
         surface_near_lumps(p, s)                          # ours: (47) must not drop a lump through the rice
-    s.world.step(p.substeps)
+    substeps = p.substeps
+    if p.k_impact > 0.0 and impact_ahead(p, s, gravity):
+        substeps = p.impact_substeps                      # ours: an impact's sub-steps (issue 21 point 7)
+    s.world.set_time_step(p.dt / substeps)
+    s.world.step(substeps)
     overflows = s.totals["engine_overflows"]
     for name, count in s.world.overflow_counts().items():
         overflows[name] += count  # the engine's fallbacks, reported with the run's totals
     spill(p, s, confine(p, s, abs(float(gravity[1]))))
+
+
+def impact_ahead(p: HybridParams, s: HybridState, gravity) -> bool:
+    """Whether a body particle and a partner may meet in this step closing faster than the impact
+    speed (``particles.impact_trigger``), so that the World must take an impact's sub-steps (ours,
+    issue 21 point 7; :func:`kernels.impact_ahead`). An OR over pairs, each tested alike from either
+    side: the same for a run and its mirror image."""
+    st = s.world.state
+    return K.impact_ahead(st.particle_position, st.particle_velocity, st.particle_body, st.particle_count,
+                          st.static_position, st.static_velocity, st.static_active, st.static_count,
+                          p.particle_radius, p.dt, p.impact_speed, float(np.linalg.norm(gravity)) * p.dt)
 
 
 def on_rice(p: HybridParams, s: HybridState) -> np.ndarray:

@@ -30,7 +30,7 @@ from chahan import heightfield
 from chahan.hybrid.ingredients import catalogue as ingredient_catalogue
 from chahan.particles import World
 from chahan.particles.structs import OVERFLOWS
-from chahan.particles.world import safe_dt
+from chahan.particles.world import impact_dt, safe_dt
 from chahan.tables import Table
 
 __all__ = ["HybridParams", "HybridState", "lump_offsets", "LUMP", "INGREDIENT", "STEP_COUNTS"]
@@ -64,8 +64,11 @@ class HybridParams:
     dt: float
     g: float
     particle_radius: float
-    substeps: int
+    substeps: int                # sub-steps a step (the soft spring's dt rule) ...
+    impact_substeps: int         # ... and in a step where an impact may begin (its spring's)
     k_n: float
+    impact_speed: float          # [m/s] a contact that begins closing faster is an impact ...
+    k_impact: float              # [N/m] ... stiffer by this while it closes (0: off)
     k_s: float
     eta: float
     conversion_radius: float
@@ -96,13 +99,12 @@ class HybridParams:
         g = c.sim.gravity
         r = pc.radius_factor * grid.spacing
         mass = c.rice.density * 4.0 / 3.0 * math.pi * r**3
-        # a linear spring stops a body of mass M meeting a still one at v within v sqrt(M / k_n): the
-        # impact rule keeps a flying lump's overlap under f r (issue 21; docs/model.md)
-        impact = pp.lump_particles * mass * (pc.impact_speed / (pc.impact_overlap * r)) ** 2
-        k_n = max(pc.stiffness * mass * g / r, impact)
+        k_n = pc.stiffness * mass * g / r
         k_s = pc.shear_stiffness_ratio * k_n
         eta = 2.0 * pc.damping_ratio * math.sqrt(k_n * mass / 2.0)
+        k_impact = impact_stiffness(pp.lump_particles * mass, k_n, pc.impact_speed, pc.impact_overlap * r)
         substeps = max(1, math.ceil(c.sim.dt / (0.95 * safe_dt(mass, k_n, k_s, eta))))
+        impact_substeps = max(substeps, math.ceil(c.sim.dt / (0.95 * impact_dt(mass, k_n, k_impact, k_s, eta))))
         origin = np.array([0.0, c.pan.height_above_counter, 0.0])
         origin.flags.writeable = False
         scratch = max(grid.max_in_disc(max(pp.conversion_radius, c.metrics.warp_distance)), 64)
@@ -112,7 +114,8 @@ class HybridParams:
         on_wall = grid.radii[conventional.rim_band] >= grid.radius * (1.0 - 1e-12)
         pan_params = shape.params
         pan_params.flags.writeable = False
-        return cls(dt=c.sim.dt, g=g, particle_radius=r, substeps=substeps, k_n=k_n, k_s=k_s, eta=eta,
+        return cls(dt=c.sim.dt, g=g, particle_radius=r, substeps=substeps, impact_substeps=impact_substeps, k_n=k_n,
+                   impact_speed=pc.impact_trigger, k_impact=k_impact, k_s=k_s, eta=eta,
                    conversion_radius=pp.conversion_radius, inner_radius=pp.inner_radius_fraction * grid.radius,
                    wall_height=c.pan.wall_height, pan_origin=origin, lump_offsets=lump_offsets(pp.lump_particles, r),
                    contact_cos=pp.contact_cos, mu_bottom=c.rice.mu_kinetic, proposed=pp, particles=pc,
@@ -123,6 +126,14 @@ class HybridParams:
                    rim_length=np.where(on_wall, 2.0 * grid.radius * math.sin(math.pi / (6 * grid.rings)), 0.0),
                    pan_shape=shape, pan_params=pan_params,
                    mu_pan=c.rice.mu_kinetic)
+
+
+def impact_stiffness(mass: float, k_n: float, speed: float, overlap: float) -> float:
+    """k_impact [N/m]: what an impact's spring k_n + k_impact needs to stop a body of ``mass``
+    [kg] meeting a still particle at ``speed`` [m/s] within ``overlap`` [m] from first contact,
+    undamped: M v^2 = (k_n + k_impact) f^2 (the damping takes some off); 0 where the soft spring
+    holds it, or at speed 0 (issue 21 point 7; docs/model.md, "Contacts that hold flying rice")."""
+    return max(0.0, mass * (speed / overlap) ** 2 - k_n)
 
 
 def _body_table() -> Table:
@@ -208,7 +219,8 @@ class HybridState:
         self.base = base
         self.world = World(radius=p.particle_radius, k_n=p.k_n, k_s=p.k_s, eta=p.eta, mu_s=pc.mu_static,
                            mu_k=pc.mu_kinetic, density=config.rice.density, gravity=(0.0, -p.g, 0.0),
-                           dt=p.dt / p.substeps, parallel=None, sort_interval=0, skin=0.0)
+                           dt=p.dt / p.substeps, parallel=None, sort_interval=0, skin=0.0,
+                           impact_speed=p.impact_speed, k_impact=p.k_impact)
         # Results are bitwise the same on any thread count; two threads pay off from a few
         # dozen body particles, as a call here is long (docs/bench.md, "parallel threshold").
         # No Verlet lists (skin 0): the surface moves, so the statics' lists go stale every sub-step.

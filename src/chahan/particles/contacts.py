@@ -41,6 +41,11 @@ BOX_MIN_SPHERES = 3
 # candidates a body's box holds, per grid (more: its spheres search their cells), + 1 spare
 BOX_CAPACITY = 257
 
+# A contact's flags in the history (hist_sliding): sliding (35)-(37), and a latched impact
+# (see _pair_force)
+SLIDING = 1
+IMPACT = 2
+
 # Contact arithmetic may fuse a multiply and an add (a few per cent faster) but never
 # reorders: each fused operation is as odd under exchanging i and j as the pair it
 # replaces, so Newton's third law still holds bitwise (see _pair_force).
@@ -104,16 +109,27 @@ def _shear_force(spring, normal, wt, fn, was_sliding, mu_s, mu_k, k_s, eta, dt):
 
 @njit(cache=True, fastmath=_CONTRACT)
 def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, mu_k,
-                constants):
+                constants, impact):
     """Force on particle i from partner j at x_j - x_i = ``offset`` (3-tuple) [m],
     d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39), plus the rolling resistance when
     ``mu_r > 0`` (see below). vi, wi, vj, wj: the two particles' velocities [m/s] and
     angular velocities [rad/s] (3-tuples); ``spring``, ``was_sliding`` and ``moment``: the
     pair's shear spring [m], sliding flag and rolling moment [N m] from last step's history
-    (zeros for a new contact); constants: (radius, k_n, k_s, eta, mu_r, k_r, dt, (2r)^2).
+    (zeros for a new contact); constants: (radius, k_n, k_s, eta, mu_r, k_r, dt, (2r)^2,
+    impact_speed, k_impact); ``impact``: 1 if the contact is a latched impact (below), 0 if not,
+    -1 for a new contact.
+
+    Impacts (issue 21 point 7; ours): a contact that begins closing faster than
+    ``impact_speed`` [m/s] (w.n at its first sub-step, having arrived in it: delta <= w.n dt) is
+    an impact, and its normal spring is k_n + k_impact for as long as it keeps closing; from the
+    sub-step it stops closing (w.n <= 0, its deepest) on, it is the soft k_n again. So a fast
+    body is stopped by the stiff spring and the energy that spring stored is lost at the turn (a
+    plastic landing: rice does not bounce), while a contact that starts slowly, as every resting
+    and rolling one does, is the soft spring k_n delta throughout, to the bit (k_impact = 0: off).
+    The spring's force is the |F_n| that caps friction (35) and the rolling moment.
 
     Returns (F (3), lever x F + rolling moment (3), new shear spring (3), sliding,
-    new rolling moment (3)).
+    new rolling moment (3), impact).
     Every operation is odd under exchanging i and j, so the two evaluations of a
     body-body pair give exactly opposite forces, shear springs and rolling moments:
     Newton's third law holds bitwise.
@@ -123,10 +139,10 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     tangential dashpot already damps rocking, which moves the contact point). A
     moment M_r kept per contact is turned with the tangent plane, wound by the
     rolling part of the relative rotation, M_r -= k_r (omega_i - omega_j)_t dt, and
-    capped at mu_r R_r k_n delta, with R_r = r/2 (equal spheres) and
+    capped at mu_r R_r |F_n|, with R_r = r/2 (equal spheres) and
     k_r = 2.25 k_n mu_r^2 R_r^2.
     """
-    radius, k_n, k_s, eta, mu_r, k_r, dt, _ = constants
+    radius, k_n, k_s, eta, mu_r, k_r, dt, _, impact_speed, k_impact = constants
     dx, dy, dz = offset
     vix, viy, viz = vi
     wix, wiy, wiz = wi
@@ -154,8 +170,15 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     wtx = rwx - wn * nrx
     wty = rwy - wn * nry
     wtz = rwz - wn * nrz
-    # normal spring (30) plus the normal part of the damping (38); not clipped at 0
+    # normal spring (30) plus the normal part of the damping (38); not clipped at 0; stiffer by
+    # k_impact while an impact closes (wn is the same to the bit from both sides of a pair)
     fn = k_n * delta
+    if impact < 0:
+        impact = 1 if k_impact > 0.0 and wn > impact_speed and delta <= wn * dt else 0
+    elif impact > 0 and wn <= 0.0:
+        impact = 0
+    if impact > 0:
+        fn += k_impact * delta
     Fx = -(fn + eta * wn) * nrx
     Fy = -(fn + eta * wn) * nry
     Fz = -(fn + eta * wn) * nrz
@@ -174,7 +197,7 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
         tx += mx
         ty += my
         tz += mz
-    return (Fx, Fy, Fz, tx, ty, tz, sx, sy, sz, sliding, mx, my, mz)
+    return (Fx, Fy, Fz, tx, ty, tz, sx, sy, sz, sliding, mx, my, mz, impact)
 
 
 @njit(cache=True, inline="always")
@@ -204,17 +227,20 @@ def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, hist_partn
     sx = sy = sz = 0.0
     mx = my = mz = 0.0
     was_sliding = False
+    impact = -1  # a new contact
     if h < old_count:
         sx = hist_shear[cur, row, h, 0]
         sy = hist_shear[cur, row, h, 1]
         sz = hist_shear[cur, row, h, 2]
-        was_sliding = hist_sliding[cur, row, h] != 0
+        flags = hist_sliding[cur, row, h]
+        was_sliding = (flags & SLIDING) != 0
+        impact = 1 if (flags & IMPACT) != 0 else 0
         if mu_r > 0.0:
             mx = hist_roll[cur, row, h, 0]
             my = hist_roll[cur, row, h, 1]
             mz = hist_roll[cur, row, h, 2]
     r = _pair_force(offset, d2, vi, wi, vj, wj, (sx, sy, sz), was_sliding, (mx, my, mz),
-                    mu_s, mu_k, constants)
+                    mu_s, mu_k, constants, impact)
     written = new_count < hist_partner.shape[2]
     if written:
         nxt = 1 - cur
@@ -222,7 +248,7 @@ def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, hist_partn
         hist_shear[nxt, a, new_count, 0] = r[6]
         hist_shear[nxt, a, new_count, 1] = r[7]
         hist_shear[nxt, a, new_count, 2] = r[8]
-        hist_sliding[nxt, a, new_count] = 1 if r[9] else 0
+        hist_sliding[nxt, a, new_count] = (SLIDING if r[9] else 0) | (IMPACT if r[13] else 0)
         if mu_r > 0.0:
             hist_roll[nxt, a, new_count, 0] = r[10]
             hist_roll[nxt, a, new_count, 1] = r[11]
@@ -385,7 +411,7 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
     radius = params.radius
     reach = 2.0 * radius
     constants = (radius, params.k_n, params.k_s, params.eta, params.mu_r, params.k_r,
-                 params.dt, reach * reach)
+                 params.dt, reach * reach, params.impact_speed, params.k_impact)
     # how far past a box the statics' cells are visited: they moved since their (coarse)
     # grid was built by at most its cell's half less the reach (see step_kernel)
     static_margin = max(0.0, 0.5 * static_grid.size[0] - reach)

@@ -18,7 +18,7 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
                    particle_position, particle_velocity, particle_angular_velocity,
                    particle_body, static_position, static_velocity, static_active,
                    shear, sliding, particle_mu_s=None, particle_mu_k=None, mu_r=0.0,
-                   roll=None):
+                   roll=None, impact=None, impact_speed=0.0, k_impact=0.0):
     """One evaluation of the contact forces, and the advanced contact history.
 
     particle_position, particle_velocity (P, 3) [m], [m/s]: body particles;
@@ -31,11 +31,13 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     mu_s and the smaller mu_k of its two bodies, a body-static pair the smaller of
     the body's and the world's. mu_r: rolling resistance (Ai et al. 2011 model C,
     as in the engine); roll (P, P+S, 3) [N m]: the pairs' rolling moments before
-    this step (None: zero).
+    this step (None: zero). impact (P, P+S) int: 1 a latched impact, 0 a contact that is not,
+    -1 no contact before this step (None: no impacts, k_impact unused); impact_speed [m/s],
+    k_impact [N/m]: the engine's impact spring (contacts._pair_force).
 
     Returns force (P, 3) [N], torque (P, 3) [N m] about each particle's centre,
     new shear (P, P+S, 3), new sliding (P, P+S), contact (P, P+S) bool, new rolling
-    moment (P, P+S, 3).
+    moment (P, P+S, 3); and, when ``impact`` is given, the new impact (P, P+S) (0/1).
     """
     P = particle_position.shape[0]
     S = static_position.shape[0]
@@ -59,6 +61,10 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     wn = np.einsum("ijk,ijk->ij", w, n)
     wt = w - wn[:, :, None] * n
     fn = k_n * delta
+    if impact is not None:
+        new_impact = np.where(impact < 0, (k_impact > 0.0) & (wn > impact_speed) & (delta <= wn * dt),
+                              (impact > 0) & (wn > 0.0)) & contact
+        fn = fn + np.where(new_impact, k_impact * delta, 0.0)
     if particle_mu_s is None:
         particle_mu_s = np.full(P, mu_s)
         particle_mu_k = np.full(P, mu_k)
@@ -96,6 +102,8 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     torque = (np.cross(lever, F) + m).sum(axis=1)
     new_shear = np.where(contact[:, :, None], s, 0.0)
     new_sliding = contact & slide
+    if impact is not None:
+        return force, torque, new_shear, new_sliding, contact, m, new_impact.astype(np.int64)
     return force, torque, new_shear, new_sliding, contact, m
 
 

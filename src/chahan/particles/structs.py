@@ -16,8 +16,10 @@ from numba import njit
 
 # What does not change within a step call: dt [s], radius [m], k_n, k_s [N/m], eta [N s/m],
 # mu_s, mu_k, mu_r, k_r [N m/rad] (rolling stiffness), skin [m] (Verlet lists; 0: none),
-# gravity (3,) [m/s^2].
-Params = namedtuple("Params", "dt radius k_n k_s eta mu_s mu_k mu_r k_r skin gravity")
+# gravity (3,) [m/s^2], impact_speed [m/s] and k_impact [N/m] (a contact that begins closing
+# faster is stiffer by k_impact while it closes; 0: never).
+Params = namedtuple("Params", "dt radius k_n k_s eta mu_s mu_k mu_r k_r skin gravity impact_speed "
+                              "k_impact")
 
 # Rigid bodies, slots 0..count-1: particle_start (B + 1,), mass (B,) [kg], inertia_inv
 # (B, 3, 3) body frame, friction mu_s, mu_k (B,), position (B, 3) [m], momentum P (B, 3),

@@ -11,18 +11,19 @@ Units: lengths [m], masses [kg], times [s], forces [N], angles [rad].
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from . import structs
-from .contacts import BOX_CAPACITY
+from .contacts import BOX_CAPACITY, SLIDING
 from .integrate import refresh_bodies
 from .rotation import rotation_from_quaternion
 from .step import any_static_moving, renumber_partners, set_statics, step_entry
 
-__all__ = ["ParticleParams", "ParticleState", "World", "safe_dt", "check_dt"]
+__all__ = ["ParticleParams", "ParticleState", "World", "safe_dt", "check_dt", "impact_dt"]
 
 _SPHERE_INERTIA = 0.4  # I = (2/5) m r^2 of a solid sphere about its centre
 
@@ -72,6 +73,11 @@ class ParticleParams:
     mu_r: rolling resistance (Ai, Chen, Rotter & Ooi 2011, model C): each contact's
     rolling moment is capped at mu_r R_r k_n delta, R_r = r/2; 0 (default) turns it
     off. A sphere on a plane of statics then holds on slopes up to tan = mu_r/2.
+    impact_speed [m/s], k_impact [N/m]: a contact that begins closing faster than
+    ``impact_speed`` is stiffer by ``k_impact`` while it closes, the soft k_n from its deepest on
+    (see :func:`contacts._pair_force`; 0, the default: off). dt is checked against the soft
+    spring; :attr:`impact_dt` is the same rule on k_n + k_impact, and impacts latch only in steps
+    at a dt that small (:meth:`World.set_time_step`; at a coarser one every contact is soft).
     """
 
     radius: float
@@ -84,14 +90,17 @@ class ParticleParams:
     dt: float
     contact_capacity: int = 16
     mu_r: float = 0.0
+    impact_speed: float = 0.0
+    k_impact: float = 0.0
 
     def __post_init__(self):
-        for name in ("radius", "k_n", "k_s", "eta", "mu_s", "mu_k", "density", "dt", "mu_r"):
+        for name in ("radius", "k_n", "k_s", "eta", "mu_s", "mu_k", "density", "dt", "mu_r",
+                     "impact_speed", "k_impact"):
             object.__setattr__(self, name, _finite_float(name, getattr(self, name)))
         for name in ("radius", "k_n", "density", "dt"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("k_s", "eta", "mu_s", "mu_k", "mu_r"):
+        for name in ("k_s", "eta", "mu_s", "mu_k", "mu_r", "impact_speed", "k_impact"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.mu_k > self.mu_s:
@@ -133,6 +142,11 @@ class ParticleParams:
         """Largest dt [s] this engine accepts at the default density (see :func:`safe_dt`)."""
         return safe_dt(self.particle_mass, self.k_n, self.k_s, self.eta, self.mu_r)
 
+    @property
+    def impact_dt(self) -> float:
+        """:func:`impact_dt` of these springs [s]."""
+        return impact_dt(self.particle_mass, self.k_n, self.k_impact, self.k_s, self.eta, self.mu_r)
+
 
 def safe_dt(mass: float, k_n: float, k_s: float, eta: float, mu_r: float = 0.0) -> float:
     """Largest accepted step [s] for spheres of ``mass`` [kg].
@@ -158,6 +172,19 @@ def safe_dt(mass: float, k_n: float, k_s: float, eta: float, mu_r: float = 0.0) 
     if eta > 0.0:
         t = min(t, m_t / (2.0 * eta))
     return t
+
+
+# An impact's stiff spring acts only while the contact closes, a quarter of its period: IMPACT_STEPS
+# times safe_dt's step on it still gives 2.5 sub-steps to that quarter (omega dt = 0.63 for a sphere
+# on a static), where safe_dt keeps ten to a half period for the lasting contacts of a pile.
+IMPACT_STEPS = 2.0
+
+
+def impact_dt(mass: float, k_n: float, k_impact: float, k_s: float, eta: float, mu_r: float = 0.0) -> float:
+    """The largest step [s] at which impacts latch (:func:`contacts._pair_force`): IMPACT_STEPS times
+    :func:`safe_dt` on the impact's spring k_n + k_impact, and never above :func:`safe_dt`."""
+    return min(safe_dt(mass, k_n, k_s, eta, mu_r),
+               IMPACT_STEPS * safe_dt(mass, k_n + k_impact, k_s, eta, mu_r))
 
 
 def check_dt(dt: float, mass: float, k_n: float, k_s: float, eta: float,
@@ -404,12 +431,13 @@ class World:
 
     def __init__(self, radius, k_n, k_s, eta, mu_s, mu_k, density, gravity=(0.0, -9.81, 0.0),
                  dt=None, contact_capacity=16, parallel=None, mu_r=0.0, sort_interval=None,
-                 skin=None):
+                 skin=None, impact_speed=0.0, k_impact=0.0):
         if dt is None:
             raise ValueError("dt must be given: the integration step [s]")
         self.params = ParticleParams(radius=radius, k_n=k_n, k_s=k_s, eta=eta, mu_s=mu_s,
                                      mu_k=mu_k, density=density, dt=dt,
-                                     contact_capacity=contact_capacity, mu_r=mu_r)
+                                     contact_capacity=contact_capacity, mu_r=mu_r,
+                                     impact_speed=impact_speed, k_impact=k_impact)
         if parallel not in (None, True, False):
             raise ValueError(f"parallel must be None, True or False, got {parallel!r}")
         self.parallel = parallel
@@ -455,6 +483,22 @@ class World:
     def time_step(self) -> float:
         """dt [s]."""
         return self.params.dt
+
+    def set_time_step(self, dt) -> None:
+        """dt [s] from the next step on, checked as the constructor's (a caller that raises its
+        sub-steps while an impact may be met, :attr:`ParticleParams.impact_dt`)."""
+        dt = _finite_float("dt", dt)
+        if dt == self.params.dt:
+            return
+        if dt <= 0.0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        p, st = self.params, self.state
+        lightest = p.particle_mass  # and the lightest body's spheres (their own density)
+        if st.body_count:
+            lightest = min(lightest, float(st.body_sphere_mass[:st.body_count].min()))
+        check_dt(dt, lightest, p.k_n, p.k_s, p.eta, p.mu_r)
+        self.params = dataclasses.replace(p, dt=dt)
+        self._kargs = None
 
     # ------------------------------------------------------------------ control
 
@@ -815,8 +859,12 @@ class World:
         if self._kargs is None:
             self._lists_valid = False
             p, st = self.params, self.state
+            # impacts latch only at a dt that resolves their spring: at a coarser one the stiff
+            # spring would throw the body back faster than it came (omega dt near 2)
+            k_impact = p.k_impact if p.dt <= p.impact_dt * (1.0 + 1e-9) else 0.0
             params = structs.Params(p.dt, p.radius, p.k_n, p.k_s, p.eta, p.mu_s, p.mu_k, p.mu_r,
-                                    p.rolling_stiffness, self.skin, self._gravity)
+                                    p.rolling_stiffness, self.skin, self._gravity,
+                                    p.impact_speed, k_impact)
             bodies = structs.Bodies(st.body_count, st.body_particle_start, st.body_mass,
                                     st.body_inertia_inv, st.body_mu_s, st.body_mu_k,
                                     st.body_position, st.body_momentum, st.body_angular_momentum,
@@ -973,7 +1021,7 @@ class World:
         count, partner, shear, sliding, _ = self._history_by_particle()
         used = np.arange(C)[None, :] < count[:, None]
         particle = np.nonzero(used)[0]
-        return particle, partner[used], shear[used], sliding[used].astype(bool)
+        return particle, partner[used], shear[used], (sliding[used] & SLIDING).astype(bool)
 
     def rolling_moments(self) -> np.ndarray:
         """Rolling moment M_r (K, 3) [N m] on the particle of each contact, in the order
