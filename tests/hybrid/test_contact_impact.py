@@ -60,7 +60,7 @@ def end_on(p):
 
 
 @pytest.mark.parametrize("rings", [10, 20])
-@pytest.mark.parametrize("body,speed", [("sphere", 1.0), ("sphere", 1.4), ("sphere", 3.0), ("lump", 1.4), ("lump", 3.0)])
+@pytest.mark.parametrize("body,speed", [("sphere", 1.2), ("sphere", 1.4), ("sphere", 3.0), ("lump", 1.4), ("lump", 3.0)])
 def test_an_impact_is_the_damped_stiff_spring_until_its_deepest(rings, body, speed):
     """At 10 times an impact step's sub-steps the law itself, within 1 % of the hand-worked peak; at
     the model's own, within 6 %."""
