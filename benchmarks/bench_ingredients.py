@@ -3,6 +3,13 @@
     python benchmarks/bench_ingredients.py [--rings 10 20] [--counts 0 20 100] [--repeats 3] [--threads N] [--quick]
     python benchmarks/bench_ingredients.py --profile [--rings 20] [--counts 0 100]   # the engine's stages
     python benchmarks/bench_ingredients.py --stages [--rings 20] [--counts 0 100]    # ... in the running model
+    python benchmarks/bench_ingredients.py --ab [--rings 20] [--counts 100] [--spheres 0.25 0.125 ...]
+
+``--ab`` (issue 21 point 8): the CPU time of the same run with the ingredients as the thesis's
+models built them before (their kind's ``cells``, spheres of the lumps' radius: a diced egg a
+24 mm cube at n = 10) and at their real size and shape (spheres of ``--spheres`` times its size,
+``particles.ingredient_sphere_fraction``), alternating in one process; old/new > 1: the new is
+faster.
 
 ``--threads`` (default: every core, as ``chahan`` runs) sets numba's threads; the proposed
 model's particle engine uses them from a few dozen body particles on, the heightfield stages
@@ -44,10 +51,26 @@ def _controls(dt: float, seconds: float) -> list:
     return list(scenario(SCENARIO).controls(dt, seconds + 1.0))
 
 
-def measure(rings: int, count: int, seconds: float, warmed=None) -> tuple[float, int, float]:
+def _cells_only(sim) -> None:
+    """The ingredients as the thesis's models built them before issue 21 point 8: a kind without
+    a shape is a body of its ``cells`` at the lumps' radius (chahan.hybrid.bodies)."""
+    from dataclasses import replace
+
+    s = sim.engine.bodies.state
+    s.kinds = {k: replace(v, shape=None, size=None) for k, v in s.kinds.items()}
+
+
+def measure(rings: int, count: int, seconds: float, warmed=None, cells: bool = False,
+            sphere: float | None = None) -> tuple[float, int, float]:
     """(steps/s, particles in contact tests at the end, share of the step in the particle engine);
-    ``warmed()``, if given, is called when the untimed second is over."""
-    sim = Simulation(load_config(overrides={"grid.rings": rings}), model="proposed")
+    ``warmed()``, if given, is called when the untimed second is over. ``cells``: the ingredients
+    as their kind's cells (the old bodies); ``sphere``: their spheres' radius over their size."""
+    overrides = {"grid.rings": rings}
+    if sphere is not None:
+        overrides["particles.ingredient_sphere_fraction"] = sphere
+    sim = Simulation(load_config(overrides=overrides), model="proposed")
+    if cells:
+        _cells_only(sim)
     for k in range(count):
         sim.add_ingredient(KINDS[k % len(KINDS)])
     controls = _controls(sim.config.sim.dt, seconds)
@@ -138,6 +161,49 @@ def _stage_table(rings: int, counts, seconds: float, repeats: int, timing) -> No
               + " ".join(f"{u:12.0f}" for u in stage_us))
 
 
+def _cpu(rings, count, seconds, cells, sphere) -> float:
+    """CPU seconds a timed step of one :func:`measure` run."""
+    t = [0.0]
+
+    def warmed():
+        t[0] = time.process_time()
+
+    measure(rings, count, seconds, warmed=warmed, cells=cells, sphere=sphere)
+    cpu = time.process_time() - t[0]
+    return cpu / (len(_controls(load_config().sim.dt, seconds)) - UNTIMED)
+
+
+def ab(rings, counts, spheres, seconds: float, repeats: int) -> None:
+    """Issue 21 point 8: ms of CPU a step with the ingredients as cells (old) and at their real
+    size (new, for each sphere radius), alternating old, new, old, new ... in this process."""
+    import os
+
+    measure(rings[0], 4, 0.1)
+    measure(rings[0], 4, 0.1, cells=True)
+    print(f"# CPU time a step, numba threads {numba.get_num_threads()}, load {os.getloadavg()[0]:.2f}")
+    print(f"{'rings':>5} {'ingredients':>11} {'r_i/size':>9} {'old ms':>8} {'new ms':>8} {'old/new':>8} "
+          f"{'ratios':>24} {'sub-steps':>10}")
+    for n in rings:
+        for count in counts:
+            for sphere in spheres:
+                old, new, ratios = [], [], []
+                for _ in range(repeats):
+                    o = _cpu(n, count, seconds, True, sphere)
+                    w = _cpu(n, count, seconds, False, sphere)
+                    old.append(o)
+                    new.append(w)
+                    ratios.append(o / w)
+                sim = Simulation(load_config(overrides={"grid.rings": n} | (
+                    {} if sphere is None else {"particles.ingredient_sphere_fraction": sphere})), model="proposed")
+                for k in range(count):
+                    sim.add_ingredient(KINDS[k % len(KINDS)])
+                sub = f"{sim.engine.bodies.params.substeps}->{sim.engine.bodies.state.substeps}"
+                radius = sim.engine.bodies.params.ingredient_sphere
+                print(f"{n:5d} {count:11d} {radius:9.3f} {statistics.median(old) * 1e3:8.2f} "
+                      f"{statistics.median(new) * 1e3:8.2f} {statistics.median(ratios):8.2f} "
+                      f"{' '.join(f'{r:.2f}' for r in ratios):>24} {sub:>10}", flush=True)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rings", type=int, nargs="+", default=[10, 20])
@@ -150,6 +216,11 @@ def main() -> None:
                    help="instead: the engine's stages after 4 s, for each of --rings and --counts (1 thread)")
     p.add_argument("--stages", action="store_true",
                    help="instead: us a step in each stage of the engine's step kernel, in the running model")
+    p.add_argument("--ab", action="store_true",
+                   help="instead: CPU time of the ingredients as cells (old) against their real size (new), "
+                        "alternating in one process, for each of --spheres")
+    p.add_argument("--spheres", type=float, nargs="+", default=[None],
+                   help="--ab: the real-size bodies' sphere radius over their size (default: the config's)")
     a = p.parse_args()
     if not 1 <= a.threads <= numba.config.NUMBA_NUM_THREADS:
         p.error(f"--threads {a.threads}: allowed 1..{numba.config.NUMBA_NUM_THREADS} (numba's NUMBA_NUM_THREADS)")
@@ -160,6 +231,9 @@ def main() -> None:
                 profile(n, count, 4.0)
         return
     repeats, seconds = (1, 2.0) if a.quick else (a.repeats, 6.0)
+    if a.ab:
+        ab(a.rings, a.counts, a.spheres, seconds, repeats)
+        return
     if a.stages:
         for n in a.rings:
             stages(n, a.counts, seconds, repeats)

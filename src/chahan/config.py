@@ -196,6 +196,10 @@ FIELDS: tuple[Field, ...] = (
        "zeta of the contact dashpot (38)(39): eta = 2 zeta sqrt(k_n m/2)", 0.0, 2.0),
     _f("particles.mu_static", 0.5, "", "mu_s between rice particles (35)", 0.0, 5.0),
     _f("particles.mu_kinetic", 0.4, "", "mu_k between rice particles (35)-(37); must be <= mu_s", 0.0, 5.0),
+    _f("particles.ingredient_sphere_fraction", 0.25, "",
+       "ours (issue 21 point 8): the radius of the spheres an ingredient's real shape (data/ingredients.toml) is "
+       "built of in the thesis's models, as a fraction of its size (0.25: two spheres across a diced egg), at "
+       "most r; smaller: truer surfaces, more and lighter spheres, more sub-steps (docs/model.md)", 0.05, 0.3),
     # --- proposed model (SPEC 4, thesis 3) ---------------------------------------------
     _f("proposed.conversion_radius", 0.018, "m",
        "r of 3.6-3.10: scan-line spacing 2r (41), extraction (42), return (46) and display (48) radius",

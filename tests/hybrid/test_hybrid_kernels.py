@@ -180,9 +180,10 @@ def test_what_left_the_pan_flies_and_lands_as_the_numpy_step():
     gravity[::5] += [1.0, 4.0, -2.0]  # some in the frame that moves with a pan
     pan, counter = flight_pan(), (0.3, 2.0, -0.9)
     want = [a.copy() for a in (particles, velocity, landed)]
-    gone_want = ref.fly(want[0], start, want[1], want[2], keeps, gravity, 1 / 60, 0.003, counter, pan)
+    radii = np.where(rng.random(f) < 0.5, 0.003, rng.uniform(0.001, 0.003, f))  # lumps' and ingredients' spheres
+    gone_want = ref.fly(want[0], start, want[1], want[2], keeps, gravity, 1 / 60, radii, counter, pan)
     gone = np.zeros(f, dtype=np.bool_)
-    count = K.fly(particles, start, velocity, landed, keeps, gravity, 1 / 60, 0.003, counter, pan, gone)
+    count = K.fly(particles, start, velocity, landed, keeps, gravity, 1 / 60, radii, counter, pan, gone)
     for got, expected in zip((particles, velocity), want[:2]):
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(landed, want[2])
@@ -214,7 +215,7 @@ def test_a_body_flying_at_the_pan_never_ends_a_step_inside_its_metal():
     landed, keeps, gone = -np.ones(f), np.zeros(f, dtype=bool), np.zeros(f, dtype=np.bool_)
     gravity = np.tile([0.0, -9.81, 0.0], (f, 1))
     for _ in range(6):
-        K.fly(particles, start, velocity, landed, keeps, gravity, dt, r, (0.6, 2.0, -0.9), pan, gone)
+        K.fly(particles, start, velocity, landed, keeps, gravity, dt, np.full(f, r), (0.6, 2.0, -0.9), pan, gone)
         d = np.array([distance(params, *((p - origins[0]) @ rest))[0] for p in particles])
         assert d.min() >= r - 1e-9
 
@@ -257,19 +258,22 @@ def test_confine_bodies_as_the_numpy_passes(seed):
     particles, slot, positions = random_bodies(rng, 60, r, [r, 3.0 * r][seed % 2])  # wide ones need passes
     velocities = rng.normal(0.0, 0.3, (60, 3))
     velocities[:5, [0, 2]] = 0.0  # not sliding: no friction to apply
-    want = ref.confine_bodies(particles, slot, positions, velocities, r, pan_radius, wall_height, mu, g_normal, dt)
+    # equal spheres (lumps), or some bodies of smaller ones (ingredients at their real size)
+    radius = np.full(len(slot), r) if seed < 2 else np.where(slot % 3 == 0, rng.uniform(0.2, 1.0, 60)[slot] * r, r)
+    want = ref.confine_bodies(particles, slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
+                              dt)
     fixed = np.zeros(60, dtype=np.bool_)
     before = positions.copy()
-    count = K.confine_bodies(particles, slot, positions, velocities, r, pan_radius, wall_height, mu, g_normal, dt,
-                             fixed)
+    count = K.confine_bodies(particles, slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
+                             dt, fixed)
     for got, expected in zip((particles, positions, velocities, fixed), want):
         np.testing.assert_array_equal(got, expected)  # the same arithmetic: bit for bit
     assert count == fixed.sum() and 0 < count < 60
     np.testing.assert_array_equal(positions[~fixed], before[~fixed])
     # what it is for: every particle on the bottom, and inside the wall below its top
-    assert particles[:, 1].min() >= r - 1e-15
+    assert (particles[:, 1] - radius).min() >= -1e-15
     low = particles[:, 1] < wall_height
-    assert np.hypot(particles[low, 0], particles[low, 2]).max() <= pan_radius - r
+    assert (np.hypot(particles[low, 0], particles[low, 2]) + radius[low]).max() <= pan_radius
     moved_up = positions[:, 1] > before[:, 1]
     assert moved_up.any() and (velocities[moved_up, 1] >= 0.0).all()
 
@@ -282,8 +286,8 @@ def test_confine_bodies_slides_with_kinetic_friction_and_stops_at_the_wall():
     positions = particles.copy()
     velocities = np.array([[0.2, -0.1, 0.0], [0.05, -0.3, 0.4]])
     fixed = np.zeros(2, dtype=np.bool_)
-    assert K.confine_bodies(particles, np.arange(2), positions, velocities, r, 0.12, 0.05, mu, g_normal, dt,
-                            fixed) == 2
+    assert K.confine_bodies(particles, np.arange(2), positions, velocities, np.full(2, r), 0.12, 0.05, mu, g_normal,
+                            dt, fixed) == 2
     assert positions[0, 1] == pytest.approx(r) and velocities[0, 1] == 0.0
     assert velocities[0, 0] == pytest.approx(0.2 - mu * g_normal * dt, rel=1e-12)
     assert positions[1, 2] == pytest.approx(0.12 - r, abs=1e-11)
@@ -306,8 +310,9 @@ def test_ingredients_on_rice_as_numpy(seed):
     for i, b in enumerate(bodies):  # lowest spheres about the rice there, some within 2r, some above
         particles[start[b]:start[b + 1], 1] = composite[nearest[i]] + rng.uniform(-r, 5.0 * r, sizes[b])
     out = np.empty(25, dtype=np.bool_)
-    K.ingredients_on_rice(particles, start, bodies, nearest, composite, r, out)
-    expected = ref.ingredients_on_rice(particles, start, bodies, nearest, composite, r)
+    spheres = np.full(start[-1], r) if seed < 2 else rng.uniform(0.2 * r, r, start[-1])
+    K.ingredients_on_rice(particles, start, bodies, nearest, composite, r, spheres, out)
+    expected = ref.ingredients_on_rice(particles, start, bodies, nearest, composite, r, spheres)
     np.testing.assert_array_equal(out, expected)
     assert out.any() and not out.all()
 
@@ -319,7 +324,8 @@ def test_ingredients_on_rice_by_hand():
     particles = np.array([[0.0, 0.01 + 3.0 * r - 1e-6, 0.0], [0.0, 0.01 + 3.0 * r + 1e-6, 0.0],
                           [0.0, r, 0.0], [0.0, r, 0.0]])
     out = np.empty(4, dtype=np.bool_)
-    K.ingredients_on_rice(particles, np.arange(5), np.arange(4), np.array([0, 0, 1, 2]), composite, r, out)
+    K.ingredients_on_rice(particles, np.arange(5), np.arange(4), np.array([0, 0, 1, 2]), composite, r, np.full(4, r),
+                          out)
     np.testing.assert_array_equal(out, [True, False, False, False])
 
 

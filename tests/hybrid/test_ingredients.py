@@ -80,7 +80,7 @@ def test_an_ingredient_dropped_on_a_flat_pile_comes_to_rest_on_its_surface(kind)
     pan = ing["pan_positions"]
     lowest = pan[np.argmin(pan[:, 1])]
     nearest = int(np.argmin(np.hypot(*(sim.grid.positions - lowest[[0, 2]]).T)))
-    gap = (lowest[1] - r) - sim.heights[nearest]
+    gap = (lowest[1] - ing["radius"]) - sim.heights[nearest]  # its own spheres' radius (issue 21 point 8)
     assert abs(gap) <= r, f"{kind}: its lowest sphere is {gap * 1e3:+.1f} mm off the rice surface"
     speed = np.abs(np.diff([find(sim, ident)["pan_positions"].mean(0)[1] for _ in range(1)]))
     assert ing["state"] == "in_pan" and np.all(speed < 1e-3)
@@ -140,15 +140,17 @@ def test_ingredients_sloshing_with_the_rice_touch_every_surface_particle_they_re
     deepest = 0.0
     for control in scenario("bench").controls(sim.config.sim.dt, 2.0):
         sim.step(control)
-        spheres = np.concatenate([i["pan_positions"] for i in sim.ingredients() if i["state"] == "in_pan"])
+        inside = [i for i in sim.ingredients() if i["state"] == "in_pan"]
+        spheres = np.concatenate([i["pan_positions"] for i in inside])
+        reach = r + np.concatenate([np.full(len(i["pan_positions"]), i["radius"]) for i in inside])[:, None]
         statics = h.world.static_positions()
         d = np.linalg.norm(spheres[:, None, :] - statics[None, :, :], axis=2)
-        near = d <= 2.0 * r
+        near = d <= reach  # touching: r + r_i (issue 21 point 8: ingredients of their own spheres)
         inactive = near & ~h.world.static_active()[None, :]
         touching += near.sum()
         missed += inactive.sum()
         if inactive.any():
-            deepest = max(deepest, 2.0 * r - d[inactive].min())
+            deepest = max(deepest, (reach - d)[inactive].max())
     assert touching > 5000, "the ingredients lay on the rice"
     assert missed <= 1e-3 * touching, f"{missed} of {touching} overlaps with inactive surface particles"
     # 0.8 r since the slope collapse settles within the step (issue 21 point 5): the surface
@@ -205,9 +207,11 @@ def test_no_ingredient_below_the_bottom_or_outside_the_wall_over_100k_random_ste
         steps += n
         pan = h.particles_of(INGREDIENT)
         if len(pan):
-            assert np.all(pan[:, 1] >= r - 1e-9), "below the pan bottom while in the pan"
+            own = h.world.particle_radii()[h.layout()[2] == INGREDIENT]  # each sphere's radius
+            assert r >= own.max()
+            assert np.all(pan[:, 1] >= own - 1e-9), "below the pan bottom while in the pan"
             low = pan[:, 1] < wall
-            assert np.all(np.hypot(pan[low, 0], pan[low, 2]) <= radius - r + 1e-9), "outside the wall"
+            assert np.all(np.hypot(pan[low, 0], pan[low, 2]) <= radius - own[low] + 1e-9), "outside the wall"
         assert len(sim.ingredients()) == 6
         assert np.all(np.isfinite(sim.heights))
 
@@ -220,5 +224,7 @@ def test_each_kind_keeps_its_own_density_and_friction_in_the_engine():
         spec = catalogue()[kind]
         body = int(h.world.body_ids()[h.layout()[3][-1]])
         assert h.world.body_friction(body) == pytest.approx((spec.mu_static, spec.mu_kinetic))
-        sphere = 4.0 / 3.0 * math.pi * sim.particle_radius**3
-        assert h.world.body_mass(body) == pytest.approx(spec.density * sphere * len(spec.cells))
+        # its real mass (issue 21 point 8): its shape's volume at its size times the density
+        size = float(h.ingredients.ingredient_size[-1])
+        volume = size ** 3 if kind == "egg" else math.pi / 6.0 * size ** 3
+        assert h.world.body_mass(body) == pytest.approx(spec.density * volume, rel=1e-12)

@@ -1,11 +1,12 @@
 """The ingredients' heat in the thesis's models (issue 23: "ingredients heat too"; docs/heat.md).
 
-Each ingredient is one lumped body of its kind's real mass (``density`` times the volume of
-its shape at the middle of its size range, as the grains model builds it) and a specific heat
+Each ingredient is one lumped body of its real mass (``density`` times the volume of its shape
+at its own size, drawn in its kind's range as the grains model draws it; the middle of the range
+for a piece without one) and a specific heat
 from its water fraction (:attr:`chahan.hybrid.ingredients.IngredientKind.specific_heat`). Its
 surface ``A`` is its real shape's, split three ways each step:
 
-- on the metal, when its lowest sphere is within 10 % of its radius of the pan's bottom: the
+- on the metal, when its lowest sphere is within 10 % of its radius (its own spheres') of the pan's bottom: the
   footprint ``A_foot`` the grains model's body has on its flattest side (its lowest layer of
   spheres, each ``min(patch, 4 r^2)``), at ``heat.pan_coefficient``;
 - in the rice: the part of the rest below the rice's surface at its nearest vertex (base grid
@@ -42,25 +43,28 @@ class IngredientHeat:
         self.temperature = np.zeros(0)
         self.water = np.zeros(0)
         self.energy = np.zeros(4)
-        self._kinds: dict[str, tuple[float, float, float, float]] = {}
+        self._kinds: dict[tuple[str, float], tuple[float, float, float, float]] = {}
         self._h_rice = float(h.bed_conductivity) / float(config.grains.width)
 
-    def kind_heat(self, spec) -> tuple[float, float, float, float]:
-        """(mass [kg], capacity [J/K], surface [m^2], footprint on the metal [m^2]) of ``spec``
-        (an IngredientKind with a shape) at the middle of its size range."""
-        if spec.key not in self._kinds:
+    def kind_heat(self, spec, size: float = 0.0) -> tuple[float, float, float, float]:
+        """(mass [kg], capacity [J/K], surface [m^2], footprint on the metal [m^2]) of a piece of
+        ``spec`` (an IngredientKind with a shape) of ``size`` [m] (0: the middle of its range)."""
+        if size <= 0.0:
+            size = 0.5 * (spec.size[0] + spec.size[1])
+        key = (spec.key, float(size))
+        if key not in self._kinds:
             from chahan.grains.ingredients import body_shape
 
             radius = 0.5 * float(self.config.grains.width)
-            shape = body_shape(spec.shape, 0.5 * (spec.size[0] + spec.size[1]), radius)
+            shape = body_shape(spec.shape, size, radius)
             patch = shape.surface / len(shape.rest)
             lowest = int(np.sum(shape.rest[:, 1] - shape.rest[:, 1].min() < 1e-9))
             mass = spec.density * shape.volume
-            self._kinds[spec.key] = (mass, mass * spec.specific_heat, shape.surface,
-                                     min(shape.surface, lowest * min(patch, 4.0 * radius * radius)))
-        return self._kinds[spec.key]
+            self._kinds[key] = (mass, mass * spec.specific_heat, shape.surface,
+                                min(shape.surface, lowest * min(patch, 4.0 * radius * radius)))
+        return self._kinds[key]
 
-    def _grow(self, ids: np.ndarray, kinds: np.ndarray, specs) -> None:
+    def _grow(self, ids: np.ndarray, kinds: np.ndarray, specs, sizes: np.ndarray) -> None:
         """Room for ingredients ``ids``: new ones start at ``heat.initial_temperature`` with all
         their kind's water."""
         top = int(ids.max()) + 1 if ids.size else 0
@@ -69,24 +73,25 @@ class IngredientHeat:
             self.temperature = np.r_[self.temperature, np.full(grow, float(self.config.heat.initial_temperature))]
             self.water = np.r_[self.water, np.full(grow, np.nan)]
         fresh = np.isnan(self.water[ids])
-        for i, k in zip(ids[fresh], kinds[fresh]):
+        for i, k, size in zip(ids[fresh], kinds[fresh], sizes[fresh]):
             spec = specs[k]
-            self.water[i] = self.kind_heat(spec)[0] * spec.water
+            self.water[i] = self.kind_heat(spec, size)[0] * spec.water
 
     def cook(self, specs, rice, places, particle_radius: float, dt: float) -> None:
         """One step of ``dt`` [s]. ``specs``: the IngredientKinds by kind index; ``places``:
-        (ids, kind indices, lowest and highest sphere-centre heights, centres) as
-        :func:`chahan.hybrid.bodies.ingredient_places` gives them (pan frame [m]; NaN: it has
-        left the pan). ``rice``: the model's Rice (its base grid F's heights and its columns'
+        (ids, kind indices, lowest and highest sphere-centre heights, centres, and optionally
+        sizes and sphere radii) as :func:`chahan.hybrid.bodies.ingredient_places` gives them (pan
+        frame [m]; NaN: it has left the pan; without sizes each piece is its kind's middle size,
+        without radii its spheres are ``particle_radius`` [m]). ``rice``: the model's Rice (its base grid F's heights and its columns'
         heat, which the exchange changes)."""
-        ids, kinds, low, high, centre = places
+        ids, kinds, low, high, centre = places[:5]
         if not ids.size:
             return
-        self._grow(ids, kinds, specs)
+        sizes = places[5] if len(places) > 5 else np.zeros(ids.size)
+        r = places[6] if len(places) > 6 else np.full(ids.size, float(particle_radius))
+        self._grow(ids, kinds, specs, sizes)
         h = self.config.heat
-        table = np.array([self.kind_heat(s) for s in specs])  # (kinds, 4)
-        mass, capacity, surface, foot = table[kinds].T
-        r = particle_radius
+        mass, capacity, surface, foot = np.array([self.kind_heat(specs[k], z) for k, z in zip(kinds, sizes)]).T
         in_pan = ~np.isnan(low)
         col, grid = rice.heat, rice.grid
         heights = rice.base.heights

@@ -172,7 +172,8 @@ def add_lump_display(display, areas, lump_xz, lump_volume, radius, spacing, quer
 def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
                    dt, fixed):
     """Keep bodies on the pan bottom (particle y >= r) and inside the wall below Y_S
-    (particle radial distance <= R - r), in place on ``positions`` (B, 3) and ``velocities``
+    (particle radial distance <= R - r), r each particle's ``radius`` (P,) [m] (a lump's the
+    thesis's, an ingredient's its own spheres'), in place on ``positions`` (B, 3) and ``velocities``
     (B, 3); the velocity into the bottom or the wall is removed, and sliding on the bottom
     loses ``mu g_n dt`` of speed (kinetic friction). particles: (P, 3), moved along with
     their bodies; particle_slot: (P,) the body row of each. A body pushed in from the wall
@@ -189,11 +190,11 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
         push[:] = 0.0
         for k in range(particles.shape[0]):
             b = particle_slot[k]
-            below = radius - particles[k, 1]
+            below = radius[k] - particles[k, 1]
             if below > lift[b]:
                 lift[b] = below
             if particles[k, 1] < wall_height:
-                out = math.sqrt(particles[k, 0] ** 2 + particles[k, 2] ** 2) - (pan_radius - radius)
+                out = math.sqrt(particles[k, 0] ** 2 + particles[k, 2] ** 2) - (pan_radius - radius[k])
                 if out > push[b]:
                     push[b] = out
         moved = False
@@ -449,10 +450,11 @@ def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
 
 
 @njit(cache=True)
-def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius, out):
+def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius, sphere_radius, out):
     """Which ingredients ride on the rice, so that (43)'s carried velocity applies to them
-    (issue 8): for each body slot of ``bodies`` (I,), its lowest sphere is within a
-    diameter of the rice surface under its centre (the composite height C at ``nearest``
+    (issue 8): for each body slot of ``bodies`` (I,), its lowest sphere (each of radius
+    ``sphere_radius`` (P,) [m]) reaches within a diameter of the rice's particles (``radius``
+    [m], r) of the rice surface under its centre (the composite height C at ``nearest``
     (I,), the vertex nearest to it, from :func:`activate_near`) and there is rice there
     (C > r/2). particles: (P, 3); body_start: (B+1,) the first particle of each body slot.
     out: (I,) bool."""
@@ -460,7 +462,7 @@ def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radiu
         b = bodies[i]
         lowest = np.inf
         for p in range(body_start[b], body_start[b + 1]):
-            lowest = min(lowest, particles[p, 1] - radius)
+            lowest = min(lowest, particles[p, 1] - sphere_radius[p])
         surface = composite[nearest[i]]
         out[i] = surface > 0.5 * radius and lowest < surface + 2.0 * radius
 
@@ -532,7 +534,7 @@ def fly(particles, start, velocity, landed, keeps, gravity, dt, radius, counter,
     K sub-steps, kept out of the pan's metal after each (:func:`_touch_pan`, the pan where
     ``pan`` = (params, rotations (K, 3, 3), origins (K, 3), velocities (K, 3), omega (3,), mu)
     puts it at the end of each sub-step), and lands when its lowest sphere centre is below a
-    radius above the floor: the counter (y = 0) where its centre lies within ``half_size`` of
+    radius (its spheres', ``radius`` (F,) [m]) above the floor: the counter (y = 0) where its centre lies within ``half_size`` of
     the counter's in x and z, else ``floor`` [m] for a body that ``keeps`` (an ingredient: it
     stays where it lands) and nothing for one that does not (a lump's rice falls on). It is
     lifted onto it, at rest (``landed`` = 0). A landed body that does not keep counts its
@@ -560,7 +562,7 @@ def fly(particles, start, velocity, landed, keeps, gravity, dt, radius, counter,
                     for c in range(3):
                         particles[m, c] += velocity[f, c] * h
                 _touch_pan(particles, p0, p1, velocity, f, params, rotations[k], origins[k], pan_velocities[k],
-                           omega, mu, radius)
+                           omega, mu, radius[f])
         lowest = particles[p0, 1]
         cx = particles[p0, 0]
         cz = particles[p0, 2]
@@ -573,8 +575,8 @@ def fly(particles, start, velocity, landed, keeps, gravity, dt, radius, counter,
         if flying:
             on_counter = abs(cx) <= half_size and abs(cz) <= half_size
             base = 0.0 if on_counter else (floor if keeps[f] else -np.inf)
-            if lowest < base + radius:
-                lift = base + radius - lowest
+            if lowest < base + radius[f]:
+                lift = base + radius[f] - lowest
                 for m in range(p0, p1):
                     particles[m, 1] += lift
                 for k in range(3):
@@ -592,11 +594,12 @@ def fly(particles, start, velocity, landed, keeps, gravity, dt, radius, counter,
 @njit(cache=True)
 def clear_pan(particles, start, velocity, first, params, rot, origin, pan_velocity, omega, mu, radius):
     """:func:`_touch_pan` for the bodies from ``first`` on (those that have just left the pan,
-    at its pose now: one over the rim may overlap its lip). Returns how many touched."""
+    at its pose now: one over the rim may overlap its lip; ``radius`` (F,) [m] each body's
+    spheres'). Returns how many touched."""
     count = 0
     for f in range(first, start.shape[0] - 1):
         if _touch_pan(particles, start[f], start[f + 1], velocity, f, params, rot, origin, pan_velocity, omega, mu,
-                      radius):
+                      radius[f]):
             count += 1
     return count
 

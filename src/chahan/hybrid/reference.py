@@ -73,10 +73,12 @@ def activate_near(targets, paths, reach, wall_points, vertex_xz, active):
 
 
 def _touch_pan(body, velocity, params, rot, origin, pan_velocity, omega, mu, radius):
-    """:func:`chahan.hybrid.kernels._touch_pan` as numpy, for one body (its spheres ``body``)."""
+    """:func:`chahan.hybrid.kernels._touch_pan` as numpy, for one body (its spheres ``body``):
+    up to 16 passes, as the kernel (4 here, left behind when the kernel went to 16, passed while
+    every sphere was a lump's; smaller ones in a corner need more)."""
     from chahan.grains.pan import distance
 
-    for _ in range(4):
+    for _ in range(16):
         q = (body - origin) @ rot
         found = [distance(params, *point) for point in q]
         d = np.array([x[0] for x in found])
@@ -96,13 +98,16 @@ def _touch_pan(body, velocity, params, rot, origin, pan_velocity, omega, mu, rad
 
 
 def fly(particles, start, velocity, landed, keeps, gravity, dt, radius, counter, pan):
-    """The flight step as numpy, one body at a time, in place; returns ``gone`` (F,)."""
+    """The flight step as numpy, one body at a time, in place; returns ``gone`` (F,).
+    ``radius``: each body's spheres' (F,) [m], or one for all."""
+    radii = np.broadcast_to(np.asarray(radius, dtype=float), (len(start) - 1,))
     half_size, lifetime, floor = counter
     params, rotations, origins, pan_velocities, omega, mu = pan
     h = dt / len(rotations)
     gone = np.zeros(len(start) - 1, dtype=bool)
     for f in range(len(start) - 1):
         body = particles[start[f]:start[f + 1]]
+        radius = radii[f]
         flying = landed[f] < 0
         if keeps[f] and not flying:
             continue
@@ -137,8 +142,10 @@ def add_drift(positions, velocities, drift, moved, inner_radius, rows, on_rice):
 def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_radius, wall_height, mu, g_normal,
                    dt):
     """:func:`chahan.hybrid.kernels.confine_bodies` as whole-array numpy, one pass at a time
-    (at most 8). Returns new (particles, positions, velocities, fixed)."""
+    (at most 8). ``radius``: each particle's (P,) [m], or one for all. Returns new (particles,
+    positions, velocities, fixed)."""
     particles, positions, velocities = particles.copy(), positions.copy(), velocities.copy()
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(particles),))
     bodies = len(positions)
     fixed = np.zeros(bodies, dtype=bool)
     for sweep in range(8):
@@ -147,7 +154,7 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
         push = np.zeros(bodies)
         low = particles[:, 1] < wall_height
         np.maximum.at(push, particle_slot[low],
-                      np.sqrt(particles[low, 0] ** 2 + particles[low, 2] ** 2) - (pan_radius - radius))
+                      np.sqrt(particles[low, 0] ** 2 + particles[low, 2] ** 2) - (pan_radius - radius[low]))
         moving = (lift > 0.0) | (push > 0.0)
         if not moving.any():
             break
@@ -177,9 +184,11 @@ def confine_bodies(particles, particle_slot, positions, velocities, radius, pan_
     return particles, positions, velocities, fixed
 
 
-def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius):
-    """:func:`chahan.hybrid.kernels.ingredients_on_rice` as numpy: returns ``out`` (I,) bool."""
-    lowest = np.array([(particles[body_start[b]:body_start[b + 1], 1] - radius).min(initial=np.inf)
-                       for b in bodies])
+def ingredients_on_rice(particles, body_start, bodies, nearest, composite, radius, sphere_radius=None):
+    """:func:`chahan.hybrid.kernels.ingredients_on_rice` as numpy: returns ``out`` (I,) bool.
+    ``sphere_radius`` (P,) [m]: the spheres' (None: ``radius``)."""
+    own = np.full(len(particles), radius) if sphere_radius is None else np.asarray(sphere_radius, dtype=float)
+    lowest = np.array([(particles[body_start[b]:body_start[b + 1], 1]
+                        - own[body_start[b]:body_start[b + 1]]).min(initial=np.inf) for b in bodies])
     surface = composite[nearest]
     return (surface > 0.5 * radius) & (lowest < surface + 2.0 * radius)

@@ -38,6 +38,7 @@ def hybrid_state_arrays(s: HybridState) -> dict[str, np.ndarray]:
     out["hybrid.scan"] = np.zeros((0, 2)) if s.scan is None else np.array(s.scan)
     out["hybrid.counters"] = np.array(json.dumps({"step_counts": s.step_counts, "totals": s.totals}))
     out["hybrid.placement"] = np.array(json.dumps(s.placement.bit_generator.state))
+    out["hybrid.substeps"] = np.array(s.substeps)
     for name in _TABLES:
         out.update({f"table.{k}": v for k, v in getattr(s, name).arrays().items()})
     surface = s.surface
@@ -78,11 +79,19 @@ def load_hybrid_state(s: HybridState, arrays) -> None:
         s.step_counts.setdefault(name, 0)
         s.totals.setdefault(name, 0)
     s.placement.bit_generator.state = json.loads(str(arrays["hybrid.placement"]))
+    # a file from before ingredients had their real size: the lumps' sub-steps, bodies of cells
+    s.substeps = int(arrays["hybrid.substeps"]) if "hybrid.substeps" in arrays else s.substeps
+    r = float(s.world.params.radius)
     for name in _TABLES:
         table = getattr(s, name)
         saved = {k: arrays[f"table.{k}"] for k in table.names if f"table.{k}" in arrays}
         if name == "flight" and "flight_spilled" not in saved:  # before the toss everything out was spilled
             saved["flight_spilled"] = np.ones(len(saved["flight_role"]), dtype=bool)
+        rows = len(next(iter(saved.values()))) if saved else 0
+        for key, fill in (("flight_radius", r), ("flight_size", 0.0), ("ingredient_radius", r),
+                          ("ingredient_size", 0.0)):
+            if key in table.names and key not in saved:
+                saved[key] = np.full(rows, fill)
         table.load(saved)
     s.surface.points[:] = arrays["surface.points"]
     s.surface.velocities[:] = arrays["surface.velocities"]

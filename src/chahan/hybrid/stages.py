@@ -186,7 +186,8 @@ def toss(p: HybridParams, s: HybridState, control, d) -> None:
         launch = velocity + np.cross(omega, arm)
         s.flight.append(members=members, flight_role=LUMP, flight_id=s.next_lump_id, flight_volume=taken,
                         flight_tag=pp.max_tag, flight_kind=-1, flight_velocity=launch, flight_landed=-1.0,
-                        flight_exit=(cx, cz), flight_spilled=False, flight_particle_count=len(offsets))
+                        flight_exit=(cx, cz), flight_spilled=False, flight_particle_count=len(offsets),
+                        flight_radius=r, flight_size=0.0)
         s.next_lump_id += 1
         s.step_counts["tossed"] += 1
         s.totals["tossed"] += 1
@@ -388,14 +389,14 @@ def overflow(p: HybridParams, s: HybridState, d, gravity) -> None:
         s.flight.append(members=(centre + offsets) @ rot.T + origin, flight_role=LUMP, flight_id=s.next_lump_id,
                         flight_volume=v, flight_tag=pp.max_tag, flight_kind=-1, flight_velocity=launch,
                         flight_landed=-1.0, flight_exit=(centre[0], centre[2]), flight_spilled=False,
-                        flight_particle_count=len(offsets))
+                        flight_particle_count=len(offsets), flight_radius=r, flight_size=0.0)
         s.spill_exits = np.concatenate([s.spill_exits, [[centre[0], centre[2]]]])
         s.next_lump_id += 1
         s.step_counts["overflowed"] += 1
         s.totals["overflowed"] += 1
     f = s.flight
     K.clear_pan(f.flight_particles, f.member_start(), f.flight_velocity, first, p.pan_params, rot, origin,
-                pan_velocity, s.pan_angular_velocity, p.mu_pan, r)
+                pan_velocity, s.pan_angular_velocity, p.mu_pan, f.flight_radius)
 
 
 def cut_lump(p: HybridParams, s: HybridState, point, direction, tag, velocity=(0.0, 0.0, 0.0), floor=0.0,
@@ -462,7 +463,7 @@ def lump_motion(p: HybridParams, s: HybridState, gravity, d) -> None:
     s.world.set_body_velocities(None, velocities)  # every body, in slot order
     if p.proposed.surface_near_lumps and s.lumps.count:
         surface_near_lumps(p, s)                          # ours: (47) must not drop a lump through the rice
-    s.world.step(p.substeps)
+    s.world.step(s.substeps)
     overflows = s.totals["engine_overflows"]
     for name, count in s.world.overflow_counts().items():
         overflows[name] += count  # the engine's fallbacks, reported with the run's totals
@@ -475,7 +476,7 @@ def on_rice(p: HybridParams, s: HybridState) -> np.ndarray:
     _, start, _, rows, _ = s.layout()
     out = np.empty(len(rows), dtype=np.bool_)
     K.ingredients_on_rice(s.world.particle_positions(), start, rows, s.ingredients.ingredient_vertex, s.composite,
-                          p.particle_radius, out)
+                          p.particle_radius, s.world.particle_radii(), out)
     return out
 
 
@@ -488,7 +489,7 @@ def confine(p: HybridParams, s: HybridState, g_normal: float) -> np.ndarray:
     positions = world.body_positions()
     velocities = world.body_velocities()
     fixed = np.zeros(len(positions), dtype=np.bool_)
-    count = K.confine_bodies(world.particle_positions(), s.layout()[0], positions, velocities, p.particle_radius,
+    count = K.confine_bodies(world.particle_positions(), s.layout()[0], positions, velocities, world.particle_radii(),
                              s.grid.radius, p.wall_height, p.mu_bottom, g_normal, p.dt, fixed)
     if count:
         ids = world.body_ids()[fixed]
@@ -526,11 +527,12 @@ def spill(p: HybridParams, s: HybridState, positions: np.ndarray) -> None:
                             flight_id=t.ingredient_id[k], flight_volume=0.0, flight_tag=0,
                             flight_kind=t.ingredient_kind[k], flight_velocity=v,
                             flight_landed=-1.0, flight_exit=positions[row, [0, 2]], flight_spilled=True,
-                            flight_particle_count=len(particles[k]))
+                            flight_particle_count=len(particles[k]), flight_radius=t.ingredient_radius[k],
+                            flight_size=t.ingredient_size[k])
     s.remove_bodies(out)
     f = s.flight  # the World's wall ends at Y_S; what leaves over it may overlap the rim's lip
     K.clear_pan(f.flight_particles, f.member_start(), f.flight_velocity, first, p.pan_params, rot, origin,
-                pan_velocity, s.pan_angular_velocity, p.mu_pan, p.particle_radius)
+                pan_velocity, s.pan_angular_velocity, p.mu_pan, f.flight_radius)
 
 
 def _world_velocities(s, positions, velocities, rot, pan_velocity) -> np.ndarray:
@@ -556,7 +558,8 @@ def _lumps_leave(p, s, leaving, pan_rows, positions, velocities, rot, origin, pa
                     flight_velocity=_world_velocities(s, positions[pan_rows], velocities[pan_rows], rot,
                                                       pan_velocity),
                     flight_landed=np.full(count, -1.0), flight_exit=positions[pan_rows][:, [0, 2]],
-                    flight_spilled=np.zeros(count, dtype=bool), flight_particle_count=np.full(count, k))
+                    flight_spilled=np.zeros(count, dtype=bool), flight_particle_count=np.full(count, k),
+                    flight_radius=np.full(count, p.particle_radius), flight_size=np.zeros(count))
     old = s.base.target_volume
     new = max(old - volume, 0.0)
     s.base.target_volume = new
@@ -583,7 +586,7 @@ def fly(p: HybridParams, s: HybridState) -> None:
     gravity = np.tile(np.array([0.0, -p.g, 0.0]), (f.count, 1))
     gravity[free] -= s.frame_acceleration  # may still land in the pan: its frame's (pan_motion)
     if K.fly(f.flight_particles, f.member_start(), f.flight_velocity, f.flight_landed, keeps, gravity, p.dt,
-             p.particle_radius, (p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR), _pan_path(p, s), gone):
+             f.flight_radius, (p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR), _pan_path(p, s), gone):
         free_gone = gone & free
         if free_gone.any():
             _count_spilled(s, free_gone)

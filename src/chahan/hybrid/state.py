@@ -88,6 +88,7 @@ class HybridParams:
     pan_shape: Any               # the thesis's pan as a chahan.grains.pan.PanShape: the flying bodies' collider
     pan_params: np.ndarray       # its packed form for chahan.grains.pan.distance
     mu_pan: float                # kinetic friction of a flying body sliding on the pan's metal
+    ingredient_sphere: float     # the spheres an ingredient's real shape is built of: radius / its size
 
     @classmethod
     def from_config(cls, config: Config, grid: RingGrid,
@@ -122,7 +123,7 @@ class HybridParams:
                    rim_weight=conventional.rim_weight, rim_on_wall=on_wall,
                    rim_length=np.where(on_wall, 2.0 * grid.radius * math.sin(math.pi / (6 * grid.rings)), 0.0),
                    pan_shape=shape, pan_params=pan_params,
-                   mu_pan=c.rice.mu_kinetic)
+                   mu_pan=c.rice.mu_kinetic, ingredient_sphere=pc.ingredient_sphere_fraction)
 
 
 def _body_table() -> Table:
@@ -134,8 +135,12 @@ def _lump_table() -> Table:
 
 
 def _ingredient_table() -> Table:
+    """``ingredient_size`` [m]: its real size (as data/ingredients.toml means it; 0: a body of its
+    kind's ``cells`` at the lumps' radius, a kind without a shape); ``ingredient_radius`` [m]: its
+    spheres'."""
     return Table({"ingredient_id": ((), np.int64), "ingredient_kind": ((), np.int64),
-                  "ingredient_vertex": ((), np.int64)})
+                  "ingredient_vertex": ((), np.int64), "ingredient_size": ((), np.float64),
+                  "ingredient_radius": ((), np.float64)})
 
 
 def _flight_table() -> Table:
@@ -145,11 +150,13 @@ def _flight_table() -> Table:
     (< 0 flying, else seconds at rest), ``flight_exit`` (2,) pan-frame (x, z) where it left,
     ``flight_spilled`` (counted as spilled: it is outside the rim for good; a lump not yet
     counted may still land in the pan, its rice ``in_flight``), and its ``flight_particles``
-    (world frame [m]), ``flight_particle_count`` a body."""
+    (world frame [m]), ``flight_particle_count`` a body, of radius ``flight_radius`` [m]; an
+    ingredient's ``flight_size`` [m] (as ``ingredient_size``; 0 for a lump)."""
     return Table({"flight_role": ((), np.int8), "flight_id": ((), np.int64), "flight_volume": ((), np.float64),
                   "flight_tag": ((), np.int64), "flight_kind": ((), np.int64), "flight_velocity": ((3,), np.float64),
                   "flight_landed": ((), np.float64), "flight_exit": ((2,), np.float64),
-                  "flight_spilled": ((), np.bool_), "flight_particle_count": ((), np.int64)},
+                  "flight_spilled": ((), np.bool_), "flight_particle_count": ((), np.int64),
+                  "flight_radius": ((), np.float64), "flight_size": ((), np.float64)},
                  members=("flight_particles", (3,), "flight_particle_count"))
 
 
@@ -213,6 +220,9 @@ class HybridState:
         # dozen body particles, as a call here is long (docs/bench.md, "parallel threshold").
         # No Verlet lists (skin 0): the surface moves, so the statics' lists go stale every sub-step.
         self.world.parallel_threshold = PARALLEL_FROM
+        # the World's sub-steps a model step: the lumps' (p.substeps) until an ingredient of
+        # lighter spheres needs shorter ones (bodies.add_ingredient)
+        self.substeps = p.substeps
         self.scratch = np.empty(p.scratch_size, dtype=np.int64)
         # (2, N): what the scan line's cuts ask of each vertex, and the share of it they get
         self.cut_scratch = np.empty((2, grid.vertex_count))
@@ -229,6 +239,7 @@ class HybridState:
         self.kinds = ingredient_catalogue()
         self.kind_keys = list(self.kinds)
         self.placement = np.random.default_rng(config.noise.seed + 0x1D)
+        self.grains_seed = int(config.grains.seed)  # an ingredient's size and turn: as the grains model draws them
         self.landed_rice = np.zeros((0, 3))
         self.landed_volume = np.zeros(0)  # (K,) [m^3] the rice at each landed point (its lump's share)
         self.spill_exits = np.zeros((0, 2))
@@ -264,11 +275,11 @@ class HybridState:
 
     # ------------------------------------------------------------------ bodies in the pan
     def add_body(self, role: int, offsets, centre, velocity=(0.0, 0.0, 0.0), orientation=(1.0, 0.0, 0.0, 0.0),
-                 density=None, friction=None) -> int:
+                 density=None, friction=None, radii=None, contact_scale=None) -> int:
         """Add a body to the World and the ``bodies`` table; the caller appends its row of
         ``lumps`` or ``ingredients``. Returns the World's body id."""
         body = self.world.add_body(offsets, centre, velocity=velocity, orientation=orientation, density=density,
-                                   friction=friction)
+                                   friction=friction, radii=radii, contact_scale=contact_scale)
         self.bodies.append(body_role=role, body_particle_count=len(offsets), body_drift=np.zeros(3))
         return body
 

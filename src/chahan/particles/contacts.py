@@ -104,13 +104,17 @@ def _shear_force(spring, normal, wt, fn, was_sliding, mu_s, mu_k, k_s, eta, dt):
 
 @njit(cache=True, fastmath=_CONTRACT)
 def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, mu_k,
-                constants):
+                constants, radii):
     """Force on particle i from partner j at x_j - x_i = ``offset`` (3-tuple) [m],
-    d2 = |x_j - x_i|^2 <= (2r)^2, eqs. (29)-(39), plus the rolling resistance when
+    d2 = |x_j - x_i|^2 <= (r_i + r_j)^2 (``radii`` = (r_i, r_j) [m]; equal spheres of the
+    world's radius r are the thesis's case), eqs. (29)-(39), plus the rolling resistance when
     ``mu_r > 0`` (see below). vi, wi, vj, wj: the two particles' velocities [m/s] and
     angular velocities [rad/s] (3-tuples); ``spring``, ``was_sliding`` and ``moment``: the
     pair's shear spring [m], sliding flag and rolling moment [N m] from last step's history
     (zeros for a new contact); constants: (radius, k_n, k_s, eta, mu_r, k_r, dt, (2r)^2).
+    Unequal spheres touch at d = r_i + r_j; the contact point lies r_i/(r_i + r_j) of the way
+    from i to j, so the lever arms are (x_j - x_i) r_i/(r_i + r_j) and -(x_j - x_i) r_j/(r_i +
+    r_j) (for equal spheres exactly +-(x_j - x_i)/2, the thesis's midpoint, bit for bit).
 
     Returns (F (3), lever x F + rolling moment (3), new shear spring (3), sliding,
     new rolling moment (3)).
@@ -123,7 +127,7 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     tangential dashpot already damps rocking, which moves the contact point). A
     moment M_r kept per contact is turned with the tangent plane, wound by the
     rolling part of the relative rotation, M_r -= k_r (omega_i - omega_j)_t dt, and
-    capped at mu_r R_r k_n delta, with R_r = r/2 (equal spheres) and
+    capped at mu_r R_r k_n delta, with R_r = r_i r_j/(r_i + r_j) (r/2 for equal spheres) and
     k_r = 2.25 k_n mu_r^2 R_r^2.
     """
     radius, k_n, k_s, eta, mu_r, k_r, dt, _ = constants
@@ -134,7 +138,8 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     wjx, wjy, wjz = wj
     sx, sy, sz = spring
     mx, my, mz = moment
-    diam = 2.0 * radius
+    ri, rj = radii
+    diam = 2.0 * radius if ri == rj == radius else ri + rj
     d = math.sqrt(d2)
     # n_ij = (x_j - x_i)/|x_j - x_i| (30); overlap delta = 2r - d
     inv_d = 1.0 / d  # one division, not three; x -> -x still flips n exactly
@@ -142,14 +147,31 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     nry = dy * inv_d
     nrz = dz * inv_d
     delta = diam - d
-    # contact point midway: lever arms +-(x_j - x_i)/2
-    lx = 0.5 * dx
-    ly = 0.5 * dy
-    lz = 0.5 * dz
-    # contact-point velocities u_i, u_j (38); w = u_i - u_j
-    rwx = (vix + (wiy * lz - wiz * ly)) - (vjx + (wjy * (-lz) - wjz * (-ly)))
-    rwy = (viy + (wiz * lx - wix * lz)) - (vjy + (wjz * (-lx) - wjx * (-lz)))
-    rwz = (viz + (wix * ly - wiy * lx)) - (vjz + (wjx * (-ly) - wjy * (-lx)))
+    if ri == rj:
+        # equal spheres: the contact point midway, lever arms +-(x_j - x_i)/2 (written as
+        # before spheres had radii of their own, so the compiled arithmetic is the same, bit for bit)
+        lx = 0.5 * dx
+        ly = 0.5 * dy
+        lz = 0.5 * dz
+        # contact-point velocities u_i, u_j (38); w = u_i - u_j
+        rwx = (vix + (wiy * lz - wiz * ly)) - (vjx + (wjy * (-lz) - wjz * (-ly)))
+        rwy = (viy + (wiz * lx - wix * lz)) - (vjy + (wjz * (-lx) - wjx * (-lz)))
+        rwz = (viz + (wix * ly - wiy * lx)) - (vjz + (wjx * (-ly) - wjy * (-lx)))
+    else:
+        # the contact point r_i/(r_i + r_j) of the way to j: lever arms l_i = (x_j - x_i)
+        # r_i/(r_i + r_j), l_j = -(x_j - x_i) r_j/(r_i + r_j); exchanging i and j swaps the two,
+        # so the pair stays odd
+        share_i = ri / diam
+        share_j = rj / diam
+        lx = share_i * dx
+        ly = share_i * dy
+        lz = share_i * dz
+        mjx = -(share_j * dx)
+        mjy = -(share_j * dy)
+        mjz = -(share_j * dz)
+        rwx = (vix + (wiy * lz - wiz * ly)) - (vjx + (wjy * mjz - wjz * mjy))
+        rwy = (viy + (wiz * lx - wix * lz)) - (vjy + (wjz * mjx - wjx * mjz))
+        rwz = (viz + (wix * ly - wiy * lx)) - (vjz + (wjx * mjy - wjy * mjx))
     wn = rwx * nrx + rwy * nry + rwz * nrz
     wtx = rwx - wn * nrx
     wty = rwy - wn * nry
@@ -169,8 +191,12 @@ def _pair_force(offset, d2, vi, wi, vj, wj, spring, was_sliding, moment, mu_s, m
     ty = lz * Fx - lx * Fz
     tz = lx * Fy - ly * Fx
     if mu_r > 0.0:
+        rolling_radius = 0.5 * radius
+        if ri != radius or rj != radius:  # R_r = r_i r_j/(r_i + r_j), its k_r
+            rolling_radius = ri * rj / diam
+            k_r = 2.25 * k_n * mu_r * mu_r * rolling_radius * rolling_radius
         mx, my, mz = _rolling_moment(mx, my, mz, nrx, nry, nrz, wix - wjx, wiy - wjy,
-                                     wiz - wjz, mu_r * 0.5 * radius * fn, k_r, dt)
+                                     wiz - wjz, mu_r * rolling_radius * fn, k_r, dt)
         tx += mx
         ty += my
         tz += mz
@@ -184,8 +210,8 @@ def _sum6(a, b):
 
 
 @njit(cache=True, inline="always")
-def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, hist_partner, hist_shear,
-             hist_sliding, hist_roll):
+def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, radii, hist_partner,
+             hist_shear, hist_sliding, hist_roll):
     """One contact of the body particle at grid position ``a`` with partner ``q``, ``slot`` =
     (a, row, cur, old_count, new_count, q): last step's shear spring and rolling moment from
     its history row ``row`` of buffer ``cur`` (``old_count`` contacts; zero for a new
@@ -214,7 +240,7 @@ def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, hist_partn
             my = hist_roll[cur, row, h, 1]
             mz = hist_roll[cur, row, h, 2]
     r = _pair_force(offset, d2, vi, wi, vj, wj, (sx, sy, sz), was_sliding, (mx, my, mz),
-                    mu_s, mu_k, constants)
+                    mu_s, mu_k, constants, radii)
     written = new_count < hist_partner.shape[2]
     if written:
         nxt = 1 - cur
@@ -232,18 +258,21 @@ def _contact(slot, offset, d2, vi, wi, vj, wj, mu_s, mu_k, constants, hist_partn
 
 @njit(cache=True, inline="always")
 def _partner(static, j, me, ft, n, sorted_body, position, velocity, spin, source, body_mu_s,
-             body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants):
+             body_mu_k, particle_radius, contact_scale, hist_partner, hist_shear, hist_sliding,
+             hist_roll, constants):
     """The item at grid position ``j`` of a grid (the statics' if ``static``, else the body
     particles'; its ``sorted_body``, ``sorted_position``, ``sorted_velocity``,
     ``sorted_angular_velocity`` and ``source``) as a candidate partner of the body particle
     ``me`` = (grid position a, body b, history row, its old contact count, history buffer
-    cur, x, y, z [m], v (3) [m/s], omega (3) [rad/s], mu_s, mu_k): if it touches (within 2r;
-    a body particle of another body), its contact (:func:`_contact`) added into the force and
+    cur, x, y, z [m], v (3) [m/s], omega (3) [rad/s], mu_s, mu_k, its radius r_i [m], its
+    contact scale s_i): if it
+    touches (within r_i + r_j, r_j a body partner's ``particle_radius``, a static's the world's
+    radius; a body particle of another body), its contact (:func:`_contact`) added into the force and
     torque ``ft`` with history slot ``n``. Friction: the sphere's (``me``) and, for a body
     partner, the smaller of that and its body's (``body_mu_s``, ``body_mu_k``). Returns (ft,
     n, touched 0/1, 1 if no history slot was left else 0). Arrays, not the state's tuples:
     inside a ``prange`` each read of a tuple's array pays a reference count."""
-    a, b, row, old_count, cur, xi, yi, zi, vix, viy, viz, wix, wiy, wiz, mu_s, mu_k = me
+    a, b, row, old_count, cur, xi, yi, zi, vix, viy, viz, wix, wiy, wiz, mu_s, mu_k, ri, si = me
     other = -1
     if not static:
         other = sorted_body[j]
@@ -255,6 +284,12 @@ def _partner(static, j, me, ft, n, sorted_body, position, velocity, spin, source
     d2 = dx * dx + dy * dy + dz * dz
     if d2 > constants[7] or d2 == 0.0:
         return ft, n, 0, 0  # apart (d > 2r), or coincident: no normal
+    # the partner's radius: a static's is the world's; for equal spheres (r + r)^2 is (2r)^2
+    # bit for bit, so this second test passes whatever the first passed
+    rj = constants[0] if static else particle_radius[source[j]]
+    reach = ri + rj
+    if d2 > reach * reach:
+        return ft, n, 0, 0  # apart: d > r_i + r_j
     vj = (velocity[j, 0], velocity[j, 1], velocity[j, 2])
     if static:
         q = -(source[j] + 1)
@@ -264,9 +299,17 @@ def _partner(static, j, me, ft, n, sorted_body, position, velocity, spin, source
         wj = (spin[j, 0], spin[j, 1], spin[j, 2])
         mu_s = min(mu_s, body_mu_s[other])
         mu_k = min(mu_k, body_mu_k[other])
+    # the pair's contact scale: s_i against a static, 2 s_i s_j/(s_i + s_j) against a body
+    # sphere; the world's spheres (s = 1) keep the world's k_n, k_s, eta bit for bit
+    sj = 1.0 if static else contact_scale[source[j]]
+    pair = constants
+    if si != 1.0 or sj != 1.0:
+        s = si if static else 2.0 * si * sj / (si + sj)
+        pair = (constants[0], s * constants[1], s * constants[2], s * constants[3], constants[4],
+                s * constants[5], constants[6], constants[7])
     r = _contact((a, row, cur, old_count, n, q), (dx, dy, dz), d2, (vix, viy, viz),
-                 (wix, wiy, wiz), vj, wj, mu_s, mu_k, constants, hist_partner, hist_shear,
-                 hist_sliding, hist_roll)
+                 (wix, wiy, wiz), vj, wj, mu_s, mu_k, pair, (ri, rj), hist_partner,
+                 hist_shear, hist_sliding, hist_roll)
     ft = _sum6(ft, r)
     if r[6]:
         return ft, n + 1, 1, 0
@@ -276,7 +319,8 @@ def _partner(static, j, me, ft, n, sorted_body, position, velocity, spin, source
 @njit(cache=True, inline="always")
 def _sphere_partners(static, me, ft, n, sorted_body, position, velocity, spin, source,
                      cell_start, shape, origin, way, partner_list, candidates, near, body_mu_s,
-                     body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants):
+                     body_mu_k, particle_radius, contact_scale, hist_partner, hist_shear,
+                     hist_sliding, hist_roll, constants):
     """Every contact of the body particle ``me`` (see :func:`_partner`) with the items of a
     grid (its arrays as :func:`_partner` takes them, and ``cell_start``, ``shape``,
     ``origin``), added into ``ft`` from history slot ``n``. ``way`` = (inv_cell, coarse,
@@ -295,8 +339,8 @@ def _sphere_partners(static, me, ft, n, sorted_body, position, velocity, spin, s
         for t in range(listed):
             ft, n, hit, miss = _partner(static, partner_list[a, t], me, ft, n, sorted_body,
                                         position, velocity, spin, source, body_mu_s, body_mu_k,
-                                        hist_partner, hist_shear, hist_sliding, hist_roll,
-                                        constants)
+                                        particle_radius, contact_scale, hist_partner,
+                                        hist_shear, hist_sliding, hist_roll, constants)
             hits += hit
             missed += miss
     elif box >= 0:
@@ -304,8 +348,8 @@ def _sphere_partners(static, me, ft, n, sorted_body, position, velocity, spin, s
         for t in range(kept):
             ft, n, hit, miss = _partner(static, near[t], me, ft, n, sorted_body, position,
                                         velocity, spin, source, body_mu_s, body_mu_k,
-                                        hist_partner, hist_shear, hist_sliding, hist_roll,
-                                        constants)
+                                        particle_radius, contact_scale, hist_partner,
+                                        hist_shear, hist_sliding, hist_roll, constants)
             hits += hit
             missed += miss
     else:
@@ -319,9 +363,9 @@ def _sphere_partners(static, me, ft, n, sorted_body, position, velocity, spin, s
                     for t in range(lo, hi):
                         ft, n, hit, miss = _partner(static, t, me, ft, n, sorted_body,
                                                     position, velocity, spin, source,
-                                                    body_mu_s, body_mu_k, hist_partner,
-                                                    hist_shear, hist_sliding, hist_roll,
-                                                    constants)
+                                                    body_mu_s, body_mu_k, particle_radius,
+                                                    contact_scale, hist_partner, hist_shear,
+                                                    hist_sliding, hist_roll, constants)
                         hits += hit
                         missed += miss
     return ft[0], ft[1], ft[2], ft[3], ft[4], ft[5], n, hits, missed
@@ -344,16 +388,16 @@ def _box_span(p0, p1, particle_position, reach):
 
 @njit(cache=True, inline="always")
 def _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position, particle_velocity,
-                  body_spin, mu_s, mu_k):
+                  body_spin, mu_s, mu_k, particle_radius, contact_scale):
     """The body particle ``p`` of body ``b`` as :func:`_partner` takes it (``me``), with
-    friction ``mu_s``, ``mu_k``."""
+    friction ``mu_s``, ``mu_k`` and its radius."""
     a = rank[p]
     row = hist_row[cur, p]
     old_count = hist_count[cur, row] if row >= 0 else 0
     return (a, b, row, old_count, cur, particle_position[p, 0], particle_position[p, 1],
             particle_position[p, 2], particle_velocity[p, 0], particle_velocity[p, 1],
             particle_velocity[p, 2], body_spin[b, 0], body_spin[b, 1], body_spin[b, 2], mu_s,
-            mu_k)
+            mu_k, particle_radius[p], contact_scale[p])
 
 
 @njit(cache=True, inline="always")
@@ -395,7 +439,8 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
     # of a tuple's array pays a reference count (and a namedtuple's getattr of an array the
     # loop writes loses the writes to parfor's alias analysis; see structs).
     _, particle_start, _, _, body_mu_s, body_mu_k, _, _, _, _, _, body_spin = bodies
-    _, particle_body, _, particle_position, particle_velocity, force, torque = particles
+    _, particle_body, _, particle_position, particle_velocity, force, torque, \
+        particle_radius, contact_scale = particles
     _, _, b_cells, b_shape, b_origin, _, source, b_position, b_velocity, rank, sorted_body, \
         b_spin = body_grid
     _, _, s_cells, s_shape, s_origin, _, s_source, s_position, s_velocity, _, _, _ = static_grid
@@ -434,24 +479,26 @@ def contact_stage(cur, coarse, use_lists, box_min, params, bodies, particles, bo
             mu_s, mu_k = body_mu_s[b], body_mu_k[b]
             for p in range(p0, p1):
                 me = _sphere_start(p, b, cur, rank, hist_row, hist_count, particle_position,
-                                   particle_velocity, body_spin, mu_s, mu_k)
+                                   particle_velocity, body_spin, mu_s, mu_k, particle_radius,
+                                   contact_scale)
                 a = me[0]
                 listed = body_list_count[a] if use_lists and body_list_count[a] <= kb else -1
                 f0, f1, f2, f3, f4, f5, n, hb, miss_b = _sphere_partners(
                     False, me, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0, sorted_body, b_position,
                     b_velocity, b_spin, source, b_cells, b_shape, b_origin,
                     (body_inv_cell, coarse, listed, nbox), body_list, buf, near, body_mu_s,
-                    body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll, constants)
+                    body_mu_k, particle_radius, contact_scale, hist_partner, hist_shear,
+                    hist_sliding, hist_roll, constants)
                 # the statics with the smaller of the body's and the world's friction
-                me = me[:14] + (min(mu_s, world_mu_s), min(mu_k, world_mu_k))
+                me = me[:14] + (min(mu_s, world_mu_s), min(mu_k, world_mu_k), me[16], me[17])
                 listed = static_list_count[a] if use_lists and static_list_count[a] <= ks \
                     else -1
                 f0, f1, f2, f3, f4, f5, n, hs, miss_s = _sphere_partners(
                     True, me, (f0, f1, f2, f3, f4, f5), n, sorted_body, s_position,
                     s_velocity, b_spin, s_source, s_cells, s_shape, s_origin,
                     (static_inv_cell, not use_lists, listed, nsbox), static_list, sbuf, snear,
-                    body_mu_s, body_mu_k, hist_partner, hist_shear, hist_sliding, hist_roll,
-                    constants)
+                    body_mu_s, body_mu_k, particle_radius, contact_scale, hist_partner,
+                    hist_shear, hist_sliding, hist_roll, constants)
                 bb += hb
                 bs += hs
                 ov += miss_b + miss_s

@@ -18,7 +18,7 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
                    particle_position, particle_velocity, particle_angular_velocity,
                    particle_body, static_position, static_velocity, static_active,
                    shear, sliding, particle_mu_s=None, particle_mu_k=None, mu_r=0.0,
-                   roll=None):
+                   roll=None, particle_radius=None, particle_contact_scale=None):
     """One evaluation of the contact forces, and the advanced contact history.
 
     particle_position, particle_velocity (P, 3) [m], [m/s]: body particles;
@@ -31,7 +31,11 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     mu_s and the smaller mu_k of its two bodies, a body-static pair the smaller of
     the body's and the world's. mu_r: rolling resistance (Ai et al. 2011 model C,
     as in the engine); roll (P, P+S, 3) [N m]: the pairs' rolling moments before
-    this step (None: zero).
+    this step (None: zero). particle_radius (P,) [m]: each body particle's radius (None: all
+    ``radius``; statics always have ``radius``): spheres touch at r_i + r_j, the contact point
+    r_i/(r_i + r_j) of the way from i to j, R_r = r_i r_j/(r_i + r_j). particle_contact_scale
+    (P,): s_i (None: 1): a pair's k_n, k_s, eta (and k_r) are s_i times the world's against a
+    static, 2 s_i s_j/(s_i + s_j) times against a body particle.
 
     Returns force (P, 3) [N], torque (P, 3) [N m] about each particle's centre,
     new shear (P, P+S, 3), new sliding (P, P+S), contact (P, P+S) bool, new rolling
@@ -44,17 +48,25 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     W = np.concatenate([particle_angular_velocity, np.zeros((S, 3))])
     body = np.concatenate([particle_body, np.full(S, -1)])
     active = np.concatenate([np.ones(P, dtype=bool), static_active])
+    ri = np.full(P, radius) if particle_radius is None else np.asarray(particle_radius, dtype=float)
+    rj = np.concatenate([ri, np.full(S, radius)])
+    reach = ri[:, None] + rj[None, :]
+    si = np.ones(P) if particle_contact_scale is None else np.asarray(particle_contact_scale, dtype=float)
+    pair = np.concatenate([2.0 * si[:, None] * si[None, :] / (si[:, None] + si[None, :]),
+                           np.repeat(si[:, None], S, axis=1)], axis=1)
+    k_n, k_s, eta = k_n * pair, k_s * pair, eta * pair
 
     dx = X[None, :, :] - particle_position[:, None, :]           # x_j - x_i
     d2 = np.einsum("ijk,ijk->ij", dx, dx)
-    contact = ((d2 <= (2.0 * radius) ** 2) & (d2 > 0.0)
+    contact = ((d2 <= reach ** 2) & (d2 > 0.0)
                & (body[None, :] != particle_body[:, None]) & active[None, :])
     d = np.sqrt(np.where(contact, d2, 1.0))
     n = dx / d[:, :, None]                                         # n_ij (30)
-    delta = 2.0 * radius - d
-    lever = 0.5 * dx
+    delta = reach - d
+    lever = (ri[:, None] / reach)[:, :, None] * dx
+    lever_j = -(rj[None, :] / reach)[:, :, None] * dx
     u_i = particle_velocity[:, None, :] + np.cross(particle_angular_velocity[:, None, :], lever)
-    u_j = V[None, :, :] + np.cross(W[None, :, :], -lever)
+    u_j = V[None, :, :] + np.cross(W[None, :, :], lever_j)
     w = u_i - u_j
     wn = np.einsum("ijk,ijk->ij", w, n)
     wt = w - wn[:, :, None] * n
@@ -69,14 +81,14 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     F = -(fn + eta * wn)[:, :, None] * n                           # (30) + normal (38)
 
     s = shear - np.einsum("ijk,ijk->ij", shear, n)[:, :, None] * n + wt * dt
-    ft = -k_s * s - eta * wt                                        # (33) + tangential (38)
+    ft = -k_s[:, :, None] * s - eta[:, :, None] * wt                # (33) + tangential (38)
     ft_norm = np.sqrt(np.einsum("ijk,ijk->ij", ft, ft))
     cap = np.where(sliding, pair_mu_k * fn, pair_mu_s * fn)
     slide = ft_norm > cap                                           # (35)-(37)
     scale = np.where(slide, pair_mu_k * fn / np.where(ft_norm > 0.0, ft_norm, 1.0), 1.0)
     ft = ft * scale[:, :, None]
-    if k_s > 0.0:
-        s = np.where(slide[:, :, None], -(ft + eta * wt) / k_s, s)
+    if np.all(k_s > 0.0):
+        s = np.where(slide[:, :, None], -(ft + eta[:, :, None] * wt) / k_s[:, :, None], s)
     F = np.where(contact[:, :, None], F + ft, 0.0)
 
     # rolling: turned with the tangent plane, wound by the relative rotation's
@@ -85,9 +97,10 @@ def contact_forces(radius, k_n, k_s, eta, mu_s, mu_k, dt,
     m = m - np.einsum("ijk,ijk->ij", m, n)[:, :, None] * n
     omega = particle_angular_velocity[:, None, :] - W[None, :, :]
     omega_t = omega - np.einsum("ijk,ijk->ij", omega, n)[:, :, None] * n
-    k_r = 2.25 * k_n * mu_r ** 2 * (0.5 * radius) ** 2
-    m = m - k_r * omega_t * dt
-    m_cap = mu_r * 0.5 * radius * fn
+    rolling_radius = ri[:, None] * rj[None, :] / reach
+    k_r = 2.25 * k_n * mu_r ** 2 * rolling_radius ** 2
+    m = m - k_r[:, :, None] * omega_t * dt
+    m_cap = mu_r * rolling_radius * fn
     m_norm = np.sqrt(np.einsum("ijk,ijk->ij", m, m))
     m = m * np.where(m_norm > m_cap, m_cap / np.where(m_norm > 0.0, m_norm, 1.0), 1.0)[:, :, None]
     m = np.where(contact[:, :, None], m, 0.0)
@@ -126,4 +139,5 @@ def world_contact_forces(world):
                           st.particle_position[:P], st.particle_velocity[:P], omega,
                           body, st.static_position[:S], st.static_velocity[:S],
                           st.static_active[:S], shear, sliding,
-                          st.body_mu_s[body], st.body_mu_k[body], p.mu_r, roll)
+                          st.body_mu_s[body], st.body_mu_k[body], p.mu_r, roll,
+                          st.particle_radius[:P], st.particle_contact_scale[:P])

@@ -14,7 +14,8 @@ from collections import namedtuple
 
 from numba import njit
 
-# What does not change within a step call: dt [s], radius [m], k_n, k_s [N/m], eta [N s/m],
+# What does not change within a step call: dt [s], radius [m] (the statics' and the largest
+# body sphere's), k_n, k_s [N/m], eta [N s/m],
 # mu_s, mu_k, mu_r, k_r [N m/rad] (rolling stiffness), skin [m] (Verlet lists; 0: none),
 # gravity (3,) [m/s^2].
 Params = namedtuple("Params", "dt radius k_n k_s eta mu_s mu_k mu_r k_r skin gravity")
@@ -26,8 +27,11 @@ Bodies = namedtuple("Bodies", "count particle_start mass inertia_inv mu_s mu_k p
                               "momentum angular_momentum orientation velocity angular_velocity")
 
 # Body particles: body (P,) slot, offset (P, 3) body frame [m], derived position and velocity
-# (P, 3), and the last sub-step's contact force (P, 3) [N] and torque (P, 3) [N m].
-Particles = namedtuple("Particles", "count body offset position velocity force torque")
+# (P, 3), the last sub-step's contact force (P, 3) [N] and torque (P, 3) [N m], radius (P,)
+# [m] (at most Params.radius, which the grids' cells and the statics keep) and contact_scale (P,)
+# (its contacts' k_n, k_s, eta in units of the world's; 1 for the world's spheres).
+Particles = namedtuple("Particles", "count body offset position velocity force torque radius "
+                                    "contact_scale")
 
 # Kinematic statics: active (S,), position (S, 3) [m], velocity (S, 3) [m/s].
 Statics = namedtuple("Statics", "count active position velocity")

@@ -11,7 +11,7 @@ Units: lengths [m], masses [kg], times [s], forces [N], angles [rad].
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -215,6 +215,7 @@ _BODY_FIELDS = {  # name: (trailing shape, dtype, fill)
     "body_mu_s": ((), np.float64, 0.0),
     "body_mu_k": ((), np.float64, 0.0),
     "body_own_friction": ((), np.bool_, False),
+    "body_contact_scale": ((), np.float64, 1.0),
 }
 _PARTICLE_FIELDS = {
     "particle_offset": ((3,), np.float64),
@@ -223,6 +224,8 @@ _PARTICLE_FIELDS = {
     "particle_velocity": ((3,), np.float64),
     "particle_force": ((3,), np.float64),
     "particle_torque": ((3,), np.float64),
+    "particle_radius": ((), np.float64),
+    "particle_contact_scale": ((), np.float64),
 }
 _STATIC_FIELDS = {
     "static_position": ((3,), np.float64),
@@ -435,6 +438,7 @@ class World:
         self._lists_valid = False   # the Verlet lists hold for the bodies as they are
         self._static_moving = False  # some static has a non-zero velocity
         self.ran_parallel = False    # the last step ran the prange kernels on numba's threads
+        self._made_dt = self.params.dt  # dt as made (set_time_step may change it)
 
     # ------------------------------------------------------------------ counts
 
@@ -473,11 +477,32 @@ class World:
         """Gravity (3,) [m/s^2] (a copy)."""
         return self._gravity.copy()
 
+    def lightest_sphere_mass(self) -> float:
+        """The mass [kg] of the lightest sphere: of the live bodies', and one of the world's
+        radius at its density, each over its contact scale (what the dt rule is checked
+        against: with its contacts scaled by s, a sphere of mass m is as one of m / s)."""
+        st = self.state
+        m = self.params.particle_mass
+        B = st.body_count
+        return min(m, float((st.body_sphere_mass[:B] / st.body_contact_scale[:B]).min())) if B else m
+
+    def set_time_step(self, dt) -> None:
+        """Integrate with ``dt`` [s] from the next step on, checked by the dt rule against the
+        lightest sphere (:meth:`lightest_sphere_mass`): a caller adding small spheres sets a
+        shorter step first (``safe_dt(mass, ...)`` says how short)."""
+        dt = _finite_float("dt", dt)
+        if dt <= 0.0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        p = self.params
+        check_dt(dt, self.lightest_sphere_mass(), p.k_n, p.k_s, p.eta, p.mu_r)
+        self.params = replace(p, dt=dt)
+        self._kargs = None
+
     # ------------------------------------------------------------------ bodies
 
     def add_body(self, offsets, position, velocity=(0.0, 0.0, 0.0),
                  angular_velocity=(0.0, 0.0, 0.0), orientation=(1.0, 0.0, 0.0, 0.0),
-                 density=None, friction=None) -> int:
+                 density=None, friction=None, radii=None, contact_scale=None) -> int:
         """Add a rigid body of ``len(offsets)`` spheres; returns its id.
 
         offsets (n, 3) [m]: sphere centres in the body frame, meant relative to the
@@ -490,7 +515,16 @@ class World:
         (s, x, y, z) (19)(20), normalised here. density [kg/m^3]: this body's
         spheres (default: the world's); checked against the dt rule. friction:
         ``(mu_s, mu_k)`` of this body, or None for the world's (see
-        :meth:`set_body_friction` for how contacts combine them).
+        :meth:`set_body_friction` for how contacts combine them). radii (n,) [m]:
+        each sphere's radius, 0 < r_i <= the world's ``radius`` (the contact grids' cells and
+        the statics keep the world's); None: all the world's. Each sphere weighs density
+        4/3 pi r_i^3; the body's centre of mass is then the mass-weighted mean of the offsets,
+        and the dt rule is checked against its lightest sphere. contact_scale: None (1), or a
+        number s > 0 for all its spheres: their contacts' k_n, k_s and eta are s times the
+        world's (a body-body pair of scales s_i, s_j takes 2 s_i s_j/(s_i + s_j), a body-static
+        pair s_i). ``contact_scale = m_i / m`` (a sphere's mass over a world sphere's) gives a light
+        sphere's contacts the world spheres' contact time and damping ratio, so it needs no
+        shorter dt; the dt rule is checked with its scaled contacts.
 
         Inertia (27) sums the spheres as point masses plus each sphere's own
         (2/5) m r^2, which keeps I invertible for one sphere or a row of them.
@@ -507,16 +541,40 @@ class World:
             raise ValueError("orientation must be a non-zero quaternion (s, x, y, z)")
         q = q / qn
         p = self.params
-        m = self._sphere_mass(density)
+        scale = 1.0 if contact_scale is None else _finite_float("contact_scale", contact_scale)
+        if scale <= 0.0:
+            raise ValueError(f"contact_scale must be > 0, got {scale}")
         own = friction is not None
         mu_s, mu_k = self._body_friction(friction) if own else (p.mu_s, p.mu_k)
 
         n = off.shape[0]
-        centre = off.mean(axis=0)
-        off = off - centre
         R = _rotation(q)
-        inertia = m * (np.sum(off * off) * np.eye(3) - off.T @ off)
-        inertia += n * _SPHERE_INERTIA * m * p.radius ** 2 * np.eye(3)
+        if radii is None:  # equal spheres of the world's radius: the thesis's bodies
+            m = self._sphere_mass(density)
+            masses = None
+            centre = off.mean(axis=0)
+            off = off - centre
+            inertia = m * (np.sum(off * off) * np.eye(3) - off.T @ off)
+            inertia += n * _SPHERE_INERTIA * m * p.radius ** 2 * np.eye(3)
+            sphere_radii = p.radius
+            mass = n * m
+        else:
+            sphere_radii = _finite_array("radii", radii, (n,))
+            if not np.all((sphere_radii > 0.0) & (sphere_radii <= p.radius)):
+                raise ValueError(f"radii must lie in (0, {p.radius:.6g}] m (the world's radius), "
+                                 f"got {sphere_radii.min():.6g} to {sphere_radii.max():.6g}")
+            rho = p.density if density is None else _finite_float("density", density)
+            if rho <= 0.0:
+                raise ValueError(f"density must be > 0, got {rho}")
+            masses = rho * 4.0 / 3.0 * math.pi * sphere_radii ** 3
+            m = float(masses.min())
+            check_dt(p.dt, m, scale * p.k_n, scale * p.k_s, scale * p.eta, p.mu_r)
+            mass = float(masses.sum())
+            centre = masses @ off / mass
+            off = off - centre
+            inertia = (np.sum(masses * np.sum(off * off, axis=1)) * np.eye(3)
+                       - (off * masses[:, None]).T @ off)
+            inertia += _SPHERE_INERTIA * float(np.sum(masses * sphere_radii ** 2)) * np.eye(3)
         inertia = _snapped_top(inertia)
         inertia_inv = np.linalg.inv(inertia)
         inertia_inv = 0.5 * (inertia_inv + inertia_inv.T)
@@ -532,7 +590,7 @@ class World:
             self._slot_of_id = _grown(self._slot_of_id, 2 * self._slot_of_id.shape[0], -1)
         self._slot_of_id[bid] = b
         st.body_id[b] = bid
-        st.body_mass[b] = n * m
+        st.body_mass[b] = mass
         st.body_sphere_mass[b] = m
         st.body_mu_s[b] = mu_s
         st.body_mu_k[b] = mu_k
@@ -540,13 +598,16 @@ class World:
         st.body_inertia[b] = inertia
         st.body_inertia_inv[b] = inertia_inv
         st.body_position[b] = pos + R @ centre
-        st.body_momentum[b] = n * m * vel
+        st.body_momentum[b] = mass * vel
         st.body_orientation[b] = q
         st.body_angular_momentum[b] = R @ inertia @ R.T @ omega
         st.body_particle_start[b] = p0
         st.body_particle_start[b + 1:] = p0 + n
         st.particle_offset[p0:p0 + n] = off
         st.particle_body[p0:p0 + n] = b
+        st.particle_radius[p0:p0 + n] = sphere_radii
+        st.particle_contact_scale[p0:p0 + n] = scale
+        st.body_contact_scale[b] = scale
         st.hist_row[:, p0:p0 + n] = -1
         st.body_count = b + 1
         st.particle_count = p0 + n
@@ -824,7 +885,8 @@ class World:
                                     st.body_angular_velocity)
             particles = structs.Particles(st.particle_count, st.particle_body, st.particle_offset,
                                           st.particle_position, st.particle_velocity,
-                                          st.particle_force, st.particle_torque)
+                                          st.particle_force, st.particle_torque,
+                                          st.particle_radius, st.particle_contact_scale)
             statics = structs.Statics(st.static_count, st.static_active, st.static_position,
                                       st.static_velocity)
             body_grid = structs.Grid(st.body_key, st.body_item, st.body_cell_start,
@@ -1158,6 +1220,12 @@ class World:
         """(P, 3) [m/s] velocities of all body particles' centres (copy)."""
         return self.state.particle_velocity[: self.state.particle_count].copy()
 
+    def particle_radii(self) -> np.ndarray:
+        """(P,) [m] each body particle's radius (a read-only view: the kernels' input)."""
+        view = self.state.particle_radius[: self.state.particle_count]
+        view.flags.writeable = False
+        return view
+
     def particle_bodies(self) -> np.ndarray:
         """(P,) body id of each body particle."""
         st = self.state
@@ -1172,6 +1240,8 @@ class World:
         out = {f"state.{k}": np.array(v, copy=True) for k, v in vars(self.state).items()
                if _plain(v) and k not in _SCRATCH}
         out.update({f"own.{k}": np.array(v, copy=True) for k, v in vars(self).items() if _plain(v)})
+        if self.params.dt != self._made_dt:  # set_time_step changed it
+            out["own.dt"] = np.array(self.params.dt)
         return out
 
     def load_state_arrays(self, arrays) -> None:
@@ -1188,6 +1258,13 @@ class World:
                 old = getattr(target, name, None)
                 setattr(target, name, np.array(value) if isinstance(old, np.ndarray) or old is None
                         else type(old)(value.item() if hasattr(value, "item") else value))
+        rows = self.state.particle_offset.shape[0]
+        if "state.particle_radius" not in arrays:  # saved before spheres had their own radii
+            self.state.particle_radius = np.full(rows, self.params.radius)
+            self.state.particle_contact_scale = np.ones(rows)
+            self.state.body_contact_scale = np.ones(self.state.body_mass.shape[0])
+        if "own.dt" in arrays:
+            self.params = replace(self.params, dt=float(arrays["own.dt"]))
         dirty, valid = self._static_dirty, self._lists_valid
         self._kargs = None
         self._kernel_args()  # the kernels' argument tuples point at the loaded arrays
