@@ -51,13 +51,10 @@ def _controls(dt: float, seconds: float) -> list:
     return list(scenario(SCENARIO).controls(dt, seconds + 1.0))
 
 
-def _cells_only(sim) -> None:
-    """The ingredients as the thesis's models built them before issue 21 point 8: a kind without
-    a shape is a body of its ``cells`` at the lumps' radius (chahan.hybrid.bodies)."""
-    from dataclasses import replace
-
-    s = sim.engine.bodies.state
-    s.kinds = {k: replace(v, shape=None, size=None) for k, v in s.kinds.items()}
+def _as_cells(p, s, kind, ident):
+    """chahan.hybrid.bodies.ingredient_body as the thesis's models built ingredients before issue
+    21 point 8: its kind's ``cells`` at the lumps' radius (size 0: the heat takes its middle size)."""
+    return 0.0, p.particle_radius, None, np.array([1.0, 0.0, 0.0, 0.0]), s.kinds[kind].density
 
 
 def measure(rings: int, count: int, seconds: float, warmed=None, cells: bool = False,
@@ -69,10 +66,15 @@ def measure(rings: int, count: int, seconds: float, warmed=None, cells: bool = F
     if sphere is not None:
         overrides["particles.ingredient_sphere_fraction"] = sphere
     sim = Simulation(load_config(overrides=overrides), model="proposed")
-    if cells:
-        _cells_only(sim)
-    for k in range(count):
-        sim.add_ingredient(KINDS[k % len(KINDS)])
+    from chahan.hybrid import bodies
+
+    real = bodies.ingredient_body
+    bodies.ingredient_body = _as_cells if cells else real
+    try:
+        for k in range(count):
+            sim.add_ingredient(KINDS[k % len(KINDS)])
+    finally:
+        bodies.ingredient_body = real
     controls = _controls(sim.config.sim.dt, seconds)
     sim.run(controls[:UNTIMED])
     if warmed is not None:

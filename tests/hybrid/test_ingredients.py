@@ -98,13 +98,15 @@ def slide(kind, beta_deg=20, steps=120):
     return find(sim, ident)["pan_positions"].mean(axis=0) - start
 
 
-def test_tilted_past_the_friction_angle_ingredients_go_downhill_and_a_pea_rolls_farther_than_egg():
+def test_tilted_past_the_friction_angle_ingredients_go_downhill():
     # 20 deg: past the rice's friction angle (atan 0.3 = 16.7 deg), downhill is +x.
     moved = {kind: slide(kind) for kind in ("pea", "egg", "carrot")}
     for kind, d in moved.items():
         assert d[0] > 0.01, f"{kind} moved {d[0] * 1e3:.1f} mm downhill"
         assert abs(d[2]) < 0.5 * d[0]
-    assert moved["pea"][0] > 1.5 * moved["egg"][0]
+    # (Until issue 21 point 8 a pea, one sphere of the lumps' 6 mm, rolled over the surface
+    # particles and went 1.5 x as far as the egg; at its real 7-9 mm it sits in the hollows between
+    # them, 12 mm apart at n = 10, and rides the rice as the egg does: docs/model.md.)
     # Below the friction angle nothing moves.
     assert abs(slide("egg", beta_deg=10)[0]) < 0.003
 

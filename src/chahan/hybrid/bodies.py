@@ -33,10 +33,22 @@ def ingredient_body(p: HybridParams, s: HybridState, kind: str, ident: int):
     rng = np.random.default_rng([s.grains_seed, 7919, ident])
     size = float(rng.uniform(*spec.size))
     q = rng.normal(size=4)
-    radius = min(p.ingredient_sphere * size, p.particle_radius, 0.5 * size)
-    shape = body_shape(spec.shape, size, radius)
+    if spec.shape == "ball" and 0.5 * size <= p.particle_radius:  # a pea: one sphere is its shape
+        radius = 0.5 * size
+        shape = _one_ball(size)
+    else:
+        radius = min(p.ingredient_sphere * size, p.particle_radius, 0.5 * size)
+        shape = body_shape(spec.shape, size, radius)
     sphere_volume = len(shape.rest) * 4.0 / 3.0 * math.pi * radius ** 3
     return size, radius, shape, q / np.linalg.norm(q), spec.density * shape.volume / sphere_volume
+
+
+def _one_ball(size: float):
+    """A ball of diameter ``size`` [m] as one sphere (what body_shape's "ball" draws)."""
+    from chahan.grains.ingredients import BodyShape
+
+    return BodyShape(np.zeros((1, 3)), math.pi / 6.0 * size ** 3, size, 0.5 * size, np.zeros(3),
+                     math.pi * size ** 2)
 
 
 def _sub_steps_for(p: HybridParams, s: HybridState, sphere_mass: float) -> None:
@@ -167,7 +179,8 @@ def _shape_of(s: HybridState, kind: str, size: float, radius: float):
     if key not in cache:
         from chahan.grains.ingredients import body_shape
 
-        cache[key] = body_shape(s.kinds[kind].shape, size, radius)
+        shape = s.kinds[kind].shape
+        cache[key] = _one_ball(size) if shape == "ball" and radius == 0.5 * size else body_shape(shape, size, radius)
     return cache[key]
 
 

@@ -489,13 +489,45 @@ def confine(p: HybridParams, s: HybridState, g_normal: float) -> np.ndarray:
     positions = world.body_positions()
     velocities = world.body_velocities()
     fixed = np.zeros(len(positions), dtype=np.bool_)
-    count = K.confine_bodies(world.particle_positions(), s.layout()[0], positions, velocities, world.particle_radii(),
+    particles = world.particle_positions()
+    count = K.confine_bodies(particles, s.layout()[0], positions, velocities, world.particle_radii(),
                              s.grid.radius, p.wall_height, p.mu_bottom, g_normal, p.dt, fixed)
+    if s.ingredients.count:
+        count += _on_the_rice(p, s, particles, positions, velocities, fixed, g_normal)
     if count:
         ids = world.body_ids()[fixed]
         world.set_body_positions(ids, positions[fixed])
         world.set_body_velocities(ids, velocities[fixed])
     return positions
+
+
+def _on_the_rice(p: HybridParams, s: HybridState, particles, positions, velocities, fixed, g_normal) -> int:
+    """Ours (issue 21 point 8): an ingredient's sphere sinks at most half a lump radius under the
+    rice surface (C at the vertex nearest it). The surface particles are the lumps' size and a
+    grid spacing apart (6 mm spheres 12 mm apart at n = 10): a real-size piece smaller than their
+    gaps (a 5-8 mm carrot dice) fell between them to the pan bottom. The body is lifted clear and
+    its velocity into the rice removed and its sliding slowed by the rice's kinetic friction
+    (``particles.mu_kinetic``, ``g_normal`` into it), as :func:`confine` does at the bottom;
+    where there is no rice (C < r/2) the bottom holds it. ``particles`` (P, 3), ``positions``, ``velocities`` (B,
+    3) and ``fixed`` (B,) as :func:`confine` has them, in place. Returns how many it lifted."""
+    slot, _, role, _, _ = s.layout()
+    mine = np.nonzero(role == INGREDIENT)[0]
+    spheres = particles[mine]
+    heights = s.composite[s.grid.nearest_vertices(spheres[:, [0, 2]])]
+    r = p.particle_radius
+    under = np.where(heights > 0.5 * r, heights - 0.5 * r + s.world.particle_radii()[mine] - spheres[:, 1], 0.0)
+    lift = np.zeros(len(positions))
+    np.maximum.at(lift, slot[mine], under)
+    lifted = lift > 0.0
+    positions[lifted, 1] += lift[lifted]
+    velocities[lifted, 1] = np.maximum(velocities[lifted, 1], 0.0)
+    speed = np.hypot(velocities[lifted, 0], velocities[lifted, 2])
+    keep = np.maximum(0.0, 1.0 - p.particles.mu_kinetic * g_normal * p.dt / np.maximum(speed, 1e-300))
+    velocities[lifted, 0] *= keep
+    velocities[lifted, 2] *= keep
+    newly = lifted & ~fixed
+    fixed |= lifted
+    return int(newly.sum())
 
 
 def spill(p: HybridParams, s: HybridState, positions: np.ndarray) -> None:
