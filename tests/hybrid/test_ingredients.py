@@ -80,8 +80,11 @@ def test_an_ingredient_dropped_on_a_flat_pile_comes_to_rest_on_its_surface(kind)
     pan = ing["pan_positions"]
     lowest = pan[np.argmin(pan[:, 1])]
     nearest = int(np.argmin(np.hypot(*(sim.grid.positions - lowest[[0, 2]]).T)))
-    gap = (lowest[1] - ing["radius"]) - sim.heights[nearest]  # its own spheres' radius (issue 21 point 8)
-    assert abs(gap) <= r, f"{kind}: its lowest sphere is {gap * 1e3:+.1f} mm off the rice surface"
+    # its own spheres' radius (issue 21 point 8); at its real size it may rest in a hollow between
+    # the surface particles (6 mm spheres 12 mm apart at n = 10), its centres above theirs, a
+    # lump radius under the surface
+    gap = (lowest[1] - ing["radius"]) - sim.heights[nearest]
+    assert -(r + ing["radius"]) - 1e-9 <= gap <= r, f"{kind}: its lowest sphere is {gap * 1e3:+.1f} mm off the rice surface"
     speed = np.abs(np.diff([find(sim, ident)["pan_positions"].mean(0)[1] for _ in range(1)]))
     assert ing["state"] == "in_pan" and np.all(speed < 1e-3)
 

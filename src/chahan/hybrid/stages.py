@@ -502,10 +502,13 @@ def confine(p: HybridParams, s: HybridState, g_normal: float) -> np.ndarray:
 
 
 def _on_the_rice(p: HybridParams, s: HybridState, particles, positions, velocities, fixed, g_normal) -> int:
-    """Ours (issue 21 point 8): an ingredient's sphere sinks at most half a lump radius under the
-    rice surface (C at the vertex nearest it). The surface particles are the lumps' size and a
-    grid spacing apart (6 mm spheres 12 mm apart at n = 10): a real-size piece smaller than their
-    gaps (a 5-8 mm carrot dice) fell between them to the pan bottom. The body is lifted clear and
+    """Ours (issue 21 point 8): an ingredient's sphere's centre stays above the surface particles'
+    centres, a lump radius under the rice surface (C at the vertex nearest it). The surface
+    particles are the lumps' size and a grid spacing apart (6 mm spheres 12 mm apart at n = 10):
+    a real-size piece smaller than their gaps (a 5-8 mm carrot dice) fell between them to the pan
+    bottom. (A piece resting in a hollow between them has its centres above theirs, and is left
+    to them: lifted higher it lost their friction and slid down a 10 degree tilt, 29 mm in 2 s.)
+    The body is lifted clear and
     its velocity into the rice removed and its sliding slowed by the rice's kinetic friction
     (``particles.mu_kinetic``, ``g_normal`` into it), as :func:`confine` does at the bottom;
     where there is no rice (C < r/2) the bottom holds it. ``particles`` (P, 3), ``positions``, ``velocities`` (B,
@@ -515,7 +518,7 @@ def _on_the_rice(p: HybridParams, s: HybridState, particles, positions, velociti
     spheres = particles[mine]
     heights = s.composite[s.grid.nearest_vertices(spheres[:, [0, 2]])]
     r = p.particle_radius
-    under = np.where(heights > 0.5 * r, heights - 0.5 * r + s.world.particle_radii()[mine] - spheres[:, 1], 0.0)
+    under = np.where(heights > 0.5 * r, heights - r - spheres[:, 1], 0.0)
     lift = np.zeros(len(positions))
     np.maximum.at(lift, slot[mine], under)
     lifted = lift > 0.0
