@@ -171,6 +171,8 @@ def check_step(sim: Simulation) -> dict[str, float]:
             if body["state"] == "in_pan":
                 # The pan's metal: no sphere below the bottom, none below the wall's top outside
                 # it; above the top a body may hang over the rim (it spills when its centre does).
+                # An ingredient's spheres have their own radius (issue 21 point 8).
+                r = float(body.get("radius", sim.particle_radius))
                 low = p[:, 1] < wall
                 reach = float(np.hypot(p[low, 0], p[low, 2]).max()) if low.any() else 0.0
                 y = float(p[:, 1].min())

@@ -1,7 +1,7 @@
 """The particle engine's Python API: parameters, state arrays, and the World.
 
-A :class:`World` holds rigid bodies made of equal spheres of radius ``r`` and
-static (kinematic, infinite-mass) particles of the same radius, and advances them
+A :class:`World` holds rigid bodies made of spheres of radius ``r`` (or smaller ones of their
+own, ``add_body(radii=...)``) and static (kinematic, infinite-mass) particles of radius ``r``, and advances them
 with the penalty contact model of SPEC §3 (thesis §2.2, eqs. 11-39; Tanaka, Sakai
 & Koshizuka 2007; Cundall & Strack 1979). See ``docs/particles.md``.
 
