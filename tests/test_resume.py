@@ -20,13 +20,23 @@ def started(model):
     return sim
 
 
+def _fresh(sim):
+    """At their real size (issue 21 point 8) the demo spills every ingredient of the
+    conventional model by the save: one more dropped in just before it, so the save holds
+    ingredients in the pan and out of it."""
+    sim.add_ingredient("egg", (0.0, 0.0))
+
+
 @pytest.mark.parametrize("model", ["conventional", "proposed", "proposed+noise"])
 def test_saved_loaded_and_run_on_is_bitwise_the_straight_run(model, tmp_path):
     inputs = controls()
     straight = started(model)
-    straight.run(inputs)
+    straight.run(inputs[:SAVE_AT])
+    _fresh(straight)
+    straight.run(inputs[SAVE_AT:])
     first = started(model)
     first.run(inputs[:SAVE_AT])
+    _fresh(first)
     if model != "conventional":
         alive = {lump["state"] for lump in first.lumps()}
         assert alive & {"spilled", "flying"} and alive <= {"in_pan", "flying", "spilled"}, \

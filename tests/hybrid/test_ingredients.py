@@ -84,7 +84,8 @@ def test_an_ingredient_dropped_on_a_flat_pile_comes_to_rest_on_its_surface(kind)
     # the surface particles (6 mm spheres 12 mm apart at n = 10), its centres above theirs, a
     # lump radius under the surface
     gap = (lowest[1] - ing["radius"]) - sim.heights[nearest]
-    assert -(r + ing["radius"]) - 1e-9 <= gap <= r, f"{kind}: its lowest sphere is {gap * 1e3:+.1f} mm off the rice surface"
+    assert -(r + ing["radius"]) - 1e-9 <= gap <= r, \
+        f"{kind}: its lowest sphere is {gap * 1e3:+.1f} mm off the rice surface"
     speed = np.abs(np.diff([find(sim, ident)["pan_positions"].mean(0)[1] for _ in range(1)]))
     assert ing["state"] == "in_pan" and np.all(speed < 1e-3)
 

@@ -117,7 +117,8 @@ def test_dt_rule_from_the_lightest_sphere():
 @pytest.mark.parametrize("seed", [3, 4])
 def test_mixed_radii_match_reference(seed):
     """A random tangle of bodies of 1-4 spheres of radii 0.4 r to r (and statics of r), a third
-    with their contacts scaled (0.3-1), with friction and rolling resistance: forces, torques, shear springs, rolling moments and
+    with their contacts scaled (0.3-1), with friction and rolling resistance: forces, torques,
+    shear springs, rolling moments and
     sliding flags of the grid step against the brute-force reference, over several steps."""
     rng = np.random.default_rng(seed)
     radius = 0.005

@@ -134,7 +134,7 @@ def add_landed_ingredient(p: HybridParams, s: HybridState, kind: str, world) -> 
     s.flight.append(members=members, flight_role=INGREDIENT, flight_id=ident, flight_volume=0.0, flight_tag=0,
                     flight_kind=s.kind_keys.index(kind), flight_velocity=np.zeros(3), flight_landed=0.0,
                     flight_exit=np.array([float(world[0]), float(world[-1])]), flight_particle_count=len(offsets),
-                    flight_radius=radius, flight_size=size)
+                    flight_radius=radius, flight_size=size, flight_spilled=True)
     s.next_ingredient_id += 1
     return ident
 

@@ -82,8 +82,8 @@ class IngredientHeat:
         (ids, kind indices, lowest and highest sphere-centre heights, centres, and optionally
         sizes and sphere radii) as :func:`chahan.hybrid.bodies.ingredient_places` gives them (pan
         frame [m]; NaN: it has left the pan; without sizes each piece is its kind's middle size,
-        without radii its spheres are ``particle_radius`` [m]). ``rice``: the model's Rice (its base grid F's heights and its columns'
-        heat, which the exchange changes)."""
+        without radii its spheres are ``particle_radius`` [m]). ``rice``: the model's Rice (its
+        base grid F's heights and its columns' heat, which the exchange changes)."""
         ids, kinds, low, high, centre = places[:5]
         if not ids.size:
             return

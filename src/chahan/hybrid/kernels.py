@@ -534,7 +534,8 @@ def fly(particles, start, velocity, landed, keeps, gravity, dt, radius, counter,
     K sub-steps, kept out of the pan's metal after each (:func:`_touch_pan`, the pan where
     ``pan`` = (params, rotations (K, 3, 3), origins (K, 3), velocities (K, 3), omega (3,), mu)
     puts it at the end of each sub-step), and lands when its lowest sphere centre is below a
-    radius (its spheres', ``radius`` (F,) [m]) above the floor: the counter (y = 0) where its centre lies within ``half_size`` of
+    radius (its spheres', ``radius`` (F,) [m]) above the floor: the counter (y = 0) where its
+    centre lies within ``half_size`` of
     the counter's in x and z, else ``floor`` [m] for a body that ``keeps`` (an ingredient: it
     stays where it lands) and nothing for one that does not (a lump's rice falls on). It is
     lifted onto it, at rest (``landed`` = 0). A landed body that does not keep counts its
