@@ -186,7 +186,8 @@ def toss(p: HybridParams, s: HybridState, control, d) -> None:
         launch = velocity + np.cross(omega, arm)
         s.flight.append(members=members, flight_role=LUMP, flight_id=s.next_lump_id, flight_volume=taken,
                         flight_tag=pp.max_tag, flight_kind=-1, flight_velocity=launch, flight_landed=-1.0,
-                        flight_exit=(cx, cz), flight_spilled=False, flight_particle_count=len(offsets))
+                        flight_exit=(cx, cz), flight_spilled=False, flight_particle_count=len(offsets),
+                        flight_radius=r, flight_size=0.0)
         s.next_lump_id += 1
         s.step_counts["tossed"] += 1
         s.totals["tossed"] += 1
@@ -388,14 +389,14 @@ def overflow(p: HybridParams, s: HybridState, d, gravity) -> None:
         s.flight.append(members=(centre + offsets) @ rot.T + origin, flight_role=LUMP, flight_id=s.next_lump_id,
                         flight_volume=v, flight_tag=pp.max_tag, flight_kind=-1, flight_velocity=launch,
                         flight_landed=-1.0, flight_exit=(centre[0], centre[2]), flight_spilled=False,
-                        flight_particle_count=len(offsets))
+                        flight_particle_count=len(offsets), flight_radius=r, flight_size=0.0)
         s.spill_exits = np.concatenate([s.spill_exits, [[centre[0], centre[2]]]])
         s.next_lump_id += 1
         s.step_counts["overflowed"] += 1
         s.totals["overflowed"] += 1
     f = s.flight
     K.clear_pan(f.flight_particles, f.member_start(), f.flight_velocity, first, p.pan_params, rot, origin,
-                pan_velocity, s.pan_angular_velocity, p.mu_pan, r)
+                pan_velocity, s.pan_angular_velocity, p.mu_pan, f.flight_radius)
 
 
 def cut_lump(p: HybridParams, s: HybridState, point, direction, tag, velocity=(0.0, 0.0, 0.0), floor=0.0,
@@ -462,9 +463,9 @@ def lump_motion(p: HybridParams, s: HybridState, gravity, d) -> None:
     s.world.set_body_velocities(None, velocities)  # every body, in slot order
     if p.proposed.surface_near_lumps and s.lumps.count:
         surface_near_lumps(p, s)                          # ours: (47) must not drop a lump through the rice
-    substeps = p.substeps
+    substeps = s.substeps                                 # the lumps', or an ingredient's shorter ones
     if p.k_impact > 0.0 and impact_ahead(p, s, gravity):
-        substeps = p.impact_substeps                      # ours: an impact's sub-steps (issue 21 point 7)
+        substeps = max(substeps, p.impact_substeps)       # ours: an impact's sub-steps (issue 21 point 7)
     s.world.set_time_step(p.dt / substeps)
     s.world.step(substeps)
     overflows = s.totals["engine_overflows"]
@@ -490,7 +491,7 @@ def on_rice(p: HybridParams, s: HybridState) -> np.ndarray:
     _, start, _, rows, _ = s.layout()
     out = np.empty(len(rows), dtype=np.bool_)
     K.ingredients_on_rice(s.world.particle_positions(), start, rows, s.ingredients.ingredient_vertex, s.composite,
-                          p.particle_radius, out)
+                          p.particle_radius, s.world.particle_radii(), out)
     return out
 
 
@@ -503,13 +504,48 @@ def confine(p: HybridParams, s: HybridState, g_normal: float) -> np.ndarray:
     positions = world.body_positions()
     velocities = world.body_velocities()
     fixed = np.zeros(len(positions), dtype=np.bool_)
-    count = K.confine_bodies(world.particle_positions(), s.layout()[0], positions, velocities, p.particle_radius,
+    particles = world.particle_positions()
+    count = K.confine_bodies(particles, s.layout()[0], positions, velocities, world.particle_radii(),
                              s.grid.radius, p.wall_height, p.mu_bottom, g_normal, p.dt, fixed)
+    if s.ingredients.count:
+        count += _on_the_rice(p, s, particles, positions, velocities, fixed, g_normal)
     if count:
         ids = world.body_ids()[fixed]
         world.set_body_positions(ids, positions[fixed])
         world.set_body_velocities(ids, velocities[fixed])
     return positions
+
+
+def _on_the_rice(p: HybridParams, s: HybridState, particles, positions, velocities, fixed, g_normal) -> int:
+    """Ours (issue 21 point 8): an ingredient's sphere's centre stays above the surface particles'
+    centres, a lump radius under the rice surface (C at the vertex nearest it). The surface
+    particles are the lumps' size and a grid spacing apart (6 mm spheres 12 mm apart at n = 10):
+    a real-size piece smaller than their gaps (a 5-8 mm carrot dice) fell between them to the pan
+    bottom. (A piece resting in a hollow between them has its centres above theirs, and is left
+    to them: lifted higher it lost their friction and slid down a 10 degree tilt, 29 mm in 2 s.)
+    The body is lifted clear and
+    its velocity into the rice removed and its sliding slowed by the rice's kinetic friction
+    (``particles.mu_kinetic``, ``g_normal`` into it), as :func:`confine` does at the bottom;
+    where there is no rice (C < r/2) the bottom holds it. ``particles`` (P, 3), ``positions``, ``velocities`` (B,
+    3) and ``fixed`` (B,) as :func:`confine` has them, in place. Returns how many it lifted."""
+    slot, _, role, _, _ = s.layout()
+    mine = np.nonzero(role == INGREDIENT)[0]
+    spheres = particles[mine]
+    heights = s.composite[s.grid.nearest_vertices(spheres[:, [0, 2]])]
+    r = p.particle_radius
+    under = np.where(heights > 0.5 * r, heights - r - spheres[:, 1], 0.0)
+    lift = np.zeros(len(positions))
+    np.maximum.at(lift, slot[mine], under)
+    lifted = lift > 0.0
+    positions[lifted, 1] += lift[lifted]
+    velocities[lifted, 1] = np.maximum(velocities[lifted, 1], 0.0)
+    speed = np.hypot(velocities[lifted, 0], velocities[lifted, 2])
+    keep = np.maximum(0.0, 1.0 - p.particles.mu_kinetic * g_normal * p.dt / np.maximum(speed, 1e-300))
+    velocities[lifted, 0] *= keep
+    velocities[lifted, 2] *= keep
+    newly = lifted & ~fixed
+    fixed |= lifted
+    return int(newly.sum())
 
 
 def spill(p: HybridParams, s: HybridState, positions: np.ndarray) -> None:
@@ -541,11 +577,12 @@ def spill(p: HybridParams, s: HybridState, positions: np.ndarray) -> None:
                             flight_id=t.ingredient_id[k], flight_volume=0.0, flight_tag=0,
                             flight_kind=t.ingredient_kind[k], flight_velocity=v,
                             flight_landed=-1.0, flight_exit=positions[row, [0, 2]], flight_spilled=True,
-                            flight_particle_count=len(particles[k]))
+                            flight_particle_count=len(particles[k]), flight_radius=t.ingredient_radius[k],
+                            flight_size=t.ingredient_size[k])
     s.remove_bodies(out)
     f = s.flight  # the World's wall ends at Y_S; what leaves over it may overlap the rim's lip
     K.clear_pan(f.flight_particles, f.member_start(), f.flight_velocity, first, p.pan_params, rot, origin,
-                pan_velocity, s.pan_angular_velocity, p.mu_pan, p.particle_radius)
+                pan_velocity, s.pan_angular_velocity, p.mu_pan, f.flight_radius)
 
 
 def _world_velocities(s, positions, velocities, rot, pan_velocity) -> np.ndarray:
@@ -571,7 +608,8 @@ def _lumps_leave(p, s, leaving, pan_rows, positions, velocities, rot, origin, pa
                     flight_velocity=_world_velocities(s, positions[pan_rows], velocities[pan_rows], rot,
                                                       pan_velocity),
                     flight_landed=np.full(count, -1.0), flight_exit=positions[pan_rows][:, [0, 2]],
-                    flight_spilled=np.zeros(count, dtype=bool), flight_particle_count=np.full(count, k))
+                    flight_spilled=np.zeros(count, dtype=bool), flight_particle_count=np.full(count, k),
+                    flight_radius=np.full(count, p.particle_radius), flight_size=np.zeros(count))
     old = s.base.target_volume
     new = max(old - volume, 0.0)
     s.base.target_volume = new
@@ -598,7 +636,7 @@ def fly(p: HybridParams, s: HybridState) -> None:
     gravity = np.tile(np.array([0.0, -p.g, 0.0]), (f.count, 1))
     gravity[free] -= s.frame_acceleration  # may still land in the pan: its frame's (pan_motion)
     if K.fly(f.flight_particles, f.member_start(), f.flight_velocity, f.flight_landed, keeps, gravity, p.dt,
-             p.particle_radius, (p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR), _pan_path(p, s), gone):
+             f.flight_radius, (p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR), _pan_path(p, s), gone):
         free_gone = gone & free
         if free_gone.any():
             _count_spilled(s, free_gone)
