@@ -598,7 +598,8 @@ def fly(p: HybridParams, s: HybridState) -> None:
     gravity = np.tile(np.array([0.0, -p.g, 0.0]), (f.count, 1))
     gravity[free] -= s.frame_acceleration  # may still land in the pan: its frame's (pan_motion)
     if K.fly(f.flight_particles, f.member_start(), f.flight_velocity, f.flight_landed, keeps, gravity, p.dt,
-             p.particle_radius, (p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR), _pan_path(p, s), gone):
+             p.particle_radius, (p.counter_half_size, p.landed_lifetime, _KITCHEN_FLOOR), _pan_path(p, s, gravity),
+             gone):
         free_gone = gone & free
         if free_gone.any():
             _count_spilled(s, free_gone)
@@ -614,17 +615,21 @@ def fly(p: HybridParams, s: HybridState) -> None:
         land_or_spill(p, s)
 
 
-def _pan_path(p: HybridParams, s: HybridState):
+def _pan_path(p: HybridParams, s: HybridState, gravity: np.ndarray):
     """The pan through this step for :func:`chahan.hybrid.kernels.fly`: (params, rotations
     (K, 3, 3), origins (K, 3), velocities (K, 3), omega (3,), mu) at the end of each of K
-    sub-steps, K enough that nothing moves more than half a radius against the pan in one."""
+    sub-steps, K enough that nothing moves more than half a radius against the pan in one.
+    ``gravity`` (F, 3) [m/s^2]: what the flying bodies fall under through the step; a body's
+    speed is bounded by its speed at the step's start plus |gravity| dt (issue 21's soak: a
+    lump tossed at rest under 8 g fell 12 mm in one sub-step, through the 3 mm wall)."""
     f, dt = s.flight, p.dt
     rot0, rot1 = s.previous_pan_orientation, s.pan_orientation
     turn = angular_velocity_between(rot0, rot1, 1.0)  # the rotation vector over the step
     angle = float(np.linalg.norm(turn))
     omega = turn / dt
-    flying = f.flight_velocity[f.flight_landed < 0]
-    speed = (float(np.abs(flying).max(initial=0.0)) * math.sqrt(3.0)
+    up = f.flight_landed < 0
+    speed = (float(np.abs(f.flight_velocity[up]).max(initial=0.0)) * math.sqrt(3.0)
+             + float(np.sqrt((gravity[up] ** 2).sum(axis=1)).max(initial=0.0)) * dt
              + float(np.linalg.norm(s.pan_velocity)) + float(np.linalg.norm(s.previous_pan_velocity))
              + angle / dt * 2.0 * s.grid.radius)
     count = int(min(max(math.ceil(speed * dt / (0.5 * p.particle_radius)), 1), _MAX_FLIGHT_SUBSTEPS))
