@@ -27,9 +27,10 @@ def throw_beside_the_wall(sim, direction_deg, height, gap):
     # the outer sphere's radius |c + o| = R - r - gap, c = (x, height, 0)
     x = -offsets[0, 0] + math.sqrt((radius - r - gap) ** 2 - offsets[0, 2] ** 2)
     members = np.array([x, height, 0.0]) + offsets + s.pan_origin
-    s.flight.append(members=members, flight_role=LUMP, flight_id=9999, flight_volume=0.0, flight_tag=0,
-                    flight_kind=-1, flight_velocity=np.zeros(3), flight_landed=-1.0, flight_exit=(x, 0.0),
-                    flight_spilled=False, flight_particle_count=2)
+    columns = dict(flight_role=LUMP, flight_id=9999, flight_volume=0.0, flight_tag=0, flight_kind=-1,
+                   flight_velocity=np.zeros(3), flight_landed=-1.0, flight_exit=(x, 0.0), flight_spilled=False,
+                   flight_particle_count=2, flight_radius=r, flight_size=0.0)  # the last two: a lump's, where held
+    s.flight.append(members=members, **{k: v for k, v in columns.items() if k in s.flight._columns})
     return s.flight.count - 1
 
 
@@ -40,7 +41,7 @@ def test_a_lump_thrown_beside_the_wall_under_a_hard_shake_stays_out_of_the_metal
     in the pan's frame, so it falls onto the wall at the step's 1/2 a dt^2 (6 and 12 mm at 4 and
     8 g, dt = 1/60 s), against 3 mm of metal. Every sphere must end a radius clear of it (the
     exact signed distance), the lump inside the pan (its centre's radius below the wall's inner
-    face) and pressed to it. On main the 8 g throws crossed the wall: 5 to 7 mm in the metal."""
+    face) and pressed to it. On main all six crossed the wall: 3 to 7 mm into the metal."""
     sim = Simulation(load_config(overrides={"grid.rings": 10, "proposed.toss": False}), model="proposed")
     level = Control(orientation=np.eye(3), acceleration=np.zeros(3))
     sim.step(level)
