@@ -57,8 +57,11 @@ LIST_SLOTS = NEIGHBOUR_CAPACITY + LIST_ROOM  # slots a particle in the packed ar
 # their rounding ~1e-18 m): the bound skips a contact only where distance() would find none
 PAN_REF_MARGIN = 1e-9
 # the partner lists are mended, not rebuilt, while at most 1 particle in PATCH_FRACTION has
-# moved half the skin, up to PATCH_LIMIT sub-steps in a row (step_kernel)
-PATCH_FRACTION = 64
+# moved half the skin, up to PATCH_LIMIT sub-steps in a row (step_kernel): a sloshing bed has
+# ~8 % of its particles past that every sub-step, and mending their lists (a parallel search
+# of those only: patch_lists) costs a third of a build and its carry (docs/grains.md,
+# 2026-12-18 speed19b; 64 before: a build every sub-step)
+PATCH_FRACTION = 4
 # a static anchor holds while the contact's tangential offset from it is within mu_s times
 # the load and within ANCHOR_SLIP grain widths (_pair_gs): a long spring-like hold would
 # throw grains when it lets go (0.05: 42-49 deg heaps, jittering; docs/grains.md)
@@ -951,42 +954,26 @@ def mark_fast(particle_count, limit, particle_active, particle_predicted, list_p
     return fast
 
 
-@njit(cache=True)
-def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_predicted,
-                particle_fast, grid_key, grid_item, cell_start, grid_shape, grid_origin,
-                grid_sorted, sorted_position, neighbour, neighbour_start, neighbour_room,
-                neighbour_count, list_position, pose, shift, contact_load, contact_push,
-                contact_anchor, has_bodies, particle_body):
-    """The partner lists mended for the few particles marked fast (:func:`mark_fast`)
-    instead of rebuilt: each fast particle's partners within ``cutoff`` [m] now (2r + 1.5
-    skin) found in a fresh grid and added to the lower index's row where missing (load and
-    push 0), and its list position taken again. A pair of two slow particles is still
-    covered by the last build (each has moved less than skin / 2); a pair with a fast one
-    was tested now, and its slow member has moved less than skin / 2 since its own list
-    position, so within 1.5 skin + the fast one's next skin / 2 the pair is in the list.
-    Pairs that have moved apart stay (the contact pass rejects them). Serial: a few dozen
-    particles. A row whose room is taken (:func:`pack_lists`) is moved to the end of the
-    slots in use with ``LIST_ROOM`` more. Returns False (the caller rebuilds) where a row
-    is full (NEIGHBOUR_CAPACITY partners, or no slots left to move it to) or a new pair
-    reaches ``reach_limit`` indices or more (the colouring's blocks: :func:`_block_size`).
-    """
-    grid = Grid(grid_key, grid_item, cell_start, grid_shape, grid_origin, np.empty(1),
-                grid_sorted, sorted_position, sorted_position, grid_sorted, grid_sorted,
-                sorted_position)
-    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid)[0]
-    for k in range(n):
-        p = grid_sorted[k]
-        for d in range(3):
-            sorted_position[k, d] = particle_predicted[p, d]
+@njit(cache=True, parallel=True)
+def _missing_pairs(fast_count, fast_list, cutoff, reach_limit, particle_predicted, particle_fast,
+                   cell_start, grid_shape, grid_origin, grid_sorted, sorted_position, neighbour,
+                   neighbour_start, neighbour_count, has_bodies, particle_body, missing,
+                   missing_count):
+    """For each fast particle f = ``fast_list[m]`` (m < ``fast_count``), its pairs within
+    ``cutoff`` [m] that the lists lack, in the search's order, into ``missing[m]`` and their
+    count into ``missing_count[m]`` (-1: a pair reaches ``reach_limit`` indices or more, or
+    more are missing than a row of ``missing`` holds: the caller rebuilds). Reads the lists
+    only, so the fast particles are searched in parallel (:func:`patch_lists`)."""
     cut2 = cutoff * cutoff
     inv_cell = 1.0 / cutoff
-    for f in range(particle_count):
-        if not particle_fast[f]:
-            continue
+    width = missing.shape[1]
+    for m in prange(fast_count):
+        f = fast_list[m]
         xi = particle_predicted[f, 0]
         yi = particle_predicted[f, 1]
         zi = particle_predicted[f, 2]
         mate = f ^ 1
+        n = 0
         cx, cy, cz, nseg = _home_cell(xi, yi, zi, grid_origin, inv_cell, grid_shape)
         for ddz in range(-1, 2):
             for ddy in range(-1, 2):
@@ -1001,42 +988,101 @@ def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_p
                         dx = sorted_position[k, 0] - xi
                         dy = sorted_position[k, 1] - yi
                         dz = sorted_position[k, 2] - zi
-                        if dx * dx + dy * dy + dz * dz > cut2:
+                        if dx * dx + dy * dy + dz * dz > cut2 or n < 0:
                             continue
                         row = min(f, j)
                         other = max(f, j)
                         if other - row >= reach_limit:
-                            return False
+                            n = -1
+                            continue
                         present = False
                         s0 = neighbour_start[row]
-                        for m in range(s0, s0 + neighbour_count[row]):
-                            if neighbour[m] == other:
+                        for q in range(s0, s0 + neighbour_count[row]):
+                            if neighbour[q] == other:
                                 present = True
                                 break
                         if not present:
-                            c = neighbour_count[row]
-                            if c >= NEIGHBOUR_CAPACITY:
-                                return False
-                            if c >= neighbour_room[row]:  # moved to the end, with more room
-                                t = neighbour_start[particle_count]
-                                if t + c + LIST_ROOM > neighbour.shape[0]:
-                                    return False
-                                for m in range(c):
-                                    neighbour[t + m] = neighbour[s0 + m]
-                                    contact_load[t + m] = contact_load[s0 + m]
-                                    contact_push[t + m] = contact_push[s0 + m]
-                                    for d in range(3):
-                                        contact_anchor[t + m, d] = contact_anchor[s0 + m, d]
-                                neighbour_start[row] = t
-                                neighbour_room[row] = c + LIST_ROOM
-                                neighbour_start[particle_count] = t + c + LIST_ROOM
-                                s0 = t
-                            neighbour[s0 + c] = other
-                            contact_load[s0 + c] = 0.0
-                            contact_push[s0 + c] = 0.0
-                            contact_anchor[s0 + c, 0] = np.nan
-                            neighbour_count[row] = c + 1
-        qx, qy, qz = _to_pan(pose, xi, yi, zi)
+                            if n < width:
+                                missing[m, n] = j
+                                n += 1
+                            else:
+                                n = -1
+        missing_count[m] = n
+
+
+@njit(cache=True)
+def patch_lists(particle_count, cutoff, reach_limit, particle_active, particle_predicted,
+                particle_fast, grid_key, grid_item, cell_start, grid_shape, grid_origin,
+                grid_sorted, sorted_position, neighbour, neighbour_start, neighbour_room,
+                neighbour_count, list_position, pose, shift, contact_load, contact_push,
+                contact_anchor, has_bodies, particle_body, fast_list, missing, missing_count):
+    """The partner lists mended for the particles marked fast (:func:`mark_fast`) instead of
+    rebuilt: each fast particle's partners within ``cutoff`` [m] now (2r + 1.5 skin) found in
+    a fresh grid and added to the lower index's row where missing (load and push 0), and its
+    list position taken again. A pair of two slow particles is still covered by the last
+    build (each has moved less than skin / 2); a pair with a fast one was tested now, and
+    its slow member has moved less than skin / 2 since its own list position, so within 1.5
+    skin + the fast one's next skin / 2 the pair is in the list. Pairs that have moved apart
+    stay (the contact pass rejects them). The search is parallel and reads the lists only
+    (:func:`_missing_pairs`: ``fast_list`` (P,) int64, ``missing`` (P, K) int32,
+    ``missing_count`` (P,) int32, scratch); the pairs are then added serially, fast particle
+    by fast particle in index order, each's in the search's order. A row whose room is
+    taken (:func:`pack_lists`) is moved to the end of the slots in use with ``LIST_ROOM``
+    more. Returns False (the caller rebuilds) where a row is full (NEIGHBOUR_CAPACITY
+    partners, or no slots left to move it to) or a new pair reaches ``reach_limit`` indices
+    or more (the colouring's blocks: :func:`_block_size`).
+    """
+    grid = Grid(grid_key, grid_item, cell_start, grid_shape, grid_origin, np.empty(1),
+                grid_sorted, sorted_position, sorted_position, grid_sorted, grid_sorted,
+                sorted_position)
+    n = build_grid(particle_count, particle_predicted, particle_active, True, cutoff, grid)[0]
+    for k in range(n):
+        p = grid_sorted[k]
+        for d in range(3):
+            sorted_position[k, d] = particle_predicted[p, d]
+    fast_count = 0
+    for f in range(particle_count):
+        if particle_fast[f]:
+            fast_list[fast_count] = f
+            fast_count += 1
+    _missing_pairs(fast_count, fast_list, cutoff, reach_limit, particle_predicted, particle_fast,
+                   cell_start, grid_shape, grid_origin, grid_sorted, sorted_position, neighbour,
+                   neighbour_start, neighbour_count, has_bodies, particle_body, missing,
+                   missing_count)
+    for m in range(fast_count):
+        if missing_count[m] < 0:
+            return False
+    for m in range(fast_count):
+        f = fast_list[m]
+        for q in range(missing_count[m]):
+            j = np.int64(missing[m, q])
+            row = min(f, j)
+            other = max(f, j)
+            s0 = neighbour_start[row]
+            c = neighbour_count[row]
+            if c >= NEIGHBOUR_CAPACITY:
+                return False
+            if c >= neighbour_room[row]:  # moved to the end, with more room
+                t = neighbour_start[particle_count]
+                if t + c + LIST_ROOM > neighbour.shape[0]:
+                    return False
+                for mm in range(c):
+                    neighbour[t + mm] = neighbour[s0 + mm]
+                    contact_load[t + mm] = contact_load[s0 + mm]
+                    contact_push[t + mm] = contact_push[s0 + mm]
+                    for d in range(3):
+                        contact_anchor[t + mm, d] = contact_anchor[s0 + mm, d]
+                neighbour_start[row] = t
+                neighbour_room[row] = c + LIST_ROOM
+                neighbour_start[particle_count] = t + c + LIST_ROOM
+                s0 = t
+            neighbour[s0 + c] = other
+            contact_load[s0 + c] = 0.0
+            contact_push[s0 + c] = 0.0
+            contact_anchor[s0 + c, 0] = np.nan
+            neighbour_count[row] = c + 1
+        qx, qy, qz = _to_pan(pose, particle_predicted[f, 0], particle_predicted[f, 1],
+                             particle_predicted[f, 2])
         list_position[f, 0] = qx - shift[0]  # so its drift less the mean is 0 now
         list_position[f, 1] = qy - shift[1]
         list_position[f, 2] = qz - shift[2]
@@ -1074,7 +1120,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                 contact_slots, contact_load, contact_push, pan_load, pan_push, old_neighbour,
                 old_start, old_count, old_load,
                 particle_weight, particle_pan_ref, particle_fast, contact_anchor, pan_anchor,
-                old_anchor, counters, bodies):
+                old_anchor, counters, bodies, fast_list, missing_count):
     """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
     through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
 
@@ -1145,7 +1191,8 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                                       sorted_position, neighbour, neighbour_start,
                                       neighbour_room, neighbour_count, list_position, pose, shift,
                                       contact_load, contact_push, contact_anchor, has_bodies,
-                                      bodies.particle_body)
+                                      bodies.particle_body, fast_list, search_neighbour,
+                                      missing_count)
             if not rebuild:
                 counters[4] += 1
                 counters[5] += 1

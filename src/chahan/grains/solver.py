@@ -196,6 +196,8 @@ class _Scratch:
         self.particle_weight = np.ones(p)
         self.particle_pan_ref = np.zeros((p, 4))
         self.particle_fast = np.zeros(p, dtype=np.uint8)
+        self.fast_list = np.zeros(p, dtype=np.int64)  # the mend's (kernels.patch_lists)
+        self.missing_count = np.zeros(p, dtype=np.int32)
 
 
 def _packed_lists(arrays) -> dict:
@@ -630,7 +632,7 @@ class GrainSolver:
                 st._contact_slots, st.contact_load, st.contact_push, st.pan_load, st.pan_push, sc.old_neighbour, sc.old_start,
                 sc.old_count, sc.old_load, sc.particle_weight,
                 sc.particle_pan_ref, sc.particle_fast, st.contact_anchor, st.pan_anchor,
-                sc.old_anchor, st.counters, self.bodies)
+                sc.old_anchor, st.counters, self.bodies, sc.fast_list, sc.missing_count)
         finally:
             numba.set_num_threads(previous)
         st.pan_pose[:] = end_pose
