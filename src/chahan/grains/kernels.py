@@ -1194,9 +1194,10 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                                       bodies.particle_body, fast_list, search_neighbour,
                                       missing_count)
             if not rebuild:
+                # (the blocks stay: a mend adds no pair reaching (P + 7) // 8 indices, so
+                # _block_size's maximum is what it was)
                 counters[4] += 1
                 counters[5] += 1
-                block_size = _block_size(particle_count, neighbour, neighbour_start, neighbour_count)
         if rebuild:
             reorder = reorder_interval > 0 and counters[1] % reorder_interval == 0
             # the packed lists in use, as they are, for the carry (rows' room included)
