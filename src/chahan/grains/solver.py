@@ -150,8 +150,9 @@ class GrainState:
         self.neighbour_count = np.zeros(p, dtype=np.int32)
         self.list_position = np.zeros((p, 3))
         # a contact's load and push side by side in memory (views of one array): the
-        # contact pass reads both of a slot from one cache line
-        self._contact_slots = np.zeros((slots, 2))
+        # contact pass reads both of a slot from one cache line; float32, as the anchors (a
+        # push is ~1e-5 m, kept to 1e-12 m: the pass reads 8 bytes less a slot)
+        self._contact_slots = np.zeros((slots, 2), dtype=np.float32)
         self.contact_load = self._contact_slots[:, 0]
         self.contact_push = self._contact_slots[:, 1]
         self.pan_load = np.zeros(p)
@@ -191,7 +192,7 @@ class _Scratch:
         self.old_neighbour = np.zeros(p * kernels.LIST_SLOTS, dtype=np.int32)
         self.old_start = np.zeros(p + 1, dtype=np.int64)
         self.old_count = np.zeros(p, dtype=np.int32)
-        self.old_load = np.zeros(p * kernels.LIST_SLOTS)
+        self.old_load = np.zeros(p * kernels.LIST_SLOTS, dtype=np.float32)
         self.old_anchor = np.zeros((p * kernels.LIST_SLOTS, 3), dtype=np.float32)
         self.particle_weight = np.ones(p)
         self.particle_pan_ref = np.zeros((p, 4))
