@@ -110,17 +110,22 @@ def test_a_saved_run_resumes_bit_for_bit(tmp_path):
     assert [k for k in x if not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f")] == []
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: at 25 deg with the oiled pan's mu = 0.3 the portion, "
-                   "spread to the wall, stays a block (centroid 0.3 mm after 2 s at 150 cm^3; 18 mm at 35 deg, "
-                   "36 mm at 45 deg; docs/grains.md)")
+@pytest.mark.xfail(strict=True, reason="not met yet: at 25 deg the portion slides 12.6 mm and jams "
+                   "(shock propagation: the lower, downhill grain of every pair too heavy to be pushed); "
+                   "GrainParams.rest_speed 0.02 passes this but breaks the toss (docs/grains.md)")
 def test_after_two_seconds_at_25_degrees_the_deepest_rice_is_downhill():
-    """The issue's pile shape: deepest at the downhill point of the wall, not at the sides."""
+    """The issue's pile shape: deepest at the downhill point of the wall, not at the sides.
+    Coulomb's reference: tan 25 deg = 0.47 > the oiled pan's mu_s = 0.3, so the rice slides to
+    the downhill wall and piles there (the heightfield models: the same), and none goes over
+    the rim (2.5 cm above the low corner at this tilt)."""
     sim = _sim(**{"rice.volume": 1.5e-4})
+    n = sim.counts()["grains"]
     for control in _ramp(25.0, 30) + [Control.from_tilt(math.radians(25.0), 0.0)] * 90:
         sim.step(control)
     depth = sector_depths(sim.grid, sim.heights)
     assert int(np.argmax(depth)) == 0  # downhill is +x (alpha = 0)
     assert depth[0] > 1.5 * max(depth[3], depth[9])  # and well above the side walls'
+    assert sim.counts()["grains_in_pan"] >= 0.99 * n
 
 
 def test_the_pan_moves_by_the_controls_acceleration_within_reach():

@@ -77,6 +77,31 @@ def test_a_layer_on_a_tilted_plate_stays_or_slides_as_coulomb_says(beta_deg):
         assert acceleration == pytest.approx(expected, rel=0.15)
 
 
+def test_a_bed_two_grains_deep_on_a_tilted_plate_slides_as_one_block():
+    # Coulomb's block again, now of two layers: the pan's friction carries both layers'
+    # weight but must stop both layers' slide, so above atan(mu_s) the bed accelerates at
+    # g(sin - mu_k cos) whatever its depth (the upper layer rides: rice on rice, mu 0.5 >
+    # tan 25 deg). 2 x 60 grains, each upper grain on a lower one.
+    beta = math.radians(25.0)
+    rot = rotation_about((0.0, 0.0, 1.0), -beta)  # pan +x downhill
+    lower = _layer(60)
+    upper = lower + [0.0, 2.0 * 0.00125 * 1.02, 0.0]
+    s = _solver(120, PLATE, rotation=rot)
+    s.place(_pan_points(s, np.concatenate([lower, upper])), np.tile([1.0, 0.0, 0.0], (120, 1)) @ rot.T)
+    s.settle(0.0)
+    x0 = s.to_pan(s.grain_positions())[:, 0]
+    t, x, x_top = [], [], []
+    for k in range(15):
+        s.step(rot, REST)
+        t.append((k + 1) * s.params.dt)
+        q = s.to_pan(s.grain_positions())
+        x.append((q[:, 0] - x0).mean())
+        x_top.append((q[60:, 0] - x0[60:]).mean())
+    expected = G * (math.sin(beta) - s.params.pan_mu_k * math.cos(beta))
+    assert 2.0 * np.polyfit(t, x, 2)[0] == pytest.approx(expected, rel=0.15)
+    assert 2.0 * np.polyfit(t, x_top, 2)[0] == pytest.approx(expected, rel=0.15)  # the top too
+
+
 def test_levelled_after_a_tilt_the_rice_goes_on():
     # 800 grains, a layer 2-3 grains deep over the frying pan's bottom: a bed that slides as
     # the portion does (grain on grain and on the pan), in a tenth of the test's time at 10 000.
@@ -141,7 +166,6 @@ def test_dropped_at_3_m_per_s_nothing_ends_in_the_metal():
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     s.place(_pan_points(s, start), rng.normal(size=(200, 3)), 3.0 * direction)
     was_over_rim = np.zeros(200, dtype=bool)
-    r = s.params.radius
     for _ in range(60):
         s.step(np.eye(3), REST)
         assert s.metal_clearance().min() >= -1e-9

@@ -233,13 +233,14 @@ def _reorder_grains(grain_count, grid_count, grid_sorted, grain_id, grain_state,
         particle_contact[2 * g + 1] = seen[g] >> 1
     for array in (particle_position, particle_velocity, particle_predicted, particle_pan_start,
                   pan_anchor):
+        width = array.shape[1]  # (particle_pan_start has 6 columns, the others 3)
         for g in range(grain_count):
             old = grain_order[g]
             for e in range(2):
-                for d in range(3):
+                for d in range(width):
                     particle_buffer[2 * g + e, d] = array[2 * old + e, d]
         for i in range(2 * grain_count):
-            for d in range(3):
+            for d in range(width):
                 array[i, d] = particle_buffer[i, d]
 
 
@@ -331,6 +332,20 @@ def body_particles(slot_count, grain_id, bodies):
 
 
 @njit(cache=True, inline="always")
+def _share(i, j, particle_weight):
+    """Particle i's share of a pair's correction (j takes the rest): by height (shock
+    propagation) unless both are grains' spheres moving relative to the pan, then half
+    each, as equal masses (``particle_weight`` (P,), negative where moving:
+    :func:`stack_weights`; off by default: docs/grains.md)."""
+    wi = particle_weight[i]
+    wj = particle_weight[j]
+    if wi < 0.0 and wj < 0.0:
+        return 0.5
+    wi = abs(wi)
+    return wi / (wi + abs(wj))
+
+
+@njit(cache=True, inline="always")
 def _pair_gs(i, k, j, last, diameter, mu_s, mu_k, max_move, particle_weight,
              particle_position, particle_predicted, contact_slots, contact_anchor):
     """One contact (i, j) solved in place (Gauss-Seidel): the overlap pushed out along the
@@ -410,7 +425,7 @@ def _pair_gs(i, k, j, last, diameter, mu_s, mu_k, max_move, particle_weight,
             contact_anchor[k, 2] = ez + cz
         else:
             contact_anchor[k, 0] = np.nan
-    share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
+    share = _share(i, j, particle_weight)
     particle_predicted[i, 0] += share * cx
     particle_predicted[i, 1] += share * cy
     particle_predicted[i, 2] += share * cz
@@ -435,7 +450,7 @@ def _pair_stabilise(i, j, diameter, max_move, particle_weight, particle_position
     pen = min(diameter - dist, max_move)
     if pen <= 0.0:
         return
-    share = particle_weight[i] / (particle_weight[i] + particle_weight[j])
+    share = _share(i, j, particle_weight)
     a = share * pen / dist
     b = (1.0 - share) * pen / dist
     particle_position[i, 0] += a * ex
@@ -484,21 +499,44 @@ def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_
 
 
 @njit(cache=True)
-def stack_weights(particle_count, stack_scale, up_x, up_y, up_z, origin, particle_active,
-                  particle_predicted, particle_weight, particle_inv_mass):
+def stack_weights(particle_count, stack_scale, rest_speed, h, gravity, up_x, up_y, up_z,
+                  pose_start, pose_end, particle_active, particle_position, particle_velocity,
+                  particle_predicted, particle_weight, particle_inv_mass, particle_body):
     """Each particle's inverse mass for the contact solve, exp(k h) with h its height [m]
-    over ``origin`` (3,) along up (Macklin et al. 2014 section 5.2, shock propagation: the
-    lower a particle, the heavier), from x* at the sub-step's start and kept through its
-    passes; in a pair the upper takes w_i / (w_i + w_j) of the correction, the logistic of
-    k (h_i - h_j), at one exp a particle a sub-step instead of one a pair a pass. Heights
-    are clamped to +-0.4 m (exp(640) is finite). Times ``particle_inv_mass`` (P,): 1 for a
-    grain's sphere, an ingredient's sphere's inverse mass relative to it."""
+    over the pan's origin at ``pose_end`` along up (Macklin et al. 2014 section 5.2, shock
+    propagation: the lower a particle, the heavier), from x* at the sub-step's start and kept
+    through its passes; in a pair the upper takes w_i / (w_i + w_j) of the correction, the
+    logistic of k (h_i - h_j), at one exp a particle a sub-step instead of one a pair a pass.
+    Heights are clamped to +-0.4 m (exp(640) is finite). Times ``particle_inv_mass`` (P,): 1
+    for a grain's sphere, an ingredient's sphere's inverse mass relative to it.
+
+    Negative for a grain's sphere (``particle_body`` (P,) -1) moving faster than
+    ``rest_speed`` [m/s] relative to the pan (its velocity before this sub-step's gravity,
+    ``h`` [s], less the pan's at its place from ``pose_start`` to ``pose_end``): two such
+    share a correction half and half (:func:`_share`), as PBD prints. Shock propagation holds
+    a heap at rest; in rice that flows it makes the lower, downhill grain of every pair too
+    heavy to be pushed, so a sliding bed could not pile (docs/grains.md). (An ingredient's
+    pairs keep it.)"""
+    origin = pose_end[9:]
     for i in range(particle_count):
         if particle_active[i]:
-            h = ((particle_predicted[i, 0] - origin[0]) * up_x
-                 + (particle_predicted[i, 1] - origin[1]) * up_y
-                 + (particle_predicted[i, 2] - origin[2]) * up_z)
-            particle_weight[i] = math.exp(stack_scale * max(-0.4, min(0.4, h))) * particle_inv_mass[i]
+            hh = ((particle_predicted[i, 0] - origin[0]) * up_x
+                  + (particle_predicted[i, 1] - origin[1]) * up_y
+                  + (particle_predicted[i, 2] - origin[2]) * up_z)
+            w = math.exp(stack_scale * max(-0.4, min(0.4, hh))) * particle_inv_mass[i]
+            if particle_body[i] < 0 and rest_speed < np.inf:
+                x = particle_position[i, 0]
+                y = particle_position[i, 1]
+                z = particle_position[i, 2]
+                # where the pan carries the particle's place over the sub-step
+                qx, qy, qz = _to_pan(pose_start, x, y, z)
+                wx, wy, wz = _to_world(pose_end, qx, qy, qz)
+                vx = particle_velocity[i, 0] - h * gravity[0] - (wx - x) / h
+                vy = particle_velocity[i, 1] - h * gravity[1] - (wy - y) / h
+                vz = particle_velocity[i, 2] - h * gravity[2] - (wz - z) / h
+                if vx * vx + vy * vy + vz * vz > rest_speed * rest_speed:
+                    w = -w
+            particle_weight[i] = w
 
 
 @njit(cache=True)
@@ -547,12 +585,15 @@ def _sweep_particle(i, pan, radius, pose_start, pose_end, particle_position, par
                     particle_pan_start, particle_pan_ref):
     """The particle's motion over the sub-step, seen from the pan (moving from
     ``pose_start`` to ``pose_end``), swept against the metal (:func:`_sweep`); x* is set to
-    where it stops. ``particle_pan_start``: the start, pan frame (its friction's reference)."""
+    where it stops. ``particle_pan_start`` (P, 6): the start, pan frame (its friction's
+    reference), and the pan friction's correction so far this sub-step, set to 0."""
     px, py, pz = _to_pan(pose_start, particle_position[i, 0], particle_position[i, 1],
                          particle_position[i, 2])
     particle_pan_start[i, 0] = px
     particle_pan_start[i, 1] = py
     particle_pan_start[i, 2] = pz
+    for d in range(3, 6):  # no pan friction applied yet this sub-step (_pan_contact)
+        particle_pan_start[i, d] = 0.0
     qx, qy, qz = _to_pan(pose_end, particle_predicted[i, 0], particle_predicted[i, 1],
                          particle_predicted[i, 2])
     # the clearance reference, taken in the last sub-step's passes with the pan at
@@ -620,9 +661,16 @@ def _pan_contact(i, last, pan, radius, mu_s, mu_k, pose, particle_pan_start,
                  pan_anchor):
     """The particle out of the pan's metal, in the pan's frame (the pan at rest), with
     friction on its displacement along the surface over the sub-step (Macklin et al. 2014
-    eq. 24, the pan of infinite mass); ``particle_contact[i]`` set to 1 if it touched. The
-    static test uses the overlap pushed out this sub-step (``pan_push``) or the last
-    (``pan_load``), as :func:`grain_contacts` does."""
+    eq. 24, the pan of infinite mass); ``particle_contact[i]`` set to 1 if it touched.
+
+    Coulomb's law on the sub-step as a whole, as the Lagrange multipliers of XPBD are
+    clamped (Macklin, Müller & Chentanez 2016): the friction this contact has applied so
+    far this sub-step (``particle_pan_start[i, 3:6]``, pan frame) plus the slip still left
+    is what static friction must stop; it is held while within mu_s times the load (the
+    overlap pushed out this sub-step, ``pan_push``, or the last, ``pan_load``, the larger),
+    else the friction's total is set to mu_k times the load, along that slip. (Testing the
+    slip left by the earlier passes alone against the load of all of them held a grain
+    under a column at 25 deg with mu_s = 0.3: docs/grains.md.)"""
     ex = particle_predicted[i, 0] - particle_pan_ref[i, 0]
     ey = particle_predicted[i, 1] - particle_pan_ref[i, 1]
     ez = particle_predicted[i, 2] - particle_pan_ref[i, 2]
@@ -650,11 +698,11 @@ def _pan_contact(i, last, pan, radius, mu_s, mu_k, pose, particle_pan_start,
     tx = rx - rn * nx
     ty = ry - rn * ny
     tz = rz - rn * nz
-    tl = math.sqrt(tx * tx + ty * ty + tz * tz)
     push = pan_push[i] + pen
     pan_push[i] = push
-    f = 1.0
-    hold = mu_s * max(push, pan_load[i])
+    load = max(push, pan_load[i])
+    hold = mu_s * load
+    static = True
     anchored = False
     ax = pan_anchor[i, 0]
     if ax == ax:  # anchored (pan frame) where it last ended a sub-step static: as _pair_gs
@@ -671,11 +719,31 @@ def _pan_contact(i, last, pan, radius, mu_s, mu_k, pose, particle_pan_start,
             tx = ux
             ty = uy
             tz = uz
-    if not anchored and tl > hold:  # (strict: tl > 0 here)
-        f = min(mu_k * pen / tl, 1.0)
-    qx -= f * tx
-    qy -= f * ty
-    qz -= f * tz
+    # the friction applied so far this sub-step, on the tangent plane here
+    fx = particle_pan_start[i, 3]
+    fy = particle_pan_start[i, 4]
+    fz = particle_pan_start[i, 5]
+    fn = fx * nx + fy * ny + fz * nz
+    fx -= fn * nx
+    fy -= fn * ny
+    fz -= fn * nz
+    if not anchored:
+        sx = tx + fx  # the slip without the pan's friction of this sub-step
+        sy = ty + fy
+        sz = tz + fz
+        s2 = sx * sx + sy * sy + sz * sz
+        if s2 > hold * hold:  # kinetic: the total mu_k times the load (< the slip: mu_k <= mu_s)
+            static = False
+            c = mu_k * load / math.sqrt(s2)
+            tx = c * sx - fx
+            ty = c * sy - fy
+            tz = c * sz - fz
+    qx -= tx
+    qy -= ty
+    qz -= tz
+    particle_pan_start[i, 3] = fx + tx
+    particle_pan_start[i, 4] = fy + ty
+    particle_pan_start[i, 5] = fz + tz
     # friction moves it along the surface; where the surface curves, back onto it
     d, nx, ny, nz = distance(pan, qx, qy, qz)
     if d < radius:
@@ -684,7 +752,7 @@ def _pan_contact(i, last, pan, radius, mu_s, mu_k, pose, particle_pan_start,
         qy += pen * ny
         qz += pen * nz
     if last and not anchored:
-        if f == 1.0:
+        if static:
             pan_anchor[i, 0] = qx
             pan_anchor[i, 1] = qy
             pan_anchor[i, 2] = qz
@@ -1110,7 +1178,7 @@ def list_drift(particle_count, particle_active, particle_predicted, list_positio
 
 @njit(cache=True, nogil=True)  # chahan play steps it on a worker while a frame is drawn
 def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_length, skin,
-                mu_s, mu_k, pan_mu_s, pan_mu_k, stack_scale, counter_height,
+                mu_s, mu_k, pan_mu_s, pan_mu_k, stack_scale, rest_speed, counter_height,
                 reorder_interval, stabilise_passes,
                 pan, poses, grain_count, grain_id, grain_state, particle_active, particle_position, particle_velocity,
                 particle_predicted, particle_pan_start, particle_contact,
@@ -1228,8 +1296,10 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
             counters[1] += 1
             counters[4] = 0
             block_size = _block_size(particle_count, neighbour, neighbour_start, neighbour_count)
-        stack_weights(particle_count, stack_scale, up_x, up_y, up_z, pose[9:], particle_active,
-                      particle_predicted, particle_weight, bodies.particle_inv_mass)
+        stack_weights(particle_count, stack_scale, rest_speed, h, gravity, up_x, up_y, up_z,
+                      poses[sub], pose, particle_active, particle_position, particle_velocity,
+                      particle_predicted, particle_weight, bodies.particle_inv_mass,
+                      bodies.particle_body)
         for it in range(stabilise_passes):
             grain_contacts_gs(True, block_size, particle_count, diameter, mu_s, mu_k, max_move,
                               particle_weight, particle_active,

@@ -61,7 +61,12 @@ class GrainParams:
     dt [s] (iterations: Gauss-Seidel passes). gravity (3,) [m/s^2], world.
     stabilise_passes: of pre-stabilisation a sub-step (Macklin et al. 2014 section 4.4). counter_height [m]: the counter plane's y. skin [m]: partner lists hold pairs within
     2r + skin and are rebuilt once some particle has moved half of it. speed_limit [m/s]:
-    no particle moves faster (a guard; no cook throws rice at 10 m/s). pan: its shape.
+    no particle moves faster (a guard; no cook throws rice at 10 m/s). stack_scale [1/m]:
+    shock propagation's k (a particle's inverse mass in the contact shares exp(k h), h its
+    height); with a finite rest_speed [m/s], between particles at rest only: a pair of two
+    grains' spheres moving faster than that relative to the pan shares half and half
+    (kernels.stack_weights; inf, off, by default: 0.02 makes the pile at 25 deg but breaks
+    the toss, docs/grains.md). pan: its shape.
     """
 
     grain_count: int
@@ -80,6 +85,7 @@ class GrainParams:
     speed_limit: float = 10.0
     reorder_interval: int = 1
     stack_scale: float = 1600.0
+    rest_speed: float = math.inf
     stabilise_passes: int = 1
     pan: PanShape = field(default=None)
 
@@ -176,7 +182,8 @@ class _Scratch:
     def __init__(self, particle_count: int):
         p = particle_count
         self.particle_predicted = np.zeros((p, 3))
-        self.particle_pan_start = np.zeros((p, 3))
+        # the start (pan frame) and the pan friction applied this sub-step (kernels._pan_contact)
+        self.particle_pan_start = np.zeros((p, 6))
         self.particle_contact = np.zeros(p, dtype=np.uint8)
         self.grid_key = np.zeros(p, dtype=np.int64)
         self.grid_item = np.zeros(p, dtype=np.int64)
@@ -186,7 +193,7 @@ class _Scratch:
         self.grid_sorted = np.zeros(p, dtype=np.int64)
         self.sorted_position = np.zeros((p, 3))
         self.grain_order = np.zeros(p // 2, dtype=np.int64)
-        self.particle_buffer = np.zeros((p, 3))
+        self.particle_buffer = np.zeros((p, 6))
         self.grain_buffer = np.zeros(p // 2, dtype=np.int64)
         self.search_neighbour = np.zeros((p, kernels.NEIGHBOUR_CAPACITY), dtype=np.int32)
         self.old_neighbour = np.zeros(p * kernels.LIST_SLOTS, dtype=np.int32)
@@ -621,7 +628,7 @@ class GrainSolver:
             kernels.step_kernel(
                 p.substeps, p.iterations, p.dt / p.substeps, self._gravity, p.speed_limit,
                 p.radius, p.rest_length, p.skin, p.mu_s, p.mu_k, p.pan_mu_s, p.pan_mu_k,
-                p.stack_scale, p.counter_height, p.reorder_interval, p.stabilise_passes,
+                p.stack_scale, p.rest_speed, p.counter_height, p.reorder_interval, p.stabilise_passes,
                 self._pan, poses,
                 self.slot_count, st.grain_id, st.grain_state, st.particle_active,
                 st.particle_position, st.particle_velocity,
