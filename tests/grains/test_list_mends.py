@@ -12,29 +12,9 @@ mend must not count."""
 
 import numpy as np
 
-from chahan.config import load_config
 from chahan.grains import kernels
-from chahan.grains.pan import frying_pan
-from chahan.grains.solver import GrainParams, GrainSolver
 
-REST = (0.0, 0.15, 0.0)
-
-
-def _solver(count=1500):
-    base = GrainParams.from_config(load_config(), grain_count=count)
-    fields = {k: getattr(base, k) for k in base.__dataclass_fields__}
-    fields.update(pan=frying_pan())
-    return GrainSolver(GrainParams(**fields), position=REST, threads=1)
-
-
-def _touching_pairs(x, active, reach):
-    """Every pair (lower, upper) of active particles of different grains within ``reach``."""
-    idx = np.flatnonzero(active != 0)
-    d = np.linalg.norm(x[idx, None, :] - x[None, idx, :], axis=2)
-    ii, jj = np.nonzero(np.triu(d <= reach, 1))
-    ii, jj = idx[ii], idx[jj]
-    keep = (ii // 2) != (jj // 2)
-    return set(zip(ii[keep].tolist(), jj[keep].tolist()))
+from grain_lists import brute_pairs, build_lists, solver
 
 
 def _listed(st, p):
@@ -46,21 +26,13 @@ def _listed(st, p):
 
 
 def test_mended_lists_hold_every_touching_pair_however_many_particles_are_fast():
-    s = _solver()
+    s = solver()
     s.fill_pan(0)
     s.settle(0.2)   # lists built at rest
     st, sc, p = s.state, s._scratch, s.params
     n = 2 * s.slot_count
-    sc.particle_predicted[:] = st.particle_position
     # a fresh build from these positions, so every list position is where the particle is
-    kernels.build_lists(
-        True, n, 2 * p.radius + p.skin, st.grain_id, st.grain_state, st.particle_active,
-        st.particle_position, st.particle_velocity, sc.particle_predicted, sc.particle_pan_start,
-        st.pan_anchor, sc.particle_contact, sc.grid_key, sc.grid_item, sc.cell_start,
-        sc.grid_shape, sc.grid_origin, sc.grid_sorted, sc.sorted_position, sc.grain_order,
-        sc.particle_buffer, sc.grain_buffer, sc.search_neighbour, st.neighbour,
-        st.neighbour_start, st.neighbour_room, st.neighbour_count, st.list_position,
-        st.pan_pose, s.bodies)
+    build_lists(s, True)
     rng = np.random.default_rng(7)
     rounds, mended = 10, 0
     half_skin = 0.5 * p.skin
@@ -100,5 +72,5 @@ def test_mended_lists_hold_every_touching_pair_however_many_particles_are_fast()
         listed = _listed(st, n)
         assert len(listed) == len(set(listed))                       # each pair once
         assert all(i < j for i, j in listed)                          # in the lower's row
-        assert _touching_pairs(x, st.particle_active, 2 * p.radius) <= set(listed)
+        assert brute_pairs(x, st.particle_active, 2 * p.radius) <= set(listed)
     assert mended >= 8

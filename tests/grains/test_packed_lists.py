@@ -9,20 +9,10 @@ import math
 
 import numpy as np
 
-from chahan.config import load_config
 from chahan.control import rotation_about
 from chahan.grains import kernels
-from chahan.grains.pan import frying_pan
-from chahan.grains.solver import GrainParams, GrainSolver
 
-REST = (0.0, 0.15, 0.0)
-
-
-def _solver(count=1500):
-    base = GrainParams.from_config(load_config(), grain_count=count)
-    fields = {k: getattr(base, k) for k in base.__dataclass_fields__}
-    fields.update(pan=frying_pan())
-    return GrainSolver(GrainParams(**fields), position=REST, threads=1)
+from grain_lists import brute_pairs, build_lists, solver
 
 
 def _slosh(s, k):
@@ -33,17 +23,6 @@ def _slosh(s, k):
 def _rows(st, i):
     a = st.neighbour_start[i]
     return st.neighbour[a:a + st.neighbour_count[i]]
-
-
-def _brute_pairs(st, cutoff):
-    """Every pair (lower, upper) of active particles of different slots within ``cutoff``."""
-    x = st.particle_position
-    active = np.flatnonzero(st.particle_active != 0)
-    d = np.linalg.norm(x[active, None, :] - x[None, active, :], axis=2)
-    ii, jj = np.nonzero(np.triu(d <= cutoff, 1))
-    ii, jj = active[ii], active[jj]
-    keep = (ii // 2) != (jj // 2)
-    return set(zip(ii[keep].tolist(), jj[keep].tolist()))
 
 
 def _check_rows(s):
@@ -58,7 +37,7 @@ def _check_rows(s):
 
 
 def test_packed_lists_hold_every_pair_within_the_cutoff_once_and_rows_never_overlap():
-    s = _solver()
+    s = solver()
     s.fill_pan(0)
     s.settle(0.1)
     for k in range(24):
@@ -67,21 +46,15 @@ def test_packed_lists_hold_every_pair_within_the_cutoff_once_and_rows_never_over
     c = s.counts()
     assert c["list_builds"] > 2 and c["list_patches"] > 0
     # a build now, from the positions (as a step's first sub-step would), against brute force
-    st, sc, p = s.state, s._scratch, s.params
-    sc.particle_predicted[:] = st.particle_position
+    st, p = s.state, s.params
     cutoff = 2 * p.radius + p.skin
-    overflow = kernels.build_lists(
-        False, 2 * s.slot_count, cutoff, st.grain_id, st.grain_state, st.particle_active,
-        st.particle_position, st.particle_velocity, sc.particle_predicted, sc.particle_pan_start,
-        st.pan_anchor, sc.particle_contact, sc.grid_key, sc.grid_item, sc.cell_start, sc.grid_shape,
-        sc.grid_origin, sc.grid_sorted, sc.sorted_position, sc.grain_order, sc.particle_buffer,
-        sc.grain_buffer, sc.search_neighbour, st.neighbour, st.neighbour_start, st.neighbour_room,
-        st.neighbour_count, st.list_position, st.pan_pose, s.bodies)
+    overflow = build_lists(s, False)
     assert overflow == 0
     _check_rows(s)
     listed = [(i, int(j)) for i in range(2 * s.slot_count) for j in _rows(st, i)]
     assert len(listed) == len(set(listed))                    # each pair once
-    assert set(listed) == _brute_pairs(st, cutoff + 1e-12) == _brute_pairs(st, cutoff - 1e-12)
+    assert set(listed) == brute_pairs(st.particle_position, st.particle_active, cutoff + 1e-12) \
+        == brute_pairs(st.particle_position, st.particle_active, cutoff - 1e-12)
     # the packing is the point: fewer than half the old layout's 16 slots a particle
     assert st.neighbour_start[2 * s.slot_count] < 8 * 2 * s.slot_count
 
@@ -106,13 +79,13 @@ def _old_layout(arrays, width=kernels.NEIGHBOUR_CAPACITY):
 
 
 def test_a_state_saved_in_the_unpacked_layout_resumes_bit_for_bit():
-    s = _solver()
+    s = solver()
     s.fill_pan(0)
     s.settle(0.1)
     for k in range(6):
         _slosh(s, k)
     saved = s.state_arrays()
-    resumed = _solver()
+    resumed = solver()
     resumed.load_state_arrays(_old_layout(saved))
     for k in range(6, 18):
         _slosh(s, k)
