@@ -119,7 +119,7 @@ def test_switching_the_model_live_keeps_the_volume_and_the_rice_where_it_was():
         after = s.sim.volumes()
         total_before = before["display"] + before["spilled"]
         total_after = after["display"] + after["spilled"]
-        assert total_after == pytest.approx(total_before, rel=1e-9)
+        assert total_after == pytest.approx(total_before, rel=1e-9, abs=0.0)
         assert np.allclose(s.sim.centroid(), centroid, atol=0.01)
         for _ in range(30):
             s.sim.step(tilt)

@@ -27,7 +27,7 @@ def test_simulate_grains_reports_where_every_grain_is(run_cli, tmp_path):
         g = s["grains"]
         assert g["grains_in_pan"] + g["grains_in_flight"] + g["grains_landed"] == g["grains"] == n
         v = s["volumes"]
-        assert v["base"] + v["in_flight"] + v["spilled"] == pytest.approx(v["initial"], rel=1e-12)
+        assert v["base"] + v["in_flight"] + v["spilled"] == pytest.approx(v["initial"], rel=1e-12, abs=0.0)
     assert report["totals"]["volume_error_max"] < 1e-12
 
 

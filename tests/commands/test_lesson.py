@@ -24,7 +24,7 @@ def test_lacey_index_is_zero_apart_about_one_at_random_and_as_defined_between():
     p = label.mean()
     s2 = (counts * (frac - p) ** 2).sum() / counts.sum()
     s0, sr = p * (1 - p), p * (1 - p) / counts.mean()
-    assert lacey_index(label, cell) == pytest.approx((s0 - s2) / (s0 - sr), rel=1e-12)
+    assert lacey_index(label, cell) == pytest.approx((s0 - s2) / (s0 - sr), rel=1e-12, abs=0.0)
     assert lacey_index(np.ones(10, bool), np.zeros(10, int)) == 0.0  # one kind only: not a NaN
 
 

@@ -20,7 +20,8 @@ def test_warped_volume(grid, seed):
     prev[rng.random(grid.vertex_count) < 0.1] = 0.01
     cur = prev + np.where(rng.random(grid.vertex_count) < 0.2, 0.002, 0.0)
     got = warped_volume(prev, cur, grid.areas, 0.00025, 0.025, grid.query_buffers(), np.empty(grid.vertex_count, dtype=np.int64))
-    assert got == pytest.approx(ref.warped_volume(prev, cur, grid.areas, grid.positions, 0.00025, 0.025), rel=1e-12)
+    expected = ref.warped_volume(prev, cur, grid.areas, grid.positions, 0.00025, 0.025)
+    assert got == pytest.approx(expected, rel=1e-12, abs=0.0)
 
 
 @pytest.mark.parametrize("rings", [1, 4, 10])

@@ -44,8 +44,8 @@ def test_mesh_is_a_triangulated_disc(rings):
 def test_dual_areas_sum_to_the_inscribed_polygon(rings):
     grid = RingGrid.build(0.12, rings)
     polygon = 3 * rings * 0.12**2 * math.sin(math.pi / (3 * rings))  # inscribed 6n-gon
-    assert grid.areas.sum() == pytest.approx(polygon, rel=1e-12)
-    assert grid.area_deficit == pytest.approx(1 - polygon / (math.pi * 0.12**2), rel=1e-9)
+    assert grid.areas.sum() == pytest.approx(polygon, rel=1e-12, abs=0.0)
+    assert grid.area_deficit == pytest.approx(1 - polygon / (math.pi * 0.12**2), rel=1e-9, abs=0.0)
     assert np.all(grid.areas > 0)
 
 

@@ -102,7 +102,7 @@ def test_browning_runs_at_its_stated_rate_and_a_grain_burns_after_its_time():
     state.temperature[:] = 200.0
     for _ in range(360):
         step()
-    assert state.burn[0] == pytest.approx(6.0, rel=1e-9) and state.burn[0] > config.heat.burn_time
+    assert state.burn[0] == pytest.approx(6.0, rel=1e-9, abs=0.0) and state.burn[0] > config.heat.burn_time
 
 
 def no_bodies(state):
@@ -130,7 +130,7 @@ def test_the_energy_books_close_for_a_tossed_portion():
     stored = capacity(config) / sim.counts()["grains"] * (h.temperature - start).sum()
     pan_in, air_out, water = h.energy
     assert pan_in > 0 and air_out > 0 and water > 0  # every path was used
-    assert stored == pytest.approx(pan_in - air_out - water, rel=1e-9)
+    assert stored == pytest.approx(pan_in - air_out - water, rel=1e-9, abs=0.0)
 
 
 def test_ingredients_heat_in_the_rice_and_stay_finite():
@@ -201,7 +201,7 @@ def test_an_ingredient_on_the_pan_heats_along_its_lumped_curve():
     assert state.body_temperature[0] == pytest.approx(expected, abs=0.02 * rise)
     stored = c * (state.body_temperature[0] - h.initial_temperature)
     pan_in, air_out, water = state.energy
-    assert water == 0.0 and stored == pytest.approx(pan_in - air_out, rel=1e-9)
+    assert water == 0.0 and stored == pytest.approx(pan_in - air_out, rel=1e-9, abs=0.0)
 
 
 def test_an_ingredient_on_a_hot_pan_holds_at_100_c_while_its_water_boils():
@@ -211,11 +211,11 @@ def test_an_ingredient_on_a_hot_pan_holds_at_100_c_while_its_water_boils():
         heat_step(*args)
         assert state.body_temperature[0] <= 100.0 + 1e-9
     boiled = water0 - state.body_water[0]
-    assert boiled > 0.0 and state.energy[2] == pytest.approx(boiled * LATENT_HEAT, rel=1e-9)
+    assert boiled > 0.0 and state.energy[2] == pytest.approx(boiled * LATENT_HEAT, rel=1e-9, abs=0.0)
     c = mass * spec.specific_heat
     stored = c * (state.body_temperature[0] - 99.0)
     pan_in, air_out, water = state.energy
-    assert stored == pytest.approx(pan_in - air_out - water, rel=1e-9)
+    assert stored == pytest.approx(pan_in - air_out - water, rel=1e-9, abs=0.0)
 
 
 def test_the_energy_books_close_with_ingredients_in_the_rice():
@@ -234,7 +234,7 @@ def test_the_energy_books_close_with_ingredients_in_the_rice():
               + h.body_capacity @ (h.body_temperature - body_start))
     pan_in, air_out, water = h.energy
     assert pan_in > 0 and air_out > 0 and water > 0
-    assert stored == pytest.approx(pan_in - air_out - water, rel=1e-9)
+    assert stored == pytest.approx(pan_in - air_out - water, rel=1e-9, abs=0.0)
     assert np.all(np.abs(h.body_temperature - body_start) > 0.1)  # they took part: warmed or cooled
 
 

@@ -294,4 +294,4 @@ def test_switching_carries_the_ingredients_kind_and_place():
     sim.set_model("proposed")
     assert sorted(i["kind"] for i in sim.ingredients()) == ["egg", "egg", "pea", "pea", "shrimp"]
     v = sim.volumes()
-    assert v["base"] + v["spilled"] == pytest.approx(config.rice.volume, rel=1e-12)
+    assert v["base"] + v["spilled"] == pytest.approx(config.rice.volume, rel=1e-12, abs=0.0)

@@ -39,8 +39,8 @@ def test_the_portion_is_all_there_in_the_ledger_and_the_heights():
         c, v = sim.counts(), sim.volumes()
         assert c["grains_in_pan"] + c["grains_in_flight"] + c["grains_landed"] == n
         # the binned heights hold exactly the grains counted in the pan
-        assert float(sim.heights @ sim.grid.areas) == pytest.approx(c["grains_in_pan"] * bulk, rel=1e-12)
-        assert v["spilled"] == pytest.approx(c["grains_landed"] * bulk, rel=1e-12)
+        assert float(sim.heights @ sim.grid.areas) == pytest.approx(c["grains_in_pan"] * bulk, rel=1e-12, abs=0.0)
+        assert v["spilled"] == pytest.approx(c["grains_landed"] * bulk, rel=1e-12, abs=0.0)
         assert ledger_error(v) < 1e-12
     assert sim.grain_positions().shape == (n, 3)
     assert np.isfinite(sim.grain_positions()).all()
@@ -74,7 +74,7 @@ def test_switching_keeps_the_volume_exact_both_ways():
     sim.set_model("grains")
     v = sim.volumes()
     c = sim.counts()
-    assert v["base"] + v["spilled"] + v["in_flight"] == pytest.approx(before["initial"], rel=1e-12)
+    assert v["base"] + v["spilled"] + v["in_flight"] == pytest.approx(before["initial"], rel=1e-12, abs=0.0)
     assert v["spilled"] == pytest.approx(before["spilled"], abs=sim.config.rice.volume / c["grains"])
     for control in [Control.from_tilt(math.radians(30.0), 0.0)] * 10:
         sim.step(control)
@@ -82,7 +82,7 @@ def test_switching_keeps_the_volume_exact_both_ways():
     sim.set_model("proposed")
     after = sim.volumes()
     # what was in or over the pan is the heightfield's now, exactly; the rest is spilled
-    assert after["base"] + after["spilled"] == pytest.approx(after["initial"], rel=1e-12)
+    assert after["base"] + after["spilled"] == pytest.approx(after["initial"], rel=1e-12, abs=0.0)
     assert after["base"] == pytest.approx(grains_v["base"] + grains_v["in_flight"],
                                           abs=grains_v["in_flight"] + 1e-15)
     assert ledger_error(after) < 1e-12
@@ -135,7 +135,7 @@ def test_the_pan_moves_by_the_controls_acceleration_within_reach():
     m = PanMotion((0.0, 0.15, 0.0), free=0.10)
     for n in range(1, 13):
         m.advance(a, dt)
-        assert m.offset[0] == pytest.approx(a[0] * dt * dt * n * (n + 1) / 2, rel=1e-12)
+        assert m.offset[0] == pytest.approx(a[0] * dt * dt * n * (n + 1) / 2, rel=1e-12, abs=0.0)
     far = PanMotion((0.0, 0.15, 0.0), free=0.10)
     reach = []
     for _ in range(600):

@@ -45,7 +45,7 @@ def test_moving_rice_carries_its_state_and_loses_none(model):
         sim.step(Control.from_tilt(math.radians(20.0), 0.0 if k < 75 else math.pi))
     assert sim.volumes()["spilled"] == pytest.approx(0.0, abs=1e-12)
     for key, total in start.items():
-        assert float((volume() * getattr(heat, key)).sum()) == pytest.approx(total, rel=1e-12), key
+        assert float((volume() * getattr(heat, key)).sum()) == pytest.approx(total, rel=1e-12, abs=0.0), key
     assert heat.temperature.min() >= 20.0 - 1e-9 and heat.temperature.max() <= 20.0 + 200.0 * np.ptp(x) + 1e-9
 
 

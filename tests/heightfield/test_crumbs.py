@@ -70,8 +70,8 @@ def test_a_crumb_moves_whole_to_its_most_downhill_neighbour(setup):
     expected[0] = 0.0
     expected[target] += 0.004 * grid.areas[0] / grid.areas[target]
     np.testing.assert_allclose(after, expected, rtol=0, atol=1e-15)
-    assert moved == pytest.approx(0.004 * grid.areas[0], rel=1e-12)
-    assert float(after @ grid.areas) == pytest.approx(float(h @ grid.areas), rel=1e-14)
+    assert moved == pytest.approx(0.004 * grid.areas[0], rel=1e-12, abs=0.0)
+    assert float(after @ grid.areas) == pytest.approx(float(h @ grid.areas), rel=1e-14, abs=0.0)
 
 
 def test_a_crumb_between_two_downhill_neighbours_splits_evenly(setup):
@@ -82,8 +82,8 @@ def test_a_crumb_between_two_downhill_neighbours_splits_evenly(setup):
     after, _ = _slide(grid, params, h, s)
     a, b = grid.nearest_vertices(np.array([[grid.spacing, 0.0], [grid.spacing * 0.5, grid.spacing * math.sqrt(0.75)]]))
     assert after[0] == 0.0
-    assert after[a] * grid.areas[a] == pytest.approx(0.5 * 0.004 * grid.areas[0], rel=1e-12)
-    assert after[b] * grid.areas[b] == pytest.approx(0.5 * 0.004 * grid.areas[0], rel=1e-12)
+    assert after[a] * grid.areas[a] == pytest.approx(0.5 * 0.004 * grid.areas[0], rel=1e-12, abs=0.0)
+    assert after[b] * grid.areas[b] == pytest.approx(0.5 * 0.004 * grid.areas[0], rel=1e-12, abs=0.0)
 
 
 def test_the_bulk_and_its_foot_stay_and_loose_grains_slide(setup):

@@ -34,10 +34,11 @@ def test_centroid_travel_bump_surface_volume(setup, seed):
     rng = np.random.default_rng(100 + seed)
     g = rng.normal(size=3) * 3 + np.array([0, -9.81, 0])
     p = params.packed
-    assert K.apparent_tilt(*g, p[K.P_MAX_TILT]) == pytest.approx(ref.apparent_tilt(g, p[K.P_MAX_TILT]), rel=1e-14)
-    gmag, beta, sx, sz = ref.apparent_tilt(g, p[K.P_MAX_TILT])
+    tilt = ref.apparent_tilt(g, p[K.P_MAX_TILT])
+    assert K.apparent_tilt(*g, p[K.P_MAX_TILT]) == pytest.approx(tilt, rel=1e-14, abs=0.0)
+    gmag, beta, sx, sz = tilt
     volume, gx, gz = ref.centroid(h, grid.positions, grid.areas)
-    assert K.centroid(h, grid.positions, grid.areas) == pytest.approx((volume, gx, gz), rel=1e-12)
+    assert K.centroid(h, grid.positions, grid.areas) == pytest.approx((volume, gx, gz), rel=1e-12, abs=0.0)
     a, rim = ref.travel(h, grid.areas, params.rim_band, params.rim_direction, params.rim_weight, (sx, sz),
                         p[K.P_TRAVEL], p[K.P_TRAVEL_GAIN], p[K.P_DOWNHILL_COS])
     assert K.travel(h, grid.areas, params.rim_band, params.rim_direction, params.rim_weight, sx, sz,
@@ -45,7 +46,7 @@ def test_centroid_travel_bump_surface_volume(setup, seed):
                                                                                               abs=1e-18)
     for b_beta in (beta, math.radians(25), math.radians(10)):
         args = (volume, p[K.P_DENSITY], gmag, b_beta, p[K.P_MU_S], p[K.P_MU_K], p[K.P_BUMP_RATE], p[K.P_DT])
-        assert K.bump_height(*args) == pytest.approx(ref.bump_height(*args), rel=1e-12)
+        assert K.bump_height(*args) == pytest.approx(ref.bump_height(*args), rel=1e-12, abs=0.0)
     a, b = 0.04, 0.006
     d = (gx + a * sx, gz + a * sz)
     expected = ref.add_deformation_surface(h, grid.positions, d, (sx, sz), a, b)
@@ -53,16 +54,16 @@ def test_centroid_travel_bump_surface_volume(setup, seed):
     added = K.add_deformation_surface(got, grid.positions, grid.areas, d[0], d[1], sx, sz, a, b)
     # sqrt(1 - q^2) by the rim of the surface magnifies a rounding of L in either's own order
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-17)
-    assert added == pytest.approx((expected - h) @ grid.areas, rel=1e-12)
+    assert added == pytest.approx((expected - h) @ grid.areas, rel=1e-12, abs=0.0)
     rescaled = got.copy()
     K.rescale(rescaled, h @ grid.areas + added, volume)
     np.testing.assert_allclose(rescaled, ref.correct_volume(got, grid.areas, volume), rtol=1e-13)
     corrected = got.copy()
     K.correct_volume(corrected, grid.areas, volume)
     np.testing.assert_allclose(corrected, ref.correct_volume(got, grid.areas, volume), rtol=1e-14)
-    assert corrected @ grid.areas == pytest.approx(volume, rel=1e-14)
+    assert corrected @ grid.areas == pytest.approx(volume, rel=1e-14, abs=0.0)
     assert K.uphill_scan_mass(h, sx, sz, grid.ring_start, grid.rings, grid.spacing, volume) == pytest.approx(
-        ref.uphill_scan_mass(h, grid.positions, (sx, sz), grid.radius, grid.spacing, volume), rel=1e-12)
+        ref.uphill_scan_mass(h, grid.positions, (sx, sz), grid.radius, grid.spacing, volume), rel=1e-12, abs=0.0)
 
 
 def test_scan_mass_of_an_even_layer_is_one_and_of_a_downhill_pile_zero():
@@ -103,7 +104,7 @@ def test_bump_height_by_hand():
     # m g (sin b - mu' cos b) sqrt(V) T_b dt at 25 deg, 300 cm^3, 800 kg/m^3.
     beta = math.radians(25)
     expected = 0.24 * 9.81 * (math.sin(beta) - 0.25 * math.cos(beta)) * math.sqrt(3e-4) * 40 / 60
-    assert K.bump_height(3e-4, 800, 9.81, beta, 0.3, 0.25, 40, 1 / 60) == pytest.approx(expected, rel=1e-12)
+    assert K.bump_height(3e-4, 800, 9.81, beta, 0.3, 0.25, 40, 1 / 60) == pytest.approx(expected, rel=1e-12, abs=0.0)
 
 
 def test_deformation_surface_profile_by_hand():
@@ -123,8 +124,31 @@ def test_minimum_size_matches_reference_and_keeps_volume(setup, seed):
                          np.empty(grid.vertex_count))
     expected = ref.apply_minimum_size(h, grid.areas, grid.neighbours, 5e-4)
     np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-18)
-    assert got @ grid.areas == pytest.approx(h @ grid.areas, rel=1e-13)
+    assert got @ grid.areas == pytest.approx(h @ grid.areas, rel=1e-13, abs=0.0)
     assert np.all(got >= 0)
+
+
+def test_minimum_size_keeps_the_volume_of_a_pan_of_crumbs(setup):
+    # The soak's almost empty pan (seed 25, step 35 505): nearly all the rice one lone crumb below
+    # h_min, the rest two touching specks ~1e-21 m high. The lone crumb goes and (2) hands its
+    # volume to the specks; taken as volume - lost, that difference cancelled to 0.4 % (the
+    # ledger jumped from 4e-17 to 2.8e-10 of the portion).
+    cfg, grid, params = setup
+    h = np.zeros(grid.vertex_count)
+    lone = grid.ring_start[6]
+    a = grid.ring_start[9]
+    b = int(next(j for j in grid.neighbours(a) if j > a))
+    h[lone], h[a], h[b] = 2.93e-7, 4.9e-21, 1.3e-23
+    assert not h[grid.neighbours(lone)].any()
+    volume = h @ grid.areas
+    got = h.copy()
+    K.apply_minimum_size(got, grid.areas, grid.neighbour_start, grid.neighbour_index, 5e-4,
+                         np.empty(grid.vertex_count))
+    expected = ref.apply_minimum_size(h, grid.areas, grid.neighbours, 5e-4)
+    assert got[lone] == 0.0 and got[a] > 0.0  # the crumb went to the specks
+    assert got @ grid.areas == pytest.approx(volume, rel=1e-13, abs=0.0)  # approx's abs=1e-12 m^3 passes anything here
+    assert expected @ grid.areas == pytest.approx(volume, rel=1e-13, abs=0.0)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0.0)
 
 
 def collapse_buffers(grid):
@@ -141,7 +165,7 @@ def test_collapse_matches_reference_and_keeps_volume(setup, seed):
     K.collapse_slopes(got, grid.areas, *grid.edge_arrays(), *g, tan_r, 2, *collapse_buffers(grid))
     expected = ref.collapse_slopes(h, grid.positions, grid.areas, grid.edges, g, tan_r, 2)
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-15)
-    assert got @ grid.areas == pytest.approx(h @ grid.areas, rel=1e-13)
+    assert got @ grid.areas == pytest.approx(h @ grid.areas, rel=1e-13, abs=0.0)
     assert np.all(got >= 0)
 
 

@@ -27,7 +27,7 @@ def test_half_ellipsoid_adds_its_analytic_volume(fine):
     exact = 2.0 / 3.0 * math.pi * a * b * c
     # the sqrt edge is resolved to O(h^1.5) by the linear elements: at h = 1.2 mm, within 0.3 %
     assert added == pytest.approx(exact, rel=3e-3)
-    assert float(h @ fine.areas) == pytest.approx(added, rel=1e-12)
+    assert float(h @ fine.areas) == pytest.approx(added, rel=1e-12, abs=0.0)
 
 
 def test_half_ellipsoid_clipped_by_the_wall_adds_the_part_inside(fine):
@@ -103,7 +103,7 @@ def test_negative_surface_is_cut_uphill_and_keeps_the_volume():
     taken = before - cut
     v = cfg.rice.volume
     expected = taken * (v / float(taken @ grid.areas))
-    assert float(state.heights @ grid.areas) == pytest.approx(v, rel=1e-14)
+    assert float(state.heights @ grid.areas) == pytest.approx(v, rel=1e-14, abs=0.0)
     np.testing.assert_allclose(state.heights, expected, rtol=1e-9, atol=1e-15)
 
 

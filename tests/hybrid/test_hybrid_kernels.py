@@ -42,7 +42,7 @@ def test_extract_and_deposit(grid, seed):
     back = got.copy()
     K.deposit_lump(back, grid.areas, p[0], p[1], 0.018, taken, grid.query_buffers(), scratch(grid))
     np.testing.assert_allclose(back, ref.deposit_lump(got, grid.areas, grid.positions, p, 0.018, taken), rtol=1e-13)
-    assert back @ grid.areas == pytest.approx(c @ grid.areas, rel=1e-12)
+    assert back @ grid.areas == pytest.approx(c @ grid.areas, rel=1e-12, abs=0.0)
 
 
 def test_deposit_beyond_the_rim_goes_to_the_nearest_vertex(grid):
@@ -62,7 +62,7 @@ def test_display_adds_exactly_each_lumps_volume(grid, seed):
     K.add_lump_display(got, grid.areas, xz, volume, 0.018, grid.spacing, grid.query_buffers(), scratch(grid))
     expected = ref.add_lump_display(c, grid.areas, grid.positions, xz, volume, 0.018, grid.spacing)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-18)
-    assert got @ grid.areas == pytest.approx(c @ grid.areas + volume.sum(), rel=1e-12)
+    assert got @ grid.areas == pytest.approx(c @ grid.areas + volume.sum(), rel=1e-12, abs=0.0)
     assert np.all(got >= c)
 
 
@@ -289,7 +289,7 @@ def test_confine_bodies_slides_with_kinetic_friction_and_stops_at_the_wall():
     assert K.confine_bodies(particles, np.arange(2), positions, velocities, np.full(2, r), 0.12, 0.05, mu, g_normal,
                             dt, fixed) == 2
     assert positions[0, 1] == pytest.approx(r) and velocities[0, 1] == 0.0
-    assert velocities[0, 0] == pytest.approx(0.2 - mu * g_normal * dt, rel=1e-12)
+    assert velocities[0, 0] == pytest.approx(0.2 - mu * g_normal * dt, rel=1e-12, abs=0.0)
     assert positions[1, 2] == pytest.approx(0.12 - r, abs=1e-11)
     np.testing.assert_allclose(velocities[1], [0.05, -0.3, 0.0])  # the outward part only is taken off
     np.testing.assert_array_equal(particles, positions)

@@ -46,16 +46,16 @@ def test_an_ingredient_alone_on_the_bare_pan_follows_its_curve_by_hand():
     k_pan, k_air = h.pan_coefficient * foot, h.air_coefficient * (surface - foot)
     t_inf = (k_pan * h.pan_temperature + k_air * h.air_temperature) / (k_pan + k_air)
     tau = c / (k_pan + k_air)
-    assert c == pytest.approx(mass * (4190 * egg.water + 840 * (1 - egg.water)), rel=1e-12)
+    assert c == pytest.approx(mass * (4190 * egg.water + 840 * (1 - egg.water)), rel=1e-12, abs=0.0)
     steps, dt = 1800, 1 / 60
     for _ in range(steps):
         heat.cook([egg], rice, _places((0, pan)), r, dt)
     expected = t_inf - (t_inf - h.initial_temperature) * math.exp(-steps * dt / tau)
     assert expected - h.initial_temperature > 20.0
-    assert heat.temperature[0] == pytest.approx(expected, rel=1e-9)
+    assert heat.temperature[0] == pytest.approx(expected, rel=1e-9, abs=0.0)
     pan_in, air_out, water, to_rice = heat.energy
     assert water == 0.0 and to_rice == 0.0
-    assert c * (heat.temperature[0] - h.initial_temperature) == pytest.approx(pan_in - air_out, rel=1e-9)
+    assert c * (heat.temperature[0] - h.initial_temperature) == pytest.approx(pan_in - air_out, rel=1e-9, abs=0.0)
 
 
 def test_in_the_rice_it_takes_its_heat_from_the_column_and_the_books_close():
@@ -84,8 +84,8 @@ def test_in_the_rice_it_takes_its_heat_from_the_column_and_the_books_close():
     stored = caps @ (heat.temperature - config.heat.initial_temperature)
     pan_in, air_out, water, to_rice = heat.energy
     assert pan_in == 0.0 and to_rice < 0.0
-    assert stored == pytest.approx(pan_in - air_out - water - to_rice, rel=1e-9)
-    assert before - float(cap @ col.temperature) == pytest.approx(-to_rice, rel=1e-9)
+    assert stored == pytest.approx(pan_in - air_out - water - to_rice, rel=1e-9, abs=0.0)
+    assert before - float(cap @ col.temperature) == pytest.approx(-to_rice, rel=1e-9, abs=0.0)
 
 
 def test_ingredients_in_the_proposed_model_heat_and_resume():

@@ -42,7 +42,7 @@ def test_an_egg_has_its_kinds_size_not_a_cube_of_the_lumps_spheres(rings):
         item, body, offsets = _egg_body(sim, ident)
         radius = item["radius"]
         assert radius < sim.particle_radius and radius == pytest.approx(
-            sim.config.particles.ingredient_sphere_fraction * item["size"], rel=1e-12)
+            sim.config.particles.ingredient_sphere_fraction * item["size"], rel=1e-12, abs=0.0)
         extent = np.ptp(offsets, axis=0) + 2.0 * radius  # the body frame is the cube's
         np.testing.assert_allclose(extent, item["size"], rtol=1e-9)
         assert low <= item["size"] <= high
@@ -83,10 +83,11 @@ def test_an_egg_rests_on_the_rice_and_heats_with_its_real_mass():
     world = sim.engine.bodies.state.world
     assert np.abs(world.body_velocity(body)).max() < 2e-3, "at rest"
     mass = spec.density * size ** 3
-    assert world.body_mass(body) == pytest.approx(mass, rel=1e-12)
+    assert world.body_mass(body) == pytest.approx(mass, rel=1e-12, abs=0.0)
     heat = sim.engine.bodies.heat
     m, capacity, _, _ = heat.kind_heat(spec, size)
-    assert m == pytest.approx(mass, rel=1e-12) and capacity == pytest.approx(mass * spec.specific_heat, rel=1e-12)
+    assert m == pytest.approx(mass, rel=1e-12, abs=0.0)
+    assert capacity == pytest.approx(mass * spec.specific_heat, rel=1e-12, abs=0.0)
     assert heat.water[ident] <= mass * spec.water
     assert heat.temperature[ident] > sim.config.heat.initial_temperature
 
@@ -132,7 +133,7 @@ def test_an_egg_is_drawn_with_its_shape_mesh_at_its_size():
     shapes, (balls, _, _) = frame.ingredient_shapes()
     assert list(shapes) == ["egg"] and len(balls) == 0
     item = next(i for i in sim.ingredients() if i["id"] == ident)
-    assert shapes["egg"].scales[0] == pytest.approx(item["size"] / 4.0, rel=1e-12)
+    assert shapes["egg"].scales[0] == pytest.approx(item["size"] / 4.0, rel=1e-12, abs=0.0)
     np.testing.assert_allclose(shapes["egg"].centres[0], item["positions"].mean(axis=0), atol=1e-9)
     rot = shapes["egg"].rotations[0]
     np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)

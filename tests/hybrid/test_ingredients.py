@@ -233,4 +233,4 @@ def test_each_kind_keeps_its_own_density_and_friction_in_the_engine():
         # its real mass (issue 21 point 8): its shape's volume at its size times the density
         size = float(h.ingredients.ingredient_size[-1])
         volume = size ** 3 if kind == "egg" else math.pi / 6.0 * size ** 3
-        assert h.world.body_mass(body) == pytest.approx(spec.density * volume, rel=1e-12)
+        assert h.world.body_mass(body) == pytest.approx(spec.density * volume, rel=1e-12, abs=0.0)

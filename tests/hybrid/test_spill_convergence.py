@@ -85,12 +85,12 @@ def test_the_overflow_is_the_weir_flux_over_the_lip_by_hand():
         excess = np.where(downhill, head * grid.areas[band] * weight, 0.0)
         want = min(rate * dt, excess.sum())
         assert want < excess.sum()  # the flux, not what is there, sets it here
-        assert before - s.base.target_volume == pytest.approx(want, rel=1e-12)
+        assert before - s.base.target_volume == pytest.approx(want, rel=1e-12, abs=0.0)
         np.testing.assert_allclose((wall + head - heights[band]) * grid.areas[band], excess * want / excess.sum(),
                                    rtol=1e-9, atol=1e-18)
-        assert float(heights @ grid.areas) == pytest.approx(s.base.target_volume, rel=1e-12)
+        assert float(heights @ grid.areas) == pytest.approx(s.base.target_volume, rel=1e-12, abs=0.0)
         f = s.flight
-        assert float(f.flight_volume.sum()) == pytest.approx(want, rel=1e-12)
+        assert float(f.flight_volume.sum()) == pytest.approx(want, rel=1e-12, abs=0.0)
         assert 1 <= f.count <= sim.config.proposed.overflow_lumps_per_step
         # they leave from outside the lip, on the downhill side, moving outward
         rho = np.hypot(f.flight_exit[:, 0], f.flight_exit[:, 1])

@@ -32,8 +32,8 @@ def test_unequal_spheres_collide_as_the_linear_spring(scaled):
     if scaled:
         k_n = k_n * 2.0 * s / (s + 1.0)
     m1, m2 = w.body_mass(a), w.body_mass(b)
-    assert m1 == pytest.approx(1000.0 * 4.0 / 3.0 * math.pi * r1 ** 3, rel=1e-12)
-    assert m2 == pytest.approx(1000.0 * 4.0 / 3.0 * math.pi * r2 ** 3, rel=1e-12)
+    assert m1 == pytest.approx(1000.0 * 4.0 / 3.0 * math.pi * r1 ** 3, rel=1e-12, abs=0.0)
+    assert m2 == pytest.approx(1000.0 * 4.0 / 3.0 * math.pi * r2 ** 3, rel=1e-12, abs=0.0)
     m_eff = m1 * m2 / (m1 + m2)
     p0 = w.body_momentum(a) + w.body_momentum(b)
     dt = w.time_step
@@ -74,8 +74,8 @@ def test_off_centre_contact_turns_each_sphere_about_its_own_lever():
     assert abs(f[0, 1]) > 0.0
     lever_1 = t[0, 2] / f[0, 1]
     lever_2 = t[1, 2] / f[1, 1]
-    assert lever_1 == pytest.approx(d * r1 / (r1 + r2), rel=1e-9)
-    assert lever_2 == pytest.approx(-d * r2 / (r1 + r2), rel=1e-9)
+    assert lever_1 == pytest.approx(d * r1 / (r1 + r2), rel=1e-9, abs=0.0)
+    assert lever_2 == pytest.approx(-d * r2 / (r1 + r2), rel=1e-9, abs=0.0)
     assert np.abs(f[0] + f[1]).max() <= 1e-15 * np.abs(f).max()
 
 
@@ -87,8 +87,8 @@ def test_mass_centre_and_inertia_per_sphere():
     b = w.add_body(off, (0.0, 0.0, 0.0), radii=r)
     m = 1000.0 * 4.0 / 3.0 * math.pi * r ** 3
     x = (m @ off[:, 0]) / m.sum()
-    assert w.body_position(b)[0] == pytest.approx(x, rel=1e-12)
-    assert w.body_mass(b) == pytest.approx(m.sum(), rel=1e-12)
+    assert w.body_position(b)[0] == pytest.approx(x, rel=1e-12, abs=0.0)
+    assert w.body_mass(b) == pytest.approx(m.sum(), rel=1e-12, abs=0.0)
     own = 0.4 * float(np.sum(m * r ** 2))
     arm = float(np.sum(m * (off[:, 0] - x) ** 2))
     np.testing.assert_allclose(np.diag(w.body_inertia(b)), [own, own + arm, own + arm], rtol=1e-12)
@@ -109,7 +109,7 @@ def test_dt_rule_from_the_lightest_sphere():
     limit = safe_dt(small, 2000.0, 1500.0, 0.05)
     w.set_time_step(limit)
     w.add_body([[0.0, 0.0, 0.0]], (0.0, 0.0, 0.0), radii=[0.0015])
-    assert w.lightest_sphere_mass() == pytest.approx(small, rel=1e-12)
+    assert w.lightest_sphere_mass() == pytest.approx(small, rel=1e-12, abs=0.0)
     with pytest.raises(ValueError, match="unstable"):
         w.set_time_step(1.01 * limit)
 

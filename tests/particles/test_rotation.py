@@ -88,7 +88,7 @@ def test_single_sphere_fast_path_spins_and_falls_exactly():
     axis = omega / np.linalg.norm(omega)
     q = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
     assert np.abs(w.body_orientation(b) - q).max() < 1e-11
-    assert w.body_position(b)[1] == pytest.approx(-9.81 * 1e-6 * n * (n + 1) / 2, rel=1e-12)
+    assert w.body_position(b)[1] == pytest.approx(-9.81 * 1e-6 * n * (n + 1) / 2, rel=1e-12, abs=0.0)
     assert np.array_equal(w.particle_positions()[0], w.body_position(b))
 
 

@@ -162,7 +162,7 @@ def test_spilled_rice_at_rest_keeps_its_volume_and_is_drawn_at_it():
     assert len(landed) == len(sim.landed_rice()) > 0
     out = [lump for lump in sim.lumps() if lump["state"] == "spilled"]
     spilled = sim.volumes()["spilled"]
-    assert landed.sum() + sum(lump["volume"] for lump in out) == pytest.approx(spilled, rel=1e-9)
+    assert landed.sum() + sum(lump["volume"] for lump in out) == pytest.approx(spilled, rel=1e-9, abs=0.0)
     frame = FrameView.from_simulation(sim)
     drawn_out = drawn_volume(FrameView(lumps=out, landed=frame.landed, landed_volumes=frame.landed_volumes,
                                        particle_radius=frame.particle_radius))

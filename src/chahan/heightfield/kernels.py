@@ -427,18 +427,28 @@ def apply_minimum_size(heights, areas, neighbour_start, neighbour_index, min_hei
     if lost <= 0.0:
         return
     volume = 0.0
+    kept = 0.0  # the rest, summed as it stands: volume - lost cancels when nearly all is crumbs
     for i in range(count):
         volume += heights[i] * areas[i]
-    if volume <= lost:
+        if not _is_lone(before, neighbour_start, neighbour_index, i, min_height):
+            kept += heights[i] * areas[i]
+    if kept <= 0.0:
         return  # crumbs are all the rice there is (an almost empty pan): they stay
     for i in range(count):
-        if _is_low(before[i], min_height):
-            lone = True
-            for k in range(neighbour_start[i], neighbour_start[i + 1]):
-                lone &= before[neighbour_index[k]] <= 0.0
-            if lone:
-                heights[i] -= before[i]
-    rescale(heights, volume - lost, volume)                                              # (2)
+        if _is_lone(before, neighbour_start, neighbour_index, i, min_height):
+            heights[i] -= before[i]
+    rescale(heights, kept, volume)                                                       # (2)
+
+
+@njit(cache=True, inline="always")
+def _is_lone(before, neighbour_start, neighbour_index, i, min_height):
+    """A vertex below h_min with no rice around (apply_minimum_size's lone crumb)."""
+    if not _is_low(before[i], min_height):
+        return False
+    for k in range(neighbour_start[i], neighbour_start[i + 1]):
+        if before[neighbour_index[k]] > 0.0:
+            return False
+    return True
 
 
 @njit(cache=True)

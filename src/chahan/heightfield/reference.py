@@ -107,9 +107,12 @@ def apply_minimum_size(heights, areas, neighbours, min_height, tie=1e-9):
         h[receivers] += before[i] * areas[i] / len(receivers) / areas[receivers]
         h[i] -= before[i]
     volume = h @ areas
-    if 0 < lost < volume:  # unless crumbs are all the rice there is
-        h[lone] -= before[lone]
-        h *= volume / (volume - lost)
+    if lone:
+        rest = h.copy()
+        rest[lone] = 0.0
+        kept = rest @ areas  # not volume - lost: that cancels when nearly all the rice is crumbs
+        if kept > 0:  # unless crumbs are all the rice there is
+            h = rest * (volume / kept)
     return h
 
 
