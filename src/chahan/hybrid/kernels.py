@@ -690,16 +690,24 @@ def impact_ahead(particle_position, particle_velocity, particle_body, particle_c
     reach = 2.0 * radius
     for i in range(particle_count):
         xi, vi = particle_position[i], particle_velocity[i]
+        x0, x1, x2 = xi[0], xi[1], xi[2]
         speed = math.sqrt(vi[0] ** 2 + vi[1] ** 2 + vi[2] ** 2)
         if speed + max(vb, vs) + kick <= trigger:
             continue
         if speed + vs + kick > trigger:
+            # |vi - vj| <= speed + vs: a partner farther off than this along an axis is farther than
+            # _closing's gap test allows (the margin outweighs the rounding), and is passed over
+            # without its square roots
+            far = reach + (speed + vs + kick) * horizon * (1.0 + 1e-9)
             for j in range(static_count):
-                if static_active[j] and _closing(xi, vi, static_position[j], static_velocity[j], reach, horizon,
-                                                 trigger, kick):
+                if static_active[j] and abs(static_position[j, 0] - x0) <= far \
+                        and abs(static_position[j, 1] - x1) <= far and abs(static_position[j, 2] - x2) <= far \
+                        and _closing(xi, vi, static_position[j], static_velocity[j], reach, horizon, trigger, kick):
                     return True
+        far = reach + (speed + vb + kick) * horizon * (1.0 + 1e-9)
         for j in range(particle_count):
-            if particle_body[j] != particle_body[i] and _closing(xi, vi, particle_position[j], particle_velocity[j],
-                                                                 reach, horizon, trigger, kick):
+            if particle_body[j] != particle_body[i] and abs(particle_position[j, 0] - x0) <= far \
+                    and abs(particle_position[j, 1] - x1) <= far and abs(particle_position[j, 2] - x2) <= far \
+                    and _closing(xi, vi, particle_position[j], particle_velocity[j], reach, horizon, trigger, kick):
                 return True
     return False
