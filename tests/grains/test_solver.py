@@ -242,3 +242,36 @@ def test_the_same_bit_for_bit_on_one_and_two_threads_and_after_a_resume():
     for name, value in one.state_arrays().items():
         assert np.array_equal(value, two.state_arrays()[name], equal_nan=True), name
         assert np.array_equal(value, resumed.state_arrays()[name], equal_nan=True), name
+
+
+def test_a_grain_riding_an_accelerating_pan_reads_as_at_rest_on_it():
+    """GrainParams.rest_speed's test (kernels.stack_weights): a grain's velocity is its
+    displacement over the previous sub-step, so the pan's must be over that one too. A pan
+    rising as y = a t^2 / 2 (a = 15 m/s^2, a toss's; the step's Hermite curve holds a
+    quadratic exactly) carries one grain at rest on it and another sliding at 5 cm/s along x:
+    with a 1 mm/s threshold the first reads at rest (weight > 0) in both sub-steps, the second
+    moving (< 0). Compared with this sub-step's displacement, as before, the first read a h =
+    12.5 cm/s."""
+    from chahan.grains import kernels
+    from chahan.grains.solver import _pose, poses_through_step
+
+    a, dt, substeps, t0 = 15.0, 1.0 / 60.0, 2, 0.1
+    h = dt / substeps
+    gravity = np.array([0.0, -G, 0.0])
+
+    def y(t):
+        return 0.15 + 0.5 * a * t * t
+
+    poses = poses_through_step(_pose(np.eye(3), (0.0, y(t0), 0.0)), np.array([0.0, a * t0, 0.0]),
+                               _pose(np.eye(3), (0.0, y(t0 + dt), 0.0)),
+                               np.array([0.0, a * (t0 + dt), 0.0]), dt, substeps)
+    for sub in range(substeps):
+        t = t0 + sub * h
+        lift = (y(t) - y(t - h)) / h  # the pan's rise over the previous sub-step [m/s]
+        position = np.array([[0.0, y(t) + 0.00125, 0.0], [0.01, y(t) + 0.00125, 0.0]])
+        velocity = np.array([[0.0, lift, 0.0], [0.05, lift, 0.0]]) + h * gravity  # predicted
+        weight = np.zeros(2)
+        kernels.stack_weights(2, 1600.0, 1e-3, h, gravity, 0.0, 1.0, 0.0, poses, sub,
+                              np.ones(2, dtype=np.uint8), position, velocity, position.copy(),
+                              weight, np.ones(2), np.full(2, -1, dtype=np.int64))
+        assert weight[0] > 0.0 and weight[1] < 0.0, (sub, weight)

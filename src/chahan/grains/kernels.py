@@ -500,10 +500,10 @@ def grain_contacts_gs(stabilise, block_size, particle_count, diameter, mu_s, mu_
 
 @njit(cache=True)
 def stack_weights(particle_count, stack_scale, rest_speed, h, gravity, up_x, up_y, up_z,
-                  pose_start, pose_end, particle_active, particle_position, particle_velocity,
+                  poses, sub, particle_active, particle_position, particle_velocity,
                   particle_predicted, particle_weight, particle_inv_mass, particle_body):
     """Each particle's inverse mass for the contact solve, exp(k h) with h its height [m]
-    over the pan's origin at ``pose_end`` along up (Macklin et al. 2014 section 5.2, shock
+    over the pan's origin at ``poses[sub + 1]`` along up (Macklin et al. 2014 section 5.2, shock
     propagation: the lower a particle, the heavier), from x* at the sub-step's start and kept
     through its passes; in a pair the upper takes w_i / (w_i + w_j) of the correction, the
     logistic of k (h_i - h_j), at one exp a particle a sub-step instead of one a pair a pass.
@@ -511,13 +511,19 @@ def stack_weights(particle_count, stack_scale, rest_speed, h, gravity, up_x, up_
     for a grain's sphere, an ingredient's sphere's inverse mass relative to it.
 
     Negative for a grain's sphere (``particle_body`` (P,) -1) moving faster than
-    ``rest_speed`` [m/s] relative to the pan (its velocity before this sub-step's gravity,
-    ``h`` [s], less the pan's at its place from ``pose_start`` to ``pose_end``): two such
-    share a correction half and half (:func:`_share`), as PBD prints. Shock propagation holds
-    a heap at rest; in rice that flows it makes the lower, downhill grain of every pair too
-    heavy to be pushed, so a sliding bed could not pile (docs/grains.md). (An ingredient's
-    pairs keep it.)"""
-    origin = pose_end[9:]
+    ``rest_speed`` [m/s] relative to the pan: its velocity before this sub-step's gravity
+    (``h`` [s]), which is its displacement over the *previous* sub-step, less the pan's
+    displacement at its place over that same sub-step (``poses`` (substeps + 1, 12), this
+    sub-step ``sub``: from ``poses[sub - 1]`` to ``poses[sub]``; in a step's first sub-step
+    the place's path through the step's poses extrapolated back one sub-step, quadratically).
+    Against the pan's displacement over *this* sub-step (before 2026-12-18, pile19b) a grain
+    riding a pan that accelerates at a read a h as its speed: 12 cm/s at a toss's 15 m/s^2.
+    Two such share a correction half and half (:func:`_share`), as PBD prints. Shock
+    propagation holds a heap at rest; in rice that flows it makes the lower, downhill grain
+    of every pair too heavy to be pushed, so a sliding bed could not pile (docs/grains.md).
+    (An ingredient's pairs keep it.)"""
+    pose_now = poses[sub]
+    origin = poses[sub + 1][9:]
     for i in range(particle_count):
         if particle_active[i]:
             hh = ((particle_predicted[i, 0] - origin[0]) * up_x
@@ -528,12 +534,24 @@ def stack_weights(particle_count, stack_scale, rest_speed, h, gravity, up_x, up_
                 x = particle_position[i, 0]
                 y = particle_position[i, 1]
                 z = particle_position[i, 2]
-                # where the pan carries the particle's place over the sub-step
-                qx, qy, qz = _to_pan(pose_start, x, y, z)
-                wx, wy, wz = _to_world(pose_end, qx, qy, qz)
-                vx = particle_velocity[i, 0] - h * gravity[0] - (wx - x) / h
-                vy = particle_velocity[i, 1] - h * gravity[1] - (wy - y) / h
-                vz = particle_velocity[i, 2] - h * gravity[2] - (wz - z) / h
+                # where the pan had the particle's place one sub-step before: (bx, by, bz)
+                qx, qy, qz = _to_pan(pose_now, x, y, z)
+                if sub > 0:
+                    bx, by, bz = _to_world(poses[sub - 1], qx, qy, qz)
+                elif poses.shape[0] > 2:  # back along the step's path: p(-1) = 3 p0 - 3 p1 + p2
+                    ax, ay, az = _to_world(poses[1], qx, qy, qz)
+                    cx, cy, cz = _to_world(poses[2], qx, qy, qz)
+                    bx = 3.0 * (x - ax) + cx
+                    by = 3.0 * (y - ay) + cy
+                    bz = 3.0 * (z - az) + cz
+                else:  # one sub-step a step: this sub-step's displacement stands for it
+                    ax, ay, az = _to_world(poses[1], qx, qy, qz)
+                    bx = 2.0 * x - ax
+                    by = 2.0 * y - ay
+                    bz = 2.0 * z - az
+                vx = particle_velocity[i, 0] - h * gravity[0] - (x - bx) / h
+                vy = particle_velocity[i, 1] - h * gravity[1] - (y - by) / h
+                vz = particle_velocity[i, 2] - h * gravity[2] - (z - bz) / h
                 if vx * vx + vy * vy + vz * vz > rest_speed * rest_speed:
                     w = -w
             particle_weight[i] = w
@@ -1297,7 +1315,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
             counters[4] = 0
             block_size = _block_size(particle_count, neighbour, neighbour_start, neighbour_count)
         stack_weights(particle_count, stack_scale, rest_speed, h, gravity, up_x, up_y, up_z,
-                      poses[sub], pose, particle_active, particle_position, particle_velocity,
+                      poses, sub, particle_active, particle_position, particle_velocity,
                       particle_predicted, particle_weight, bodies.particle_inv_mass,
                       bodies.particle_body)
         for it in range(stabilise_passes):
