@@ -659,7 +659,9 @@ def _pan_path(p: HybridParams, s: HybridState, gravity: np.ndarray):
     sub-steps, K enough that nothing moves more than half its radius against the pan in one.
     ``gravity`` (F, 3) [m/s^2]: what the flying bodies fall under through the step; a body's
     speed is bounded by its speed at the step's start plus |gravity| dt (issue 21's soak: a
-    lump tossed at rest under 8 g fell 12 mm in one sub-step, through the 3 mm wall)."""
+    lump tossed at rest under 8 g fell 12 mm in one sub-step, through the 3 mm wall). The
+    count is held below :data:`_MAX_FLIGHT_SUBSTEPS` only as a guard against a runaway input;
+    every turn a pose can make (pi in a step) and a body at tens of m/s stay well under it."""
     f, dt = s.flight, p.dt
     rot0, rot1 = s.previous_pan_orientation, s.pan_orientation
     turn = angular_velocity_between(rot0, rot1, 1.0)  # the rotation vector over the step
@@ -688,7 +690,14 @@ def _pan_path(p: HybridParams, s: HybridState, gravity: np.ndarray):
     return p.pan_params, rotations, origins, velocities, omega, p.mu_pan
 
 
-_MAX_FLIGHT_SUBSTEPS = 64
+# A guard against a runaway input, not a budget: the sub-steps a step needs are whatever keeps
+# each one under half a radius. At 64 (until issue 21's seed-24 soak) a snap turning the pan
+# 113 deg in a step (the wall sweeping at ~28 m/s) with lumps flying at up to 14 m/s was held to
+# 64 where it needed ~300, the wall moved ~8 mm against a lump in one, past its 7.5 mm to the
+# metal's mid-surface, and the push-out left a sphere 6.8 mm in the metal. 4096 covers a turn of
+# pi at R = 0.12 m (251 at r = 6 mm) plus bodies at up to ~700 m/s against the pan, and spheres
+# down to 1 mm radius (the smallest an ingredient may have) at the turns and speeds the soak makes.
+_MAX_FLIGHT_SUBSTEPS = 4096
 _LANDING_SLACK = 1e-6  # [r]
 
 

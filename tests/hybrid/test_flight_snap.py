@@ -1,0 +1,62 @@
+"""Issue 21's soak, seed 24 (docs/soak.md): in a `snap` episode (a new pose every few steps) the
+pan turned 113 deg in one step and a flying lump ended with a sphere 6.8 mm in its metal. The
+flight moves the pan through the step in sub-steps sized so that nothing moves more than half a
+radius against it in one, but the count was capped at 64: a turn that fast sweeps the metal
+tens of m/s past a lump, the wall moved more than the 7.5 mm from a sphere to the metal's
+mid-surface in one sub-step, and the push-out took the far side. Here a lump falls onto the
+bottom near the rim while the pan flips over it in one step; the bottom, which sweeps up into
+it, must carry it: every sphere a radius clear of the metal (the pan's exact signed distance,
+chahan.grains.pan) and on the cooking side: above the bottom, below the rim, inside the wall."""
+
+import math
+
+import numpy as np
+import pytest
+
+from chahan import Control, Simulation, load_config
+from chahan.grains.pan import distances
+from chahan.hybrid.bodies import LUMP
+
+
+def rotation_about_x(angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def lump_falling_onto_the_bottom(sim, z, speed):
+    """A two-sphere lump level a tenth of a millimetre above the bottom, across the radius at
+    (0, z), falling at ``speed`` [m/s] (world frame = pan frame + origin: the pan level)."""
+    s = sim.engine.bodies.state
+    r = sim.particle_radius
+    members = np.array([[r, r + 1e-4, z], [-r, r + 1e-4, z]]) + s.pan_origin
+    columns = dict(flight_role=LUMP, flight_id=9999, flight_volume=0.0, flight_tag=0, flight_kind=-1,
+                   flight_velocity=np.array([0.0, -speed, 0.0]), flight_landed=-1.0, flight_exit=(0.0, z),
+                   flight_spilled=False, flight_particle_count=2, flight_radius=r, flight_size=0.0)
+    s.flight.append(members=members, **columns)
+
+
+@pytest.mark.parametrize("angle_deg, speed, z", [
+    (90.0, 20.0, 0.105), (112.0, 20.0, 0.09), (150.0, 15.0, 0.105), (179.0, 10.0, 0.105), (179.0, 20.0, 0.05)])
+def test_a_lump_under_a_pan_that_snaps_over_it_stays_on_the_cooking_side(angle_deg, speed, z):
+    """The pan level, then posed ``angle_deg`` about x in one step (a pose with no angular
+    velocity, as the soak's snaps set it), the +z side of the bottom sweeping up at 9 to 20 m/s
+    into a lump falling onto it there at ``speed``: 29 to 32 m/s between them, ~8 mm a sub-step
+    at 64. On main each of these went through the metal (the bottom, or the corner and wall)."""
+    sim = Simulation(load_config(overrides={"grid.rings": 10, "proposed.toss": False}), model="proposed")
+    sim.step(Control(orientation=np.eye(3), acceleration=np.zeros(3)))
+    lump_falling_onto_the_bottom(sim, z, speed)
+    sim.step(Control(orientation=rotation_about_x(-math.radians(angle_deg)), acceleration=np.zeros(3)))
+    s = sim.engine.bodies.state
+    f = s.flight
+    assert 9999 in f.flight_id, "the lump must still fly (pressed to the bottom, not landed: it is not on the rice)"
+    k = int(np.nonzero(f.flight_id == 9999)[0][0])
+    start = f.member_start()
+    pan = (f.flight_particles[start[k]:start[k + 1]] - s.pan_origin) @ s.pan_orientation
+    r, radius = sim.particle_radius, sim.config.pan.radius
+    d = distances(sim.pan_shape.params, np.ascontiguousarray(pan))
+    assert d.min() >= r - 1e-6, f"a sphere {(r - d.min()) * 1e3:.2f} mm into the metal"
+    assert pan[:, 1].min() >= r - 1e-6, f"through the bottom: a sphere at y = {pan[:, 1].min() * 1e3:.1f} mm"
+    # carried by the bottom, not out of the pan: a lump that went through the bottom is swept round
+    # the outside and can end over the pan's mouth (main: 142 mm up at 179 deg)
+    assert pan[:, 1].max() <= sim.config.pan.wall_height, f"out of the pan: y = {pan[:, 1].max() * 1e3:.1f} mm"
+    assert np.hypot(pan[:, 0], pan[:, 2]).max() <= radius - r + 1e-6, "through the wall"
