@@ -60,3 +60,48 @@ def test_a_lump_under_a_pan_that_snaps_over_it_stays_on_the_cooking_side(angle_d
     # the outside and can end over the pan's mouth (main: 142 mm up at 179 deg)
     assert pan[:, 1].max() <= sim.config.pan.wall_height, f"out of the pan: y = {pan[:, 1].max() * 1e3:.1f} mm"
     assert np.hypot(pan[:, 0], pan[:, 2]).max() <= radius - r + 1e-6, "through the wall"
+
+
+def test_lumps_beside_the_metal_stay_out_of_it_whatever_turn_the_pan_makes_in_a_step():
+    """Brute force over the flight alone (``kernels.fly`` on ``_pan_path``'s sub-steps): a
+    two-sphere lump within 1 mm of the pan's metal, anywhere around it (inside, outside, under),
+    moving at up to ~15 m/s, the pan turned between two random poses in one step; nothing lands
+    (no counter). Every sphere must end a radius clear of the metal. On main (64 sub-steps at
+    most) trial 2770 of these ends 7.1 mm in it (a lump under the bottom, the pan turning 160
+    deg); 3000 trials, fixed seed."""
+    from scipy.spatial.transform import Rotation
+
+    from chahan.hybrid import kernels as K
+    from chahan.hybrid.stages import _pan_path
+
+    sim = Simulation(load_config(overrides={"grid.rings": 10, "proposed.toss": False}), model="proposed")
+    sim.step(Control(orientation=np.eye(3), acceleration=np.zeros(3)))
+    s, p = sim.engine.bodies.state, sim.engine.bodies.params
+    r, params = p.particle_radius, sim.pan_shape.params
+    rng = np.random.default_rng(0)
+    gravity = np.array([[0.0, -p.g, 0.0]])
+    gone = np.empty(1, dtype=np.bool_)
+    worst = 0.0
+    for _ in range(3000):
+        s.flight.remove(np.ones(s.flight.count, dtype=bool))
+        before, after = (Rotation.random(random_state=rng.integers(1 << 30)).as_matrix() for _ in range(2))
+        while True:
+            c = np.array([rng.uniform(-0.14, 0.14), rng.uniform(-0.02, 0.07), rng.uniform(-0.14, 0.14)])
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            pan = np.array([c + r * u, c - r * u])
+            if r < distances(params, pan).min() < r + 1e-3:
+                break
+        v = rng.normal(size=3) * rng.uniform(0.0, 15.0)
+        s.flight.append(members=pan @ before.T + s.pan_origin, flight_role=LUMP, flight_id=1, flight_volume=0.0,
+                        flight_tag=0, flight_kind=-1, flight_velocity=v, flight_landed=-1.0, flight_exit=(0.0, 0.0),
+                        flight_spilled=False, flight_particle_count=2, flight_radius=r, flight_size=0.0)
+        s.previous_pan_orientation, s.pan_orientation = before, after
+        s.previous_pan_velocity = s.pan_velocity = np.zeros(3)
+        s.previous_pan_origin = s.pan_origin
+        f = s.flight
+        K.fly(f.flight_particles, f.member_start(), f.flight_velocity, f.flight_landed, np.zeros(1, dtype=bool),
+              gravity, p.dt, f.flight_radius, (-1.0, p.landed_lifetime, -0.9), _pan_path(p, s, gravity), gone)
+        end = (f.flight_particles - s.pan_origin) @ after
+        worst = max(worst, r - float(distances(params, np.ascontiguousarray(end)).min()))
+    assert worst <= 1e-6, f"a sphere {worst * 1e3:.2f} mm into the metal"
