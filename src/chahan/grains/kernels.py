@@ -1188,7 +1188,7 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                 contact_slots, contact_load, contact_push, pan_load, pan_push, old_neighbour,
                 old_start, old_count, old_load,
                 particle_weight, particle_pan_ref, particle_fast, contact_anchor, pan_anchor,
-                old_anchor, counters, bodies, fast_list, missing_count):
+                old_anchor, counters, bodies, fast_list, missing_count, pan_ref_pose):
     """``substeps`` sub-steps of h [s], each ``iterations`` passes; the pan moves
     through ``poses`` (substeps + 1, 12) (the start, then the end of each sub-step).
 
@@ -1214,10 +1214,23 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
 
     counters (6,): in/out [lists valid (0 forces a rebuild)], incremented [list builds,
     list overflows, non-finite grains and bodies], in/out [patches since the last build],
-    incremented [patches]."""
+    incremented [patches].
+
+    ``pan_ref_pose`` (12,): the pan's pose the clearance references (``particle_pan_ref``)
+    hold for (the last pass's, the end of the step); a step that starts from that pose (a
+    caller that moves the pan only by stepping) keeps them: a reference is a point and a
+    lower bound of the metal's distance there for the pan in that pose, so it bounds any
+    particle's distance wherever the caller has put it (1-Lipschitz), and a skip it allows is
+    exact (:func:`_sweep_particle`). Otherwise (or with the lists voided by the caller) they
+    are voided, as every step did before 2026-12-18 (speed19c), which swept every particle
+    against the pan at each step's start."""
     particle_count = 2 * grain_count
-    for i in range(particle_count):
-        particle_pan_ref[i, 3] = -np.inf  # the caller may have moved grains since
+    keep = counters[0] != 0
+    for d in range(12):
+        keep = keep and pan_ref_pose[d] == poses[0, d]
+    if not keep:
+        for i in range(particle_count):
+            particle_pan_ref[i, 3] = -np.inf
     diameter = 2.0 * radius
     max_move = 0.5 * radius
     g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
@@ -1328,6 +1341,8 @@ def step_kernel(substeps, iterations, h, gravity, speed_limit, radius, rest_leng
                                          particle_contact, particle_pan_ref, neighbour_start,
                                          neighbour_count, contact_load, contact_push, pan_load,
                                          pan_push, pan_anchor)
+    for d in range(12):  # the last passes' pan: what the clearance references hold for
+        pan_ref_pose[d] = poses[substeps, d]
 
 
 # ---------------------------------------------------------------------- ingredients (rigid bodies)

@@ -206,6 +206,8 @@ class _Scratch:
         self.particle_fast = np.zeros(p, dtype=np.uint8)
         self.fast_list = np.zeros(p, dtype=np.int64)  # the mend's (kernels.patch_lists)
         self.missing_count = np.zeros(p, dtype=np.int32)
+        # the pan's pose the clearance references particle_pan_ref hold for (NaN: none)
+        self.pan_ref_pose = np.full(12, np.nan)
 
 
 def _packed_lists(arrays) -> dict:
@@ -640,7 +642,8 @@ class GrainSolver:
                 st._contact_slots, st.contact_load, st.contact_push, st.pan_load, st.pan_push, sc.old_neighbour, sc.old_start,
                 sc.old_count, sc.old_load, sc.particle_weight,
                 sc.particle_pan_ref, sc.particle_fast, st.contact_anchor, st.pan_anchor,
-                sc.old_anchor, st.counters, self.bodies, sc.fast_list, sc.missing_count)
+                sc.old_anchor, st.counters, self.bodies, sc.fast_list, sc.missing_count,
+                sc.pan_ref_pose)
         finally:
             numba.set_num_threads(previous)
         st.pan_pose[:] = end_pose
@@ -774,4 +777,5 @@ class GrainSolver:
         # between steps every particle's predicted position is its position (the step ends so;
         # the partner lists read it for particles out of play): so a resumed run steps bit for bit
         self._scratch.particle_predicted[:] = self.state.particle_position
+        self._scratch.pan_ref_pose[:] = np.nan  # (the references are void for a new run)
         self._tables()
