@@ -25,7 +25,7 @@ import numpy as np
 from grains_ab import REST, package_copy, slosh
 
 
-def stages(s, kernels, poses_through_step, new):
+def stages(s, kernels, poses_through_step):
     p, st, sc = s.params, s.state, s._scratch
     n = 2 * s.slot_count
     h = p.dt / p.substeps
@@ -34,7 +34,6 @@ def stages(s, kernels, poses_through_step, new):
     block = kernels._block_size(n, st.neighbour, st.neighbour_start, st.neighbour_count)
     shift = np.zeros(3)
     g = s._gravity
-    extra = (sc.particle_buffer,) if new else ()
     return {
         "contact pass": lambda: kernels.contact_pass(
             False, False, block, n, 2 * r, p.mu_s, p.mu_k, 0.5 * r, sc.particle_weight, st.neighbour, h, g,
@@ -53,7 +52,7 @@ def stages(s, kernels, poses_through_step, new):
             s.bodies.particle_inv_mass, s.bodies.particle_body),
         "drift marks": lambda: kernels.mark_fast(
             n, 0.5 * p.skin, st.particle_active, sc.particle_predicted, st.list_position, poses[1],
-            sc.particle_fast, shift, *extra),
+            sc.particle_fast, shift),
         "list reach": lambda: kernels._block_size(n, st.neighbour, st.neighbour_start, st.neighbour_count),
     }
 
@@ -90,7 +89,7 @@ def main() -> None:
     for a in ("particle_predicted", "particle_weight", "particle_pan_ref", "particle_pan_start",
               "particle_fast", "particle_contact"):  # the scratch the passes read, as the old one left it
         getattr(solvers[1]._scratch, a)[...] = getattr(old._scratch, a)
-    runs = [stages(s, km, pts, n == 1) for n, (s, (km, pts)) in enumerate(zip(solvers, tables))]
+    runs = [stages(s, km, pts) for s, (km, pts) in zip(solvers, tables)]
     names = list(runs[0])
     for run in runs:
         for fn in run.values():
