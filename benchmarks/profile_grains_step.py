@@ -128,7 +128,7 @@ def replay_step(s: GrainSolver, rotation, position, velocity, t: Timer) -> None:
             block_size = t("lists: block size", kernels._block_size, particle_count, st.neighbour,
                            st.neighbour_start, st.neighbour_count)
         t("stack weights", kernels.stack_weights, particle_count, p.stack_scale, p.rest_speed, h, gravity,
-          up[0], up[1], up[2], poses[sub], pose, st.particle_active, st.particle_position,
+          up[0], up[1], up[2], poses, sub, st.particle_active, st.particle_position,
           st.particle_velocity, sc.particle_predicted, sc.particle_weight,
           bodies.particle_inv_mass, bodies.particle_body)
         for it in range(p.stabilise_passes):
