@@ -719,6 +719,23 @@ def collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz
 
 
 @njit(cache=True)
+def collapse_under(heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, params, passes, scratch, moves,
+                   before):
+    """The slope collapse (SPEC 2.8) under the apparent gravity (gx, gy, gz) [m/s^2], at most
+    ``passes`` passes (the rest of ``params`` as packed): tilted past max_tilt the rice heaps as
+    at max_tilt, as the bump takes it (else, near vertical, the collapse would stop and columns
+    grow; issue 21). Returns (passes made, the last pass's largest move [m])."""
+    gmag, beta, sx, sz = apparent_tilt(gx, gy, gz, params[P_MAX_TILT])
+    cgx, cgy, cgz = gx, gy, gz
+    if gy < 0.0 and -gy < gmag * math.cos(params[P_MAX_TILT]):
+        cgx = gmag * math.sin(beta) * sx
+        cgy = -gmag * math.cos(beta)
+        cgz = gmag * math.sin(beta) * sz
+    return collapse_slopes(heights, areas, edge_i, edge_j, edge_dx, edge_dz, cgx, cgy, cgz, params[P_TAN_REPOSE],
+                           passes, scratch, moves, before, params[P_COLLAPSE_TOLERANCE])
+
+
+@njit(cache=True)
 def conventional_step(heights, positions, areas, rim_band, rim_direction, rim_weight, edge_i, edge_j, edge_dx, edge_dz,
                       neighbour_start, neighbour_index, ring_start, scratch, moves, before, params, gx, gy, gz,
                       target_volume, noise_enabled, rng_state, diag):
@@ -761,16 +778,9 @@ def conventional_step(heights, positions, areas, rim_band, rim_direction, rim_we
                      params[P_LOOSE_HEIGHT], scratch[:count], scratch[count:2 * count], moves[:count], before[0])
     collapse_passes, collapse_last = 0, 0.0
     if params[P_COLLAPSE] > 0.0:
-        # tilted past max_tilt the rice heaps as at max_tilt, as the bump takes it (else, near
-        # vertical, the collapse would stop and columns grow; issue 21)
-        cgx, cgy, cgz = gx, gy, gz
-        if gy < 0.0 and -gy < gmag * math.cos(params[P_MAX_TILT]):
-            cgx = gmag * math.sin(beta) * sx
-            cgy = -gmag * math.cos(beta)
-            cgz = gmag * math.sin(beta) * sz
-        collapse_passes, collapse_last = collapse_slopes(
-            heights, areas, edge_i, edge_j, edge_dx, edge_dz, cgx, cgy, cgz, params[P_TAN_REPOSE],
-            int(params[P_COLLAPSE_PASSES]), scratch, moves, before, params[P_COLLAPSE_TOLERANCE])  # SPEC 2.8
+        collapse_passes, collapse_last = collapse_under(
+            heights, areas, edge_i, edge_j, edge_dx, edge_dz, gx, gy, gz, params, int(params[P_COLLAPSE_PASSES]),
+            scratch, moves, before)                                                  # SPEC 2.8
     diag[D_VOLUME] = volume
     diag[D_GX] = gxc
     diag[D_GZ] = gzc

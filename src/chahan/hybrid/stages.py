@@ -34,6 +34,7 @@ import numpy as np
 
 from chahan.control import angular_velocity_between
 from chahan.geometry.kernels import nearest_vertex
+from chahan.heightfield import kernels as HK
 from chahan.hybrid import kernels as K
 from chahan.hybrid.state import INGREDIENT, LUMP, STEP_COUNTS, HybridParams, HybridState
 
@@ -66,7 +67,7 @@ def step(p: HybridParams, s: HybridState, control, gravity, lumps: bool) -> None
     s.generation_points = _NO_POINTS
     if lumps and d.noise_condition and not reset:
         grid_to_lumps(p, s, d)                            # 5, (41)(42)
-    fly(p, s)                                             # 6, the world frame; 8: leaving the space
+    fly(p, s, gravity)                                    # 6, the world frame; 8: leaving the space
     lump_motion(p, s, gravity, d)                         # 6, (43)-(45); ingredients too
     if lumps:
         lumps_to_grid(p, s, d)                            # 7, (46)
@@ -616,7 +617,7 @@ def _lumps_leave(p, s, leaving, pan_rows, positions, velocities, rot, origin, pa
     s.base.heights *= (new / old) if old > 0 else 0.0
 
 
-def fly(p: HybridParams, s: HybridState) -> None:
+def fly(p: HybridParams, s: HybridState, apparent) -> None:
     """What has left the pan flies under gravity in the world frame (``pan_motion``'s frame)
     from the pan's last pose to this one, the pan's metal its collider (the thesis's cylinder
     as a PanShape, exact distance, in sub-steps of at most half a radius relative to it). A
@@ -626,7 +627,8 @@ def fly(p: HybridParams, s: HybridState) -> None:
     Spilled rice lands on the counter (y = 0, within ``counter_half_size``) and rests there
     ``landed_lifetime`` before it is removed, as is one that leaves the simulated space (its rice
     stays in the spilled volume, and landed rice stays drawn). An ingredient stays where it lands,
-    on the counter or on the kitchen floor 0.9 m below it: it is never lost from the report."""
+    on the counter or on the kitchen floor 0.9 m below it: it is never lost from the report.
+    ``apparent``: the step's apparent gravity (3,), pan frame, that rice landing heaps under."""
     f = s.flight
     if f.count == 0:
         return
@@ -650,7 +652,7 @@ def fly(p: HybridParams, s: HybridState) -> None:
             s.landed_volume = np.concatenate([s.landed_volume, share[at_rest]])[-_MAX_LANDED_POINTS:]
         f.remove(gone)
     if ((f.flight_role == LUMP) & ~f.flight_spilled).any():
-        land_or_spill(p, s)
+        land_or_spill(p, s, apparent)
 
 
 def _pan_path(p: HybridParams, s: HybridState, gravity: np.ndarray):
@@ -701,12 +703,16 @@ _MAX_FLIGHT_SUBSTEPS = 4096
 _LANDING_SLACK = 1e-6  # [r]
 
 
-def land_or_spill(p: HybridParams, s: HybridState) -> None:
+def land_or_spill(p: HybridParams, s: HybridState, gravity) -> None:
     """The lumps in flight not yet counted, at the pan's pose now: one inside the rim, its
     lowest sphere at or under the rice surface (the composite grid, or the bottom) and not
     moving away from the pan, has landed: its rice returns to F and C around it (46's spread,
     so display = base, exactly), and it is gone. One whose centre is beyond the wall's outside
-    and below the rim can no longer fall in: it is spilled."""
+    and below the rim can no longer fall in: it is spilled. Rice that lands heaps at its angle
+    of repose within the step, under ``gravity``: flying lumps do not meet one another, so a
+    portion tossed together comes down on one spot (the soak, seed 27: 84 lumps, 234 cm^3, on
+    a 7 x 3 cm patch, a column 295 mm high), and the conventional stage's collapse, bounded to an
+    avalanche's speed, took five steps to bring it down."""
     f, grid, r = s.flight, s.grid, p.particle_radius
     rot, origin = s.pan_orientation, s.pan_origin
     free = np.nonzero((f.flight_role == LUMP) & ~f.flight_spilled)[0]
@@ -744,6 +750,11 @@ def land_or_spill(p: HybridParams, s: HybridState) -> None:
         s.step_counts["caught"] += n
         s.totals["caught"] += n
         f.remove(landed)
+        if p.settle_passes > 0:
+            c, gx, gy, gz = p.conventional, float(gravity[0]), float(gravity[1]), float(gravity[2])
+            for heights in (s.base.heights, s.composite):
+                HK.collapse_under(heights, grid.areas, *grid.edge_arrays(), gx, gy, gz, c.packed, p.settle_passes,
+                                  c.scratch, c.moves, c.before)
 
 
 def _count_spilled(s: HybridState, rows) -> None:

@@ -92,6 +92,8 @@ class HybridParams:
     pan_params: np.ndarray       # its packed form for chahan.grains.pan.distance
     mu_pan: float                # kinetic friction of a flying body sliding on the pan's metal
     ingredient_sphere: float     # the spheres an ingredient's real shape is built of: radius / its size
+    conventional: Any            # the conventional stage's ConventionalParams (its collapse settles landed rice)
+    settle_passes: int           # the collapse's passes for rice landing from a toss (0: the collapse is off)
 
     @classmethod
     def from_config(cls, config: Config, grid: RingGrid,
@@ -126,7 +128,9 @@ class HybridParams:
                    rim_weight=conventional.rim_weight, rim_on_wall=on_wall,
                    rim_length=np.where(on_wall, 2.0 * grid.radius * math.sin(math.pi / (6 * grid.rings)), 0.0),
                    pan_shape=shape, pan_params=pan_params,
-                   mu_pan=c.rice.mu_kinetic, ingredient_sphere=pc.ingredient_sphere_fraction)
+                   mu_pan=c.rice.mu_kinetic, ingredient_sphere=pc.ingredient_sphere_fraction,
+                   conventional=conventional,
+                   settle_passes=c.conventional.collapse_passes if c.conventional.collapse else 0)
 
 
 def impact_stiffness(mass: float, k_n: float, speed: float, overlap: float) -> float:
