@@ -709,7 +709,7 @@ def land_or_spill(p: HybridParams, s: HybridState, gravity) -> None:
     moving away from the pan, has landed: its rice returns to F and C around it (46's spread,
     so display = base, exactly), and it is gone. One whose centre is beyond the wall's outside
     and below the rim can no longer fall in: it is spilled. Rice that lands heaps at its angle
-    of repose within the step, under ``gravity``: flying lumps do not meet one another, so a
+    of repose within the step, on its own, under ``gravity``: flying lumps do not meet one another, so a
     portion tossed together comes down on one spot (the soak, seed 27: 84 lumps, 234 cm^3, on
     a 7 x 3 cm patch, a column 295 mm high), and the conventional stage's collapse, bounded to an
     avalanche's speed, took five steps to bring it down."""
@@ -721,6 +721,7 @@ def land_or_spill(p: HybridParams, s: HybridState, gravity) -> None:
     outside = np.zeros(f.count, dtype=bool)
     rim = grid.radius
     thickness = p.pan_shape.thickness
+    deposit = None  # the rice landing this step, heaped on its own before it joins F and C
     for k in free:
         pan = (f.flight_particles[start[k]:start[k + 1]] - origin) @ rot
         centre = pan.mean(axis=0)
@@ -738,9 +739,10 @@ def land_or_spill(p: HybridParams, s: HybridState, gravity) -> None:
                           or f.flight_landed[k] >= 0)
         if landed[k]:
             volume = float(f.flight_volume[k])
-            for heights in (s.base.heights, s.composite):
-                K.deposit_lump(heights, grid.areas, float(centre[0]), float(centre[2]), p.conversion_radius, volume,
-                               s.query, s.scratch)
+            if deposit is None:
+                deposit = np.zeros(grid.vertex_count)
+            K.deposit_lump(deposit, grid.areas, float(centre[0]), float(centre[2]), p.conversion_radius, volume,
+                           s.query, s.scratch)
             s.base.target_volume += volume
     if outside.any():
         _count_spilled(s, outside)
@@ -751,10 +753,13 @@ def land_or_spill(p: HybridParams, s: HybridState, gravity) -> None:
         s.totals["caught"] += n
         f.remove(landed)
         if p.settle_passes > 0:
-            c, gx, gy, gz = p.conventional, float(gravity[0]), float(gravity[1]), float(gravity[2])
-            for heights in (s.base.heights, s.composite):
-                HK.collapse_under(heights, grid.areas, *grid.edge_arrays(), gx, gy, gz, c.packed, p.settle_passes,
-                                  c.scratch, c.moves, c.before)
+            # the landed rice alone: the rest keeps the collapse's avalanche speed, so a toss's
+            # jerk does not reshape the whole pile within the step (docs/model.md)
+            c = p.conventional
+            HK.collapse_under(deposit, grid.areas, *grid.edge_arrays(), float(gravity[0]), float(gravity[1]),
+                              float(gravity[2]), c.packed, p.settle_passes, c.scratch, c.moves, c.before)
+        s.base.heights += deposit
+        s.composite += deposit
 
 
 def _count_spilled(s: HybridState, rows) -> None:
