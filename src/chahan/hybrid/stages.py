@@ -709,10 +709,10 @@ def land_or_spill(p: HybridParams, s: HybridState, gravity) -> None:
     moving away from the pan, has landed: its rice returns to F and C around it (46's spread,
     so display = base, exactly), and it is gone. One whose centre is beyond the wall's outside
     and below the rim can no longer fall in: it is spilled. Rice that lands heaps at its angle
-    of repose within the step, on its own, under ``gravity``: flying lumps do not meet one another, so a
-    portion tossed together comes down on one spot (the soak, seed 27: 84 lumps, 234 cm^3, on
-    a 7 x 3 cm patch, a column 295 mm high), and the conventional stage's collapse, bounded to an
-    avalanche's speed, took five steps to bring it down."""
+    of repose within the step, on its own, under ``gravity``: flying lumps do not meet one
+    another, so a portion tossed together comes down on one spot (the soak, seed 27: 84 lumps,
+    234 cm^3, on a 7 x 3 cm patch, a column 295 mm high), and the conventional stage's collapse,
+    bounded to an avalanche's speed, took five steps to bring it down."""
     f, grid, r = s.flight, s.grid, p.particle_radius
     rot, origin = s.pan_orientation, s.pan_origin
     free = np.nonzero((f.flight_role == LUMP) & ~f.flight_spilled)[0]
