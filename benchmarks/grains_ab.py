@@ -57,38 +57,57 @@ def slosh(k: int, dt: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def checkout_args(doc: str) -> argparse.ArgumentParser:
+    """The arguments both A/B benchmarks take: the two checkouts, the portion, threads, scratch."""
+    ap = argparse.ArgumentParser(description=doc.split("\n")[0])
     ap.add_argument("old", type=Path)
     ap.add_argument("new", type=Path)
     ap.add_argument("--grains", type=int, default=11001)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--rounds", type=int, default=6)
-    ap.add_argument("--steps", type=int, default=8)
     ap.add_argument("--scratch", type=Path, default=Path(tempfile.gettempdir()) / "grains_ab")
-    args = ap.parse_args()
+    return ap
+
+
+def versions(args) -> tuple[str, str]:
+    """Import both: the old version as a renamed copy; the new one as ``chahan`` from its
+    checkout's src (so it shares numba's cache with that checkout's tests and benchmarks).
+    Returns their package names, old first."""
     args.scratch.mkdir(parents=True, exist_ok=True)
     sys.path.insert(0, str(args.scratch))
-    # the old version as a renamed copy; the new one as ``chahan`` from its checkout's src
-    # (so it shares numba's cache with that checkout's tests and benchmarks)
     package_copy(args.old.resolve(), "chahan_ab0", args.scratch)
     sys.path.insert(0, str(args.new.resolve() / "src"))
-    mods = [(importlib.import_module(f"{name}.grains.solver"), importlib.import_module(f"{name}.config"))
-            for name in ("chahan_ab0", "chahan")]
     import numba
     numba.set_num_threads(args.threads)
-    solvers = []
-    for solver_mod, config_mod in mods:
-        params = solver_mod.GrainParams.from_config(config_mod.load_config(), grain_count=args.grains)
-        solvers.append(solver_mod.GrainSolver(params, position=REST, threads=args.threads))
-    old = solvers[0]
+    return "chahan_ab0", "chahan"
+
+
+def solver_of(name: str, args):
+    solver_mod = importlib.import_module(f"{name}.grains.solver")
+    config_mod = importlib.import_module(f"{name}.config")
+    params = solver_mod.GrainParams.from_config(config_mod.load_config(), grain_count=args.grains)
+    return solver_mod.GrainSolver(params, position=REST, threads=args.threads)
+
+
+def sloshed(old, new) -> dict:
+    """The start state: a portion filled into the pan, settled 0.3 s and sloshed 10 steps by
+    ``old``, loaded into ``new``; returns it."""
     old.fill_pan(0)
     old.settle(0.3)
-    dt = old.params.dt
     for k in range(10):
-        old.step(slosh(k, dt), REST)
+        old.step(slosh(k, old.params.dt), REST)
     state = old.state_arrays()
-    solvers[1].load_state_arrays(state)
+    new.load_state_arrays(state)
+    return state
+
+
+def main() -> None:
+    ap = checkout_args(__doc__)
+    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--steps", type=int, default=8)
+    args = ap.parse_args()
+    solvers = [solver_of(name, args) for name in versions(args)]
+    state = sloshed(*solvers)
+    dt = solvers[0].params.dt
     for k in range(2):  # warm both (compiled, caches)
         for s in solvers:
             s.load_state_arrays(state)

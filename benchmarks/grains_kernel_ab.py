@@ -11,18 +11,14 @@ as ``chahan`` from its checkout's src. The state: a portion filled into the fryi
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import os
 import statistics
-import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
-from grains_ab import REST, package_copy, slosh
+from grains_ab import checkout_args, sloshed, solver_of, versions
 
 
 def stages(s, kernels, poses_through_step):
@@ -47,7 +43,7 @@ def stages(s, kernels, poses_through_step):
             st.particle_position, sc.particle_predicted, st.neighbour, st.neighbour_start,
             st.neighbour_count, st._contact_slots, st.contact_anchor),
         "stack weights": lambda: kernels.stack_weights(
-            n, p.stack_scale, p.rest_speed, h, g, 0.0, 1.0, 0.0, poses[0], poses[1], st.particle_active,
+            n, p.stack_scale, p.rest_speed, h, g, 0.0, 1.0, 0.0, poses, 0, st.particle_active,
             st.particle_position, st.particle_velocity, sc.particle_predicted, sc.particle_weight,
             s.bodies.particle_inv_mass, s.bodies.particle_body),
         "drift marks": lambda: kernels.mark_fast(
@@ -58,34 +54,16 @@ def stages(s, kernels, poses_through_step):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("old", type=Path)
-    ap.add_argument("new", type=Path)
-    ap.add_argument("--grains", type=int, default=11001)
-    ap.add_argument("--threads", type=int, default=1)
+    ap = checkout_args(__doc__)
     ap.add_argument("--rounds", type=int, default=10)
     ap.add_argument("--calls", type=int, default=10)
-    ap.add_argument("--scratch", type=Path, default=Path(tempfile.gettempdir()) / "grains_ab")
     args = ap.parse_args()
-    sys.path.insert(0, str(args.scratch))
-    package_copy(args.old.resolve(), "chahan_ab0", args.scratch)
-    sys.path.insert(0, str(args.new.resolve() / "src"))
-    import numba
-    numba.set_num_threads(args.threads)
-    solvers, tables = [], []
-    for name in ("chahan_ab0", "chahan"):
-        sm = importlib.import_module(f"{name}.grains.solver")
-        km = importlib.import_module(f"{name}.grains.kernels")
-        cm = importlib.import_module(f"{name}.config")
-        params = sm.GrainParams.from_config(cm.load_config(), grain_count=args.grains)
-        solvers.append(sm.GrainSolver(params, position=REST, threads=args.threads))
-        tables.append((km, sm.poses_through_step))
+    packages = versions(args)
+    solvers = [solver_of(name, args) for name in packages]
+    tables = [(importlib.import_module(f"{name}.grains.kernels"),
+               importlib.import_module(f"{name}.grains.solver").poses_through_step) for name in packages]
     old = solvers[0]
-    old.fill_pan(0)
-    old.settle(0.3)
-    for k in range(10):
-        old.step(slosh(k, old.params.dt), REST)
-    solvers[1].load_state_arrays(old.state_arrays())
+    sloshed(old, solvers[1])
     for a in ("particle_predicted", "particle_weight", "particle_pan_ref", "particle_pan_start",
               "particle_fast", "particle_contact"):  # the scratch the passes read, as the old one left it
         getattr(solvers[1]._scratch, a)[...] = getattr(old._scratch, a)
